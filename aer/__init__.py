@@ -1,0 +1,1 @@
+"""ae-reorient: the AE-Reorient method (perception, skills, TorchRL env, FCN policy, DQN, evaluation)."""

@@ -1,0 +1,44 @@
+"""Run directories: one folder per run, ``runs/<name>__<seed>__<YYYYmmdd-HHMMSS>/``.
+
+Every script that writes outputs makes its folder here, so each run keeps its resolved config, its log
+and its outputs (images, videos, checkpoints, metrics) together.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from aer.config import dump_config
+
+RUNS_ROOT = Path("runs")
+
+
+def make_run_dir(name: str, seed: int, config: Any, root: str | Path = RUNS_ROOT) -> Path:
+    """Create a fresh run folder, write ``config.yaml`` (the resolved config) and start ``log.txt``.
+
+    Returns the folder. A clash within the same second gets a ``-2``, ``-3`` ... suffix.
+    """
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path(root) / f"{name}__{seed}__{stamp}"
+    run_dir, n = base, 1
+    while True:
+        try:
+            run_dir.mkdir(parents=True)
+            break
+        except FileExistsError:
+            n += 1
+            run_dir = base.with_name(f"{base.name}-{n}")
+    dump_config(config, run_dir / "config.yaml")
+    _attach_log_file(run_dir / "log.txt")
+    return run_dir
+
+
+def _attach_log_file(path: Path) -> None:
+    logger = logging.getLogger("aer")
+    logger.setLevel(logging.INFO)
+    handler = logging.FileHandler(path)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    logger.addHandler(handler)

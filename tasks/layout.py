@@ -1,0 +1,70 @@
+"""The world's fixed layout: where the table, the robot, the workspace, the camera and the goal pad are.
+
+World frame: origin at the robot base on the table surface, +x away from the robot across the table,
++z up, table top at z = 0. Every other module (the task, perception's geometry, the skills) takes these
+numbers from here.
+
+The robot base sits at the middle of the workspace's near edge (5 cm behind it), so the pile in the
+middle of the workspace and the 0.448 m ROI around any target in it stay within the ~0.78 m a vertical
+cup reaches at table height.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+WORKSPACE_SIZE_M = 0.896
+"""Side of the square workspace on the table (the heightmap's extent: 448 cells x 2 mm), metres."""
+WORKSPACE_CENTER_XY = (0.50, 0.0)
+"""Centre of the workspace in the world frame, metres."""
+WORKSPACE_BOUNDS = np.array(
+    [
+        [WORKSPACE_CENTER_XY[0] - WORKSPACE_SIZE_M / 2, WORKSPACE_CENTER_XY[0] + WORKSPACE_SIZE_M / 2],
+        [WORKSPACE_CENTER_XY[1] - WORKSPACE_SIZE_M / 2, WORKSPACE_CENTER_XY[1] + WORKSPACE_SIZE_M / 2],
+    ]
+)
+"""(2, 2) float64: [[x_min, x_max], [y_min, y_max]] of the workspace, metres."""
+
+ROBOT_BASE_XYZ = (0.0, 0.0, 0.0)
+"""Robot base position in the world frame, metres (base faces +x)."""
+
+TABLE_HALF_SIZE = (0.65, 0.70, 0.025)
+"""Half extents of the table top box (x, y, thickness), metres; it covers the camera's whole view."""
+TABLE_CENTER_XY = (0.45, 0.0)
+"""Centre of the table top in the world frame, metres (the robot base stands on its near part)."""
+FLOOR_Z = -0.80
+"""Height of the floor below the table, metres; objects not in the scene are parked on it, far away."""
+
+CAMERA_EYE = (0.50, 0.0, 1.0)
+"""Top-down camera position, metres: 1 m above the workspace centre, looking straight down."""
+CAMERA_UP = (1.0, 0.0, 0.0)
+"""Camera 'up' direction (image top points along +x); the default up is degenerate for a vertical view."""
+CAMERA_WIDTH, CAMERA_HEIGHT = 640, 480
+"""Top camera resolution, pixels."""
+CAMERA_FOVY_RAD = float(np.deg2rad(50.0))
+"""Vertical field of view, radians: at 1 m it spans 0.93 m of table along x (the 480-pixel axis)."""
+
+PILE_CENTER_XY = (0.50, 0.0)
+"""Centre of the area objects are dropped over, metres."""
+GOAL_PAD_XY = (0.30, -0.56)
+"""Default goal spot (a marked pad beside the pile, reachable with a vertical cup), metres."""
+
+
+def in_workspace(xy: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """(..., 2) world xy, metres -> (...,) bool: inside the workspace square shrunk by ``margin`` metres."""
+    xy = np.asarray(xy)
+    (x0, x1), (y0, y1) = WORKSPACE_BOUNDS
+    return (
+        (xy[..., 0] >= x0 + margin)
+        & (xy[..., 0] <= x1 - margin)
+        & (xy[..., 1] >= y0 + margin)
+        & (xy[..., 1] <= y1 - margin)
+    )
+
+
+def on_table(xyz: np.ndarray) -> np.ndarray:
+    """(..., 3) world positions, metres -> (...,) bool: above the table top's footprint and not fallen."""
+    xyz = np.asarray(xyz)
+    dx = np.abs(xyz[..., 0] - TABLE_CENTER_XY[0]) <= TABLE_HALF_SIZE[0]
+    dy = np.abs(xyz[..., 1] - TABLE_CENTER_XY[1]) <= TABLE_HALF_SIZE[1]
+    return dx & dy & (xyz[..., 2] > -0.05)
