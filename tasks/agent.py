@@ -37,6 +37,8 @@ from mani_skill.agents.registration import register_agent
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.actor import Actor
 
+from aer_tasks.validation import check
+
 ASSET_DIR = Path(__file__).resolve().parent / "assets" / "panda_suction"
 """Folder of the URDF template (``panda_suction.urdf.in``) and the SRDF (``panda_suction.srdf``)."""
 
@@ -111,6 +113,15 @@ class SuctionConfig:
     max_slip_m: float | None = 0.01
     """Release when the held object's origin is farther than this from where the hold drive pulls it (m),
     checked before every sim step (see :meth:`PandaSuction.before_simulation_step`); None: never drop."""
+
+    def __post_init__(self):
+        check(self.max_contact_distance_m >= 0, "max_contact_distance_m", "must be >= 0")
+        angle = self.max_seal_angle_deg
+        check(angle is None or 0 < angle <= 90, "max_seal_angle_deg", f"must be in (0, 90] or None, got {angle}")
+        for key in ("hold_stiffness", "hold_damping", "hold_force_limit_n", "hold_rot_stiffness",
+                    "hold_rot_damping", "hold_torque_limit_nm"):
+            check(getattr(self, key) >= 0, key, f"must be >= 0, got {getattr(self, key)}")
+        check(self.max_slip_m is None or self.max_slip_m > 0, "max_slip_m", "must be > 0 or None")
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from transforms3d.euler import euler2quat
 from transforms3d.quaternions import quat2mat
 
 from aer_tasks import layout
+from aer_tasks.agent import SuctionConfig
 from aer_tasks.objects import CATALOGUE, DEFAULT_MODEL_IDS, NON_TARGET_MODEL_IDS, AssetSet, bbox_min_max, build_object
 from aer_tasks.scene_file import SceneSpec, load_scene
 from aer_tasks.validation import check
@@ -68,6 +69,8 @@ class ClutterConfig:
     """Top camera height, pixels."""
     visibility_tile: int = 256
     """Side of the visibility camera's tiles, pixels."""
+    suction: SuctionConfig = field(default_factory=SuctionConfig)
+    """Suction realism (seal angle, finite hold force, slip); ``SuctionConfig(ideal=True)``: a rigid weld."""
 
     def __post_init__(self):
         check(self.num_objects >= 1, "num_objects", f"must be at least 1, got {self.num_objects}")
@@ -160,6 +163,7 @@ class ClutterEnv(BaseEnv):
     # ---------------------------------------------------------------- scene
     def _load_agent(self, options: dict):
         super()._load_agent(options, sapien.Pose(p=list(layout.ROBOT_BASE_XYZ)))
+        self.agent.configure_suction(self.config.suction)
 
     def _load_scene(self, options: dict):
         self._build_table_and_pad()
@@ -173,7 +177,7 @@ class ClutterEnv(BaseEnv):
             self._asset_set = self.config.asset_set
         self.model_ids = model_ids
         self.objects: list[Actor] = [
-            build_object(self.scene, m, self._asset_set, f"obj_{i:02d}_{m}", _parking_pose(i))
+            build_object(self.scene, m, self._asset_set, f"obj_{i:02d}", _parking_pose(i))
             for i, m in enumerate(model_ids)
         ]
         self._bbox = [bbox_min_max(m, self._asset_set) for m in model_ids]

@@ -4,9 +4,10 @@ World frame: origin at the robot base on the table surface, +x away from the rob
 +z up, table top at z = 0. Every other module (the task, perception's geometry, the skills) takes these
 numbers from here.
 
-The robot base sits at the middle of the workspace's near edge (5 cm behind it), so the pile in the
-middle of the workspace and the 0.448 m ROI around any target in it stay within the ~0.78 m a vertical
-cup reaches at table height.
+The robot base sits at the middle of the workspace's near edge, 10 cm behind it: the base link's front
+(x = 0.072 m) then stays out of the top camera's view. The pile is centred 5 cm nearer the robot than the
+workspace centre, so a target's 0.448 m ROI reaches at most ~0.84 m from the base (a vertical cup reaches
+~0.78 m at table height; the action mask's reachability map covers the rest).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 
 WORKSPACE_SIZE_M = 0.896
 """Side of the square workspace on the table (the heightmap's extent: 448 cells x 2 mm), metres."""
-WORKSPACE_CENTER_XY = (0.50, 0.0)
+WORKSPACE_CENTER_XY = (0.55, 0.0)
 """Centre of the workspace in the world frame, metres."""
 WORKSPACE_BOUNDS = np.array(
     [
@@ -35,7 +36,7 @@ TABLE_CENTER_XY = (0.45, 0.0)
 FLOOR_Z = -0.80
 """Height of the floor below the table, metres; objects not in the scene are parked on it, far away."""
 
-CAMERA_EYE = (0.50, 0.0, 1.0)
+CAMERA_EYE = (0.55, 0.0, 1.0)
 """Top-down camera position, metres: 1 m above the workspace centre, looking straight down."""
 CAMERA_UP = (1.0, 0.0, 0.0)
 """Camera 'up' direction (image top points along +x); the default up is degenerate for a vertical view."""

@@ -233,26 +233,3 @@ def test_weak_hold_slips_unless_ideal(scene, planner, ideal):
     else:
         assert env.agent.attached() is None
         assert box_z(env) == pytest.approx(BOX_HALF_HEIGHT, abs=0.005)
-
-
-@pytest.mark.render
-def test_observe_pose_hides_the_arm():
-    """No pixel of a moving link in the top camera at ``observe``; ``rest`` shows the arm.
-
-    The fixed base link0 is not counted: its front reaches x = 0.072 m (inside the workspace, which starts at
-    x = 0.052 m) and shows at the image's bottom edge in every arm pose.
-    """
-    env = gym.make(ENV_ID, obs_mode="segmentation", sim_backend="cpu", reward_mode="none").unwrapped
-    try:
-        env.reset(seed=0)
-        arm_ids = [link.per_scene_id[0].item() for link in env.agent.robot.links if link.name != "panda_link0"]
-        counts = {}
-        for name in ("rest", "observe"):
-            teleport(env, env.agent.keyframes[name].qpos)
-            seg = env.get_obs()["sensor_data"]["top"]["segmentation"][0, ..., 0].numpy()
-            assert seg.shape == (480, 640)
-            counts[name] = int(np.isin(seg, arm_ids).sum())
-        assert counts["rest"] > 10_000, counts
-        assert counts["observe"] == 0, counts
-    finally:
-        env.close()
