@@ -42,7 +42,7 @@ def run_demo(config: DemoConfig) -> Path:
     import cv2
     import gymnasium as gym
 
-    from aer_tasks import TASK_ID
+    from aer_tasks.envs import TASK_ID
 
     run_dir = make_run_dir("demo", config.seed, config, root=config.runs_root)
     start = time.perf_counter()

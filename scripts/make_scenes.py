@@ -44,7 +44,7 @@ if __name__ == "__main__":
     preflight(asset_set=config.asset_set)
     import gymnasium as gym
 
-    from aer_tasks import TASK_ID
+    from aer_tasks.envs import TASK_ID
     from aer_tasks.scene_sets import generate_scenes
 
     env = gym.make(

@@ -5,9 +5,9 @@ World frame: origin at the robot base on the table surface, +x away from the rob
 numbers from here.
 
 The robot base sits at the middle of the workspace's near edge, 10 cm behind it: the base link's front
-(x = 0.072 m) then stays out of the top camera's view. The pile is centred 5 cm nearer the robot than the
-workspace centre, so a target's 0.448 m ROI reaches at most ~0.84 m from the base (a vertical cup reaches
-~0.78 m at table height; the action mask's reachability map covers the rest).
+(x = 0.072 m) then stays out of the top camera's view. The pile is centred 10 cm nearer the robot than the
+workspace centre: a vertical cup reaches the table only up to ~0.75 m from the base (measured with the
+planner's IK), so the pile stays reachable; the action mask's reachability map covers the ROI's far parts.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ CAMERA_WIDTH, CAMERA_HEIGHT = 640, 480
 CAMERA_FOVY_RAD = float(np.deg2rad(50.0))
 """Vertical field of view, radians: at 1 m it spans 0.93 m of table along x (the 480-pixel axis)."""
 
-PILE_CENTER_XY = (0.50, 0.0)
+PILE_CENTER_XY = (0.45, 0.0)
 """Centre of the area objects are dropped over, metres."""
 GOAL_PAD_XY = (0.30, -0.56)
 """Default goal spot (a marked pad beside the pile, reachable with a vertical cup), metres."""

@@ -107,7 +107,7 @@ def _point_maniskill_at(root: Path) -> None:
             raise PreflightError(
                 f"mani_skill was imported before the asset check, with assets at {mani_skill.ASSET_DIR}; "
                 f"the YCB set is at {root}. Fix: export MS_ASSET_DIR={root} before starting Python, or "
-                "import aer_tasks before mani_skill."
+                "import aer_tasks.envs before mani_skill."
             )
     os.environ["MS_ASSET_DIR"] = str(root)
 

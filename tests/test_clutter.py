@@ -12,7 +12,8 @@ import pytest
 from mani_skill.utils.structs import Pose
 from transforms3d.euler import euler2quat
 
-from aer_tasks import TASK_ID, ClutterEnv, layout
+from aer_tasks import layout
+from aer_tasks.envs import TASK_ID, ClutterEnv
 from aer_tasks.scene_file import SceneFileError, load_scene, save_scene
 from aer_tasks.scene_sets import challenging_scene_paths
 
@@ -60,8 +61,8 @@ def test_reset_leaves_all_objects_at_rest_in_the_workspace_for_20_seeds(env):
 
 
 POSES_SCRIPT = """
-import json, sys, gymnasium as gym, aer_tasks
-env = gym.make(aer_tasks.TASK_ID)
+import json, sys, gymnasium as gym, aer_tasks.envs
+env = gym.make(aer_tasks.envs.TASK_ID)
 env.reset(seed=int(sys.argv[1]))
 t = env.unwrapped
 print(json.dumps({"models": t.model_ids, "target": t.target_index,
