@@ -21,8 +21,8 @@ class MakeScenesConfig:
     """Scene files to write."""
     first_seed: int = 100000
     """First reset seed tried (kept apart from the evaluation's random seeds 0..N)."""
-    visibility_low: float = 0.0
-    """Lowest accepted target visibility."""
+    visibility_low: float = 0.01
+    """Lowest accepted target visibility (a target with no visible pixel cannot be located by the camera)."""
     visibility_high: float = 0.2
     """Highest accepted target visibility."""
     num_objects: int = 12

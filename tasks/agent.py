@@ -43,6 +43,8 @@ ASSET_DIR = Path(__file__).resolve().parent / "assets" / "panda_suction"
 """Folder of the URDF template (``panda_suction.urdf.in``) and the SRDF (``panda_suction.srdf``)."""
 
 ROBOT_NAME = "panda_suction"
+CUP_RADIUS_M = 0.02
+"""Radius of the suction cup cylinder (as in the URDF template), metres."""
 
 
 def cache_dir() -> Path:

@@ -50,9 +50,10 @@ class ClutterConfig:
     """Times an object that ends outside the workspace is dropped again before the scene is resampled."""
     settle_max_steps: int = 600
     """Physics steps allowed for the pile to come to rest after one drop (100 Hz)."""
-    target_visibility_range: tuple[float, float] = (0.0, 1.0)
-    """The target is drawn uniformly among objects whose visibility lies in [low, high]; e.g. (0.0, 0.2)
-    for challenging scenes. A pile with no such object is dropped again (up to ``max_scene_attempts``)."""
+    target_visibility_range: tuple[float, float] = (0.01, 1.0)
+    """The target is drawn uniformly among objects whose visibility lies in [low, high]; e.g. (0.01, 0.2)
+    for challenging scenes. A pile with no such object is dropped again (up to ``max_scene_attempts``).
+    The default low of 1 % keeps targets the camera cannot see at all (no mask, so no ROI to search)."""
     max_scene_attempts: int = 20
     """Piles tried per reset before giving up on ``target_visibility_range``."""
     goal_xy: tuple[float, float] = layout.GOAL_PAD_XY

@@ -171,7 +171,7 @@ def test_shipped_challenging_scenes_are_challenging():
     assert len(paths) == 6
     for path in paths:
         spec = load_scene(path)
-        assert len(spec.model_ids) == 12 and spec.target_visibility < 0.2
+        assert len(spec.model_ids) == 12 and 0.01 <= spec.target_visibility < 0.2
 
 
 def test_bad_task_config_names_the_key():

@@ -1,0 +1,110 @@
+"""Benchmarks: time each stage of the pipeline on this machine and write a report.
+
+Each stage runs ``repeats`` times after one warm-up call; the report gives the median and the spread
+(25th-75th percentile) in milliseconds, next to the goal where the issues set one.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StageTiming:
+    """Wall time of one stage over repeated runs."""
+
+    name: str
+    median_ms: float
+    p25_ms: float
+    p75_ms: float
+    repeats: int
+    goal_ms: float | None = None
+    """The goal, if one is set; None otherwise."""
+
+    @property
+    def verdict(self) -> str:
+        if self.goal_ms is None:
+            return ""
+        return "met" if self.median_ms <= self.goal_ms else "NOT met"
+
+
+def time_stage(name: str, fn: Callable[[], object], repeats: int, goal_ms: float | None = None) -> StageTiming:
+    """Run ``fn`` once to warm up, then ``repeats`` times; return its timing."""
+    fn()
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        samples.append((time.perf_counter() - start) * 1e3)
+    p25, median, p75 = np.percentile(samples, [25, 50, 75])
+    return StageTiming(name, float(median), float(p25), float(p75), repeats, goal_ms)
+
+
+def perception_stages(scene_path: Path, repeats: int) -> list[StageTiming]:
+    """Time the perception stages on one shipped 12-object scene."""
+    import gymnasium as gym
+
+    from aer.action_mask import push_action_mask
+    from aer.geometry import roi_window
+    from aer.heightmap import CameraFrame, make_heightmaps
+    from aer.perception import Perceiver
+    from aer.pose_estimation import PoseEstimationConfig, target_pose
+    from aer_tasks.envs import TASK_ID
+
+    env = gym.make(TASK_ID)
+    obs, _ = env.reset(options={"scene": str(scene_path)})
+    task = env.unwrapped
+    target_id = int(obs["extra"]["target_seg_id"])
+    model_id = task.model_ids[task.target_index]
+    perceiver = Perceiver()
+    frame = CameraFrame.from_observation(obs)
+    maps = make_heightmaps(frame)
+    target_mask = maps.mask_of(target_id)
+    window = roi_window(target_mask)
+    config = perceiver.config.action_mask
+    stages = [
+        time_stage("render + read out: top camera RGB-D + segmentation (640x480)", lambda: task.get_obs(info={}), repeats),
+        time_stage("visibility (two small renders)", lambda: task.target_visibility(), repeats),
+        time_stage("depth -> heightmaps (height, colour, id)", lambda: make_heightmaps(CameraFrame.from_observation(obs)), repeats),
+        time_stage("ROI window", lambda: roi_window(maps.mask_of(target_id)), repeats),
+        time_stage("action mask (16 x 224 x 224)", lambda: push_action_mask(maps.height, target_mask, window, perceiver.reach, config), repeats),
+        time_stage("depth -> heightmaps + ROI", lambda: roi_window(make_heightmaps(CameraFrame.from_observation(obs)).mask_of(target_id)), repeats, goal_ms=20.0),
+        time_stage("perceive: heightmaps + ROI + action mask", lambda: perceiver.perceive(CameraFrame.from_observation(obs), target_id), repeats, goal_ms=20.0),
+        time_stage("target pose estimate (PCA + ICP)", lambda: target_pose(PoseEstimationConfig(), frame, target_id, model_id, "ycb"), max(3, repeats // 3)),
+    ]
+    env.close()
+    return stages
+
+
+def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: str) -> None:
+    """Write ``out_md`` (Markdown table per section) and the same numbers as JSON beside it."""
+    lines = [
+        "# Benchmarks",
+        "",
+        f"Machine: {platform.processor() or platform.machine()}, {_cpu_count()} CPU cores, Python {platform.python_version()}.",
+        f"Made by `{command}`; median and 25-75th percentile of repeated runs after one warm-up, milliseconds.",
+        "",
+    ]
+    for section, stages in sections.items():
+        lines += [f"## {section}", "", "| stage | median ms | p25-p75 ms | runs | goal ms | goal |", "|---|---:|---:|---:|---:|---|"]
+        for s in stages:
+            goal = "" if s.goal_ms is None else f"{s.goal_ms:.0f}"
+            lines.append(f"| {s.name} | {s.median_ms:.1f} | {s.p25_ms:.1f}-{s.p75_ms:.1f} | {s.repeats} | {goal} | {s.verdict} |")
+        lines.append("")
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    out_md.write_text("\n".join(lines))
+    data = {section: [s.__dict__ | {"verdict": s.verdict} for s in stages] for section, stages in sections.items()}
+    out_md.with_suffix(".json").write_text(json.dumps(data, indent=1))
+
+
+def _cpu_count() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()

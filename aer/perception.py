@@ -1,0 +1,99 @@
+"""Everything the policy and the primitives know about the scene, from one camera frame.
+
+``Perceiver.perceive(frame, target_id)`` -> :class:`Perception`: workspace heightmaps, the target's
+mask, the ROI window and crops, the push action mask and whether any push is valid. Only the camera
+(depth, colour, segmentation) and its parameters are used; simulator state enters only through the
+``oracle`` option of the target pose estimate (``aer.pose_estimation``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from aer.action_mask import ActionMaskConfig, push_action_mask
+from aer.config import check
+from aer.geometry import CELL_M, RoiWindow, roi_window
+from aer.heightmap import CameraFrame, HeightMaps, height_change, make_heightmaps
+from aer.reachability import reachability_map
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Perception settings."""
+
+    action_mask: ActionMaskConfig = field(default_factory=ActionMaskConfig)
+    """Which pushes are valid."""
+    change_threshold_m: float = 0.01
+    """A cell counts as changed when its height moved by more than this, metres."""
+    change_region: Literal["roi", "target"] = "roi"
+    """Where changes are counted: the whole ROI (the paper), or only near the target (far pushes earn nothing)."""
+    target_neighbourhood_m: float = 0.05
+    """With ``change_region: target``: cells within this distance of the target count, metres."""
+
+    def __post_init__(self):
+        check(self.change_threshold_m > 0, "change_threshold_m", "must be > 0")
+        check(self.target_neighbourhood_m > 0, "target_neighbourhood_m", "must be > 0")
+
+
+@dataclass(frozen=True)
+class Perception:
+    """One frame, perceived."""
+
+    maps: HeightMaps
+    """Workspace heightmaps (448 x 448)."""
+    target_mask: np.ndarray
+    """(448, 448) bool: cells whose top-most point is the target."""
+    window: RoiWindow | None
+    """The ROI, or None when no target cell is seen (the target is out of sight)."""
+    action_mask: np.ndarray | None
+    """(16, 224, 224) bool valid pushes in the ROI, or None without an ROI."""
+
+    @property
+    def target_seen(self) -> bool:
+        return self.window is not None
+
+    @property
+    def any_valid_push(self) -> bool:
+        """Whether at least one push is valid (when none, the episode must not pick one)."""
+        return self.action_mask is not None and bool(self.action_mask.any())
+
+    def roi(self, grid_map: np.ndarray) -> np.ndarray:
+        """(224, 224, ...) crop of a (448, 448, ...) map at this frame's ROI."""
+        if self.window is None:
+            raise ValueError("no ROI: the target is not seen")
+        return self.window.crop(grid_map)
+
+
+class Perceiver:
+    """Turns camera frames into :class:`Perception` (holds the reachability map, computed once)."""
+
+    def __init__(self, config: PerceptionConfig = PerceptionConfig()):
+        self.config = config
+        mask_config = config.action_mask
+        self.reach = reachability_map(mask_config.push_height_m, mask_config.reach_stride)
+        """(448, 448) bool: the cup reaches each cell at push height."""
+
+    def perceive(self, frame: CameraFrame, target_id: int) -> Perception:
+        """Heightmaps, target mask, ROI and action mask of ``frame``; ``target_id``: the target's segmentation id."""
+        maps = make_heightmaps(frame)
+        target_mask = maps.mask_of(target_id)
+        window = roi_window(target_mask)
+        action_mask = (
+            None if window is None else push_action_mask(maps.height, target_mask, window, self.reach, self.config.action_mask)
+        )
+        return Perception(maps, target_mask, window, action_mask)
+
+    def height_change(self, before: Perception, after: Perception) -> int:
+        """Cells changed by more than the threshold between two frames, in ``before``'s ROI or near its target."""
+        if before.window is None:
+            return 0
+        if self.config.change_region == "roi":
+            return height_change(before.roi(before.maps.height), before.roi(after.maps.height), self.config.change_threshold_m)
+        radius = int(np.ceil(self.config.target_neighbourhood_m / CELL_M))
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+        region = cv2.dilate(before.target_mask.astype(np.uint8), disk) > 0
+        return height_change(before.maps.height, after.maps.height, self.config.change_threshold_m, region)

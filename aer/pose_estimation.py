@@ -1,0 +1,424 @@
+"""Target pose estimation: the segmented top-camera point cloud registered against the object's model.
+
+This module owns the 6-DoF pose of the target as the method perceives it:
+
+- the model's surface samples in its canonical frame (YCB mesh or proxy primitive), cached per class;
+- the estimator: principal axes of the observed partial cloud against the model's (every proper axis
+  permutation and sign, 24 hypotheses), each refined by a few ICP steps against the part of the model
+  that faces the camera (point-to-point dominated: wide basin), the best few refined to convergence
+  (point-to-plane dominated: no sampling noise) and the lowest-RMSE one kept; a pose that puts the object
+  into the table (z < 0) is lifted out of it at every ICP step;
+- the ``oracle`` alternative (the simulator's true pose) behind the same config;
+- the pose error modulo each class's geometric symmetries.
+
+The observed cloud is a partial, top-down view: correspondences go observed -> model (each observed point
+to its nearest model point that faces the camera), never the reverse, so the unseen side of the model costs
+nothing. All poses are (4, 4) float64 homogeneous matrices mapping the model's canonical frame to the world,
+metres; the table top is z = 0.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from aer.config import check
+from aer.heightmap import CameraFrame, depth_to_world
+from aer_tasks.objects import CATALOGUE, AssetSet, bbox_min_max
+
+__all__ = [
+    "PoseEstimate",
+    "PoseEstimationConfig",
+    "estimate_pose",
+    "model_points",
+    "pose_error",
+    "pose_matrix",
+    "symmetry_rotations",
+    "target_pose",
+]
+
+_MODEL_SEED = 0
+"""Seed of the model's surface sampling and of the observed-cloud subsampling (estimates are repeatable)."""
+_COARSE_POINT_WEIGHT = 1.0
+"""Weight of point-to-point against point-to-plane residuals while ranking hypotheses (wide basin)."""
+_FINE_POINT_WEIGHT = 0.05
+"""The same weight in the refinement: mostly point-to-plane, free of the model's sampling noise."""
+_NEIGHBOURS = 6
+"""Nearest model samples searched for one that faces the camera."""
+
+
+@dataclass(frozen=True)
+class PoseEstimationConfig:
+    """How the target's pose is obtained: registered from the point cloud, or read from the simulator."""
+
+    method: Literal["icp", "oracle"] = "icp"
+    """'icp': PCA hypotheses refined by ICP on the segmented cloud; 'oracle': the simulator's true pose."""
+    model_point_count: int = 5000
+    """Surface samples of the model, area-uniform, in its canonical frame."""
+    max_points: int = 300
+    """Observed points kept (uniform random subsample) for the refinement of the best hypotheses."""
+    hypothesis_points: int = 100
+    """Observed points kept while scoring the 24 PCA hypotheses (a subset of ``max_points``)."""
+    hypothesis_iterations: int = 3
+    """ICP iterations per PCA hypothesis before they are ranked."""
+    candidates: int = 3
+    """Best-ranked hypotheses refined on ``max_points``; the one with the lowest RMSE is the estimate."""
+    refine_iterations: int = 25
+    """ICP iterations per refined candidate (stops earlier once the step is below ``tolerance_m``)."""
+    tolerance_m: float = 1.0e-5
+    """ICP stops when the mean correspondence distance changes by less than this, metres."""
+    min_points: int = 30
+    """Fewer visible target points than this: the estimate is flagged as failed (``ok=False``)."""
+    inlier_threshold_m: float = 0.005
+    """An observed point within this distance of the registered model is an inlier, metres."""
+    max_rmse_m: float = 0.01
+    """An estimate whose RMSE exceeds this is flagged as failed (``ok=False``), metres."""
+
+    def __post_init__(self):
+        check(self.method in ("icp", "oracle"), "method", f"must be 'icp' or 'oracle', got {self.method!r}")
+        check(self.model_point_count >= 100, "model_point_count", f"must be at least 100, got {self.model_point_count}")
+        check(self.max_points >= 10, "max_points", f"must be at least 10, got {self.max_points}")
+        check(
+            10 <= self.hypothesis_points <= self.max_points,
+            "hypothesis_points",
+            f"must be in [10, max_points={self.max_points}], got {self.hypothesis_points}",
+        )
+        check(self.hypothesis_iterations >= 1, "hypothesis_iterations", f"must be at least 1, got {self.hypothesis_iterations}")
+        check(1 <= self.candidates <= 24, "candidates", f"must be in [1, 24] (the PCA hypotheses), got {self.candidates}")
+        check(self.refine_iterations >= 1, "refine_iterations", f"must be at least 1, got {self.refine_iterations}")
+        check(self.tolerance_m > 0, "tolerance_m", f"must be > 0, got {self.tolerance_m}")
+        check(self.min_points >= 6, "min_points", f"must be at least 6 (a rigid fit needs 3), got {self.min_points}")
+        check(self.inlier_threshold_m > 0, "inlier_threshold_m", f"must be > 0, got {self.inlier_threshold_m}")
+        check(self.max_rmse_m > 0, "max_rmse_m", f"must be > 0, got {self.max_rmse_m}")
+
+
+@dataclass(frozen=True)
+class PoseEstimate:
+    """One pose estimate of an object; a failed one (``ok=False``) is an outcome, not an error."""
+
+    matrix: np.ndarray
+    """(4, 4) float64 model -> world, metres; all NaN when no pose could be fitted."""
+    ok: bool
+    """False when too few points were visible or the fit is poor; ``reason`` says which."""
+    reason: str
+    """Why the estimate failed; empty when ``ok``."""
+    method: str
+    """'icp' or 'oracle'."""
+    num_points: int
+    """Visible target points the estimate was made from (before subsampling)."""
+    rmse_m: float
+    """Root mean square distance of the observed points to the registered model, metres (NaN if none)."""
+    inlier_fraction: float
+    """Fraction of observed points within ``inlier_threshold_m`` of the registered model, in [0, 1]."""
+
+
+def pose_matrix(position: np.ndarray, quaternion_wxyz: np.ndarray) -> np.ndarray:
+    """(3,) metres and (4,) unit quaternion (w, x, y, z), as ManiSkill gives them -> (4, 4) float64."""
+    w, x, y, z = np.asarray(quaternion_wxyz, dtype=np.float64) / np.linalg.norm(quaternion_wxyz)
+    matrix = np.eye(4)
+    matrix[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
+    matrix[:3, 3] = position
+    return matrix
+
+
+# ---------------------------------------------------------------- models
+def model_points(model_id: str, asset_set: AssetSet, count: int = 2000) -> np.ndarray:
+    """(count, 3) float64 area-uniform surface samples of the model in its canonical frame, metres (cached)."""
+    return _model_samples(model_id, asset_set, count)[0]
+
+
+def model_normals(model_id: str, asset_set: AssetSet, count: int = 2000) -> np.ndarray:
+    """(count, 3) float64 outward unit normals at :func:`model_points` (same order), canonical frame."""
+    return _model_samples(model_id, asset_set, count)[1]
+
+
+@lru_cache(maxsize=32)
+def _model_samples(model_id: str, asset_set: AssetSet, count: int) -> tuple[np.ndarray, np.ndarray, cKDTree]:
+    """Surface samples (count, 3), their outward normals (count, 3) and a KD-tree over the samples."""
+    mesh = _model_mesh(model_id, asset_set)
+    points, faces = trimesh.sample.sample_surface_even(mesh, count, seed=_MODEL_SEED)
+    if len(points) < count:  # the even sampler may return fewer; top up with plain area-uniform samples
+        extra, extra_faces = trimesh.sample.sample_surface(mesh, count - len(points), seed=_MODEL_SEED)
+        points, faces = np.concatenate([points, extra]), np.concatenate([faces, extra_faces])
+    points, normals = np.asarray(points, np.float64), np.asarray(mesh.face_normals[faces], np.float64)
+    points.setflags(write=False)
+    normals.setflags(write=False)
+    return points, normals, cKDTree(points)
+
+
+def _model_mesh(model_id: str, asset_set: AssetSet) -> trimesh.Trimesh:
+    """The model's surface in its canonical frame, metres: the YCB visual mesh or the proxy primitive."""
+    if asset_set == "proxy":
+        cls = CATALOGUE[model_id]
+        if cls.shape == "box":
+            return trimesh.creation.box(extents=cls.extents)
+        return trimesh.creation.cylinder(radius=max(cls.extents[:2]) / 2, height=cls.extents[2], sections=64)
+    import aer_tasks.envs  # noqa: F401  (points MS_ASSET_DIR at the task's YCB set before mani_skill loads)
+    import mani_skill
+
+    path = Path(mani_skill.ASSET_DIR) / "assets/mani_skill2_ycb/models" / model_id / "textured.obj"
+    mesh = trimesh.load(path, force="mesh", process=False)
+    low, high = bbox_min_max(model_id, asset_set)
+    scale = (high - low) / np.maximum(mesh.bounds[1] - mesh.bounds[0], 1e-9)
+    mesh.apply_scale(float(np.median(scale)))  # info_pick_v0's scale (1.0 for the 7 classes)
+    return mesh
+
+
+# ---------------------------------------------------------------- symmetries and error
+def symmetry_rotations(model_id: str, asset_set: AssetSet = "ycb") -> tuple[np.ndarray, bool]:
+    """Rotations (K, 3, 3) of the canonical frame mapping the model's geometry onto itself, and whether
+    it is also symmetric under every rotation about its z axis (a proxy cylinder).
+
+    - box geometry (proxy boxes; the YCB cracker box, sugar box and wood block, whose meshes are boxes up to
+      the print): identity and 180 deg about x, y and z; a square section (wood block) adds 90 deg about z;
+    - proxy cylinder: any turn about z, and 180 deg about x (end over end);
+    - the other YCB meshes (mustard bottle, pitcher, bleach cleanser, power drill): identity only; their
+      spouts, handles and nozzles break every rotation.
+
+    Textures are ignored: the error measures geometry, which is what the task's success test and a suction
+    grasp care about.
+    """
+    cls = CATALOGUE[model_id]
+    is_box = cls.shape == "box" and (asset_set == "proxy" or model_id != "035_power_drill")
+    flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
+    if is_box:
+        rotations = flips
+        if cls.yaw_symmetry == 4:
+            quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+            rotations = rotations + [quarter @ r for r in flips]
+        return np.stack(rotations).astype(np.float64), False
+    if asset_set == "proxy":  # cylinder
+        return np.stack(flips[:2]).astype(np.float64), True
+    return np.eye(3)[None], False
+
+
+def pose_error(estimated: np.ndarray, true: np.ndarray, model_id: str, asset_set: AssetSet = "ycb") -> tuple[float, float]:
+    """(translation_m, rotation_deg) between two (4, 4) model -> world poses, modulo the model's symmetries.
+
+    Translation: distance between the two model origins (every symmetry fixes the origin, the centre of
+    the model's bounding box), metres. Rotation: the smallest angle of ``R_true^T R_est S`` over the
+    symmetries ``S`` of :func:`symmetry_rotations`, degrees in [0, 180]; for a proxy cylinder, the angle
+    between the two axes (its turns about z cost nothing), folded by the end-over-end flip.
+    """
+    translation = float(np.linalg.norm(estimated[:3, 3] - true[:3, 3]))
+    rotations, about_z = symmetry_rotations(model_id, asset_set)
+    relative = true[:3, :3].T @ estimated[:3, :3]
+    if about_z:
+        cos = np.clip(abs(relative[2, 2]), -1.0, 1.0)
+        return translation, float(np.degrees(np.arccos(cos)))
+    traces = np.einsum("ij,kji->k", relative, rotations)
+    cos = np.clip((traces.max() - 1.0) / 2.0, -1.0, 1.0)
+    return translation, float(np.degrees(np.arccos(cos)))
+
+
+# ---------------------------------------------------------------- estimation
+def estimate_pose(
+    points_world: np.ndarray,
+    model_id: str,
+    asset_set: AssetSet,
+    config: PoseEstimationConfig = PoseEstimationConfig(),
+    camera_position: np.ndarray | None = None,
+) -> PoseEstimate:
+    """Register the model to an observed partial cloud of one object.
+
+    ``points_world``: (N, 3) world points of the object's visible surface, metres. ``camera_position``:
+    (3,) world position of the camera the points were seen from, metres; None means far overhead (only
+    upward-facing model surface is matched). Returns an estimate flagged ``ok=False`` (never raises) when
+    fewer than ``config.min_points`` points are given or the best fit's RMSE exceeds ``config.max_rmse_m``.
+    """
+    points_world = np.asarray(points_world, np.float64).reshape(-1, 3)
+    if len(points_world) < config.min_points:
+        return _failed(len(points_world), f"{len(points_world)} visible points, fewer than min_points={config.min_points}")
+    rng = np.random.default_rng(_MODEL_SEED)
+    observed = points_world[rng.permutation(len(points_world))[: config.max_points]]
+    matcher = _Matcher(model_id, asset_set, config.model_point_count, camera_position)
+    few = observed[: config.hypothesis_points]
+    coarse = [
+        _icp(few, matcher, start, config.hypothesis_iterations, config.tolerance_m, _COARSE_POINT_WEIGHT)
+        for start in _pca_hypotheses(observed, matcher)
+    ]
+    coarse.sort(key=lambda fit: _mean_square(matcher, few, fit))
+    refined = [
+        _icp(observed, matcher, start, config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT)
+        for start in coarse[: config.candidates]
+    ]
+    matrix = min(refined, key=lambda fit: _mean_square(matcher, observed, fit))
+    distances = matcher.match(observed, matrix)[0]
+    rmse = float(np.sqrt(np.mean(distances**2)))
+    ok = rmse <= config.max_rmse_m
+    return PoseEstimate(
+        matrix=matrix,
+        ok=ok,
+        reason="" if ok else f"fit RMSE {rmse * 1e3:.1f} mm exceeds max_rmse_m={config.max_rmse_m}",
+        method="icp",
+        num_points=len(points_world),
+        rmse_m=rmse,
+        inlier_fraction=float(np.mean(distances <= config.inlier_threshold_m)),
+    )
+
+
+def target_pose(
+    config: PoseEstimationConfig,
+    frame: CameraFrame,
+    target_seg_id: int,
+    model_id: str,
+    asset_set: AssetSet,
+    true_pose: np.ndarray | None = None,
+) -> PoseEstimate:
+    """The target's pose from one camera frame: its pixels (segmentation == ``target_seg_id``, depth > 0)
+    deprojected and registered (``method='icp'``), or ``true_pose`` (4, 4) itself (``method='oracle'``).
+
+    Raises ``ValueError`` if the oracle is asked for without a true pose; a target with too few visible
+    points gives an estimate flagged ``ok=False``.
+    """
+    mask = (frame.segmentation == target_seg_id) & (frame.depth_m > 0)
+    count = int(np.count_nonzero(mask))
+    if config.method == "oracle":
+        if true_pose is None:
+            raise ValueError("pose estimation method 'oracle' needs the simulator's true pose (true_pose=None given)")
+        matrix = np.asarray(true_pose, np.float64).reshape(4, 4)
+        return PoseEstimate(matrix, True, "", "oracle", count, 0.0, 1.0)
+    points = depth_to_world(frame.depth_m, frame.intrinsic, frame.world_to_cam)[mask]
+    return estimate_pose(points, model_id, asset_set, config, camera_position=_camera_centre(frame.world_to_cam))
+
+
+def _camera_centre(world_to_cam: np.ndarray) -> np.ndarray:
+    """(3,) camera centre in the world, metres, from a (3, 4) or (4, 4) world -> camera extrinsic."""
+    rotation, translation = world_to_cam[:3, :3], world_to_cam[:3, 3]
+    return -rotation.T @ translation
+
+
+def _failed(num_points: int, reason: str) -> PoseEstimate:
+    return PoseEstimate(np.full((4, 4), np.nan), False, reason, "icp", num_points, float("nan"), 0.0)
+
+
+class _Matcher:
+    """Nearest camera-facing model point of each observed point (back-face test; self-occlusion ignored).
+
+    One KD-tree over the model in its canonical frame (cached per model): observed points are brought into
+    the model frame and matched to the nearest of their ``_NEIGHBOURS`` nearest samples whose posed normal
+    points at the camera (the nearest one outright if none does).
+    """
+
+    def __init__(self, model_id: str, asset_set: AssetSet, count: int, camera_position: np.ndarray | None):
+        self.points, self.normals, self.tree = _model_samples(model_id, asset_set, count)
+        self.camera = None if camera_position is None else np.asarray(camera_position, np.float64)
+
+    def match(self, observed: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) distances, metres, and (N,) indices of the matched model samples for observed (N, 3) world."""
+        rotation, translation = matrix[:3, :3], matrix[:3, 3]
+        local = (observed - translation) @ rotation
+        distance, index = self.tree.query(local, k=_NEIGHBOURS)
+        if self.camera is None:
+            to_camera = np.broadcast_to(rotation[2], (len(observed), 3))[:, None, :]
+        else:
+            to_camera = (self.camera - translation) @ rotation - self.points[index]
+        facing = np.einsum("nkj,nkj->nk", self.normals[index], np.broadcast_to(to_camera, index.shape + (3,))) > 0
+        first = np.where(facing.any(axis=1), facing.argmax(axis=1), 0)
+        rows = np.arange(len(observed))
+        return distance[rows, first], index[rows, first]
+
+
+def _pca_hypotheses(observed: np.ndarray, matcher: _Matcher):
+    """Yield a (4, 4) starting pose per proper matching of the clouds' principal axes (24 of them).
+
+    The translation suits a view from above: the posed model's bounding-box centre over the observed xy
+    centroid, and its top at the observed top (the top-most surface is the one the camera sees).
+    """
+    observed_axes = _principal_axes(observed)
+    model_axes = _principal_axes(matcher.points)
+    centroid_xy, top = observed[:, :2].mean(axis=0), observed[:, 2].max()
+    low, high = matcher.points.min(axis=0), matcher.points.max(axis=0)
+    corners = np.array(list(itertools.product(*zip(low, high))))  # (8, 3) bounding box of the model
+    for order in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=2):
+            flipped = observed_axes[:, order] * np.array([*signs, 1.0])
+            if np.linalg.det(flipped) < 0:
+                flipped[:, 2] *= -1
+            rotation = flipped @ model_axes.T  # model principal axis k -> observed axis order[k]
+            posed = corners @ rotation.T
+            low, high = posed.min(axis=0), posed.max(axis=0)
+            pose = np.eye(4)
+            pose[:3, :3] = rotation
+            pose[:3, 3] = [*(centroid_xy - (low[:2] + high[:2]) / 2), top - high[2]]
+            yield pose
+
+
+def _principal_axes(points: np.ndarray) -> np.ndarray:
+    """(3, 3) right-handed orthonormal columns: principal axes of ``points`` by decreasing variance."""
+    centred = points - points.mean(axis=0)
+    _, vectors = np.linalg.eigh(centred.T @ centred)
+    axes = vectors[:, ::-1]
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1
+    return axes
+
+
+def _icp(
+    observed: np.ndarray, matcher: _Matcher, start: np.ndarray, iterations: int, tolerance_m: float, point_weight: float
+) -> np.ndarray:
+    """ICP from ``start``, observed (N, 3) world -> camera-facing model; returns the (4, 4) model -> world pose.
+
+    Each iteration matches every observed point to its nearest camera-facing model sample, takes one
+    linearised least-squares step on point-to-plane residuals plus ``point_weight`` x point-to-point ones,
+    then lifts the model out of the table if it dipped in. Point-to-plane removes the sampling noise along
+    flat faces (fast convergence); the point-to-point term keeps a lone visible face from sliding. Stops
+    when the mean distance changes by less than ``tolerance_m``.
+    """
+    matrix, previous = start, np.inf
+    for _ in range(iterations):
+        distance, index = matcher.match(observed, matrix)
+        posed = matcher.points[index] @ matrix[:3, :3].T + matrix[:3, 3]
+        normals = matcher.normals[index] @ matrix[:3, :3].T
+        matrix = _step(posed, normals, observed, point_weight) @ matrix
+        matrix[2, 3] += max(_below_table(matcher.points, matrix), 0.0)  # the object cannot be in the table
+        mean = float(distance.mean())
+        if abs(previous - mean) < tolerance_m:
+            break
+        previous = mean
+    return matrix
+
+
+def _mean_square(matcher: _Matcher, observed: np.ndarray, matrix: np.ndarray) -> float:
+    """Mean squared distance of observed (N, 3) world points to the camera-facing model under ``matrix``, m^2."""
+    return float(np.mean(matcher.match(observed, matrix)[0] ** 2))
+
+
+def _step(model: np.ndarray, normals: np.ndarray, observed: np.ndarray, point_weight: float) -> np.ndarray:
+    """(4, 4) small rigid motion of the matched model points (N, 3) onto the observed (N, 3), world, metres.
+
+    Linearised about the observed centroid: unknowns rotation vector w and translation t, residuals
+    n . (q + w x q + t - p) per pair and ``point_weight`` (q + w x q + t - p).
+    """
+    centre = observed.mean(axis=0)
+    q, p = model - centre, observed - centre
+    n = len(q)
+    plane = np.hstack([np.cross(q, normals), normals])
+    skew = np.zeros((n, 3, 3))
+    skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = q[:, 2], -q[:, 1], q[:, 0]
+    skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = -q[:, 2], q[:, 1], -q[:, 0]
+    point = np.concatenate([skew, np.broadcast_to(np.eye(3), (n, 3, 3))], axis=2).reshape(3 * n, 6)  # w x q = -[q]x w
+    a = np.vstack([plane, point_weight * point])
+    b = np.concatenate([np.einsum("ij,ij->i", normals, p - q), point_weight * (p - q).reshape(-1)])
+    x = np.linalg.lstsq(a, b, rcond=None)[0]
+    rotation = Rotation.from_rotvec(x[:3]).as_matrix()
+    step = np.eye(4)
+    step[:3, :3], step[:3, 3] = rotation, centre + x[3:] - rotation @ centre
+    return step
+
+
+def _below_table(model: np.ndarray, matrix: np.ndarray) -> float:
+    """How far the posed model's lowest point lies below the table top (z = 0), metres (<= 0: above)."""
+    return float(-(model @ matrix[2, :3] + matrix[2, 3]).min())

@@ -1,0 +1,70 @@
+"""Where a vertical cup reaches the table: a (448, 448) bool map over the workspace grid, from the
+planner's IK, computed once per robot description and push height and cached on disk.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from aer import geometry
+from aer.motion import cup_down_pose, make_planner
+from aer_tasks.agent import PandaSuction, cache_dir, resolved_urdf_path
+from aer_tasks.layout import ROBOT_BASE_XYZ
+
+YAWS = (0.0, np.pi / 2)
+"""Cup yaws tried per cell (the cup is round: any one that works will do), radians."""
+
+
+def reachability_map(push_height_m: float, stride: int = 8, use_cache: bool = True) -> np.ndarray:
+    """(448, 448) bool: the TCP reaches (x, y, ``push_height_m``) of each cell with the cup vertical.
+
+    IK runs on every ``stride``-th cell centre (``stride`` * 2 mm apart) and each cell takes its nearest
+    sample's answer. Cached in ``cache_dir()/reach_<hash>.npy``, keyed by the URDF, the base position,
+    the height and the stride.
+    """
+    path = _cache_path(push_height_m, stride)
+    if use_cache and path.is_file():
+        return np.load(path)
+    coarse = _solve_coarse(push_height_m, stride)
+    full = np.repeat(np.repeat(coarse, stride, 0), stride, 1)[: geometry.GRID, : geometry.GRID]
+    if use_cache:
+        tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npy")
+        np.save(tmp, full)
+        tmp.replace(path)
+    return full
+
+
+def _solve_coarse(push_height_m: float, stride: int) -> np.ndarray:
+    planner = make_planner()
+    rows = np.arange(stride / 2 - 0.5, geometry.GRID, stride)
+    coarse = np.zeros((rows.size, rows.size), bool)
+    seed = PandaSuction.keyframes["rest"].qpos
+    for i in tqdm(range(rows.size), desc="reachability map (IK, once)", unit="row", leave=False):
+        cols = range(rows.size) if i % 2 == 0 else reversed(range(rows.size))  # snake: warm starts stay close
+        for j in cols:
+            xy = geometry.cell_to_world([rows[i], rows[j]])
+            qpos = _reach(planner, np.array([*xy, push_height_m]), seed)
+            if qpos is not None:
+                coarse[i, j], seed = True, qpos
+    return coarse
+
+
+def _reach(planner, position_world: np.ndarray, seed: np.ndarray) -> np.ndarray | None:
+    for yaw in YAWS:
+        status, result = planner.IK(cup_down_pose(position_world, yaw), seed, n_init_qpos=2)
+        if status == "Success":
+            return np.asarray(result[0])
+    return None
+
+
+def _cache_path(push_height_m: float, stride: int) -> Path:
+    key = f"{resolved_urdf_path().read_text()}|{ROBOT_BASE_XYZ}|{geometry.X_MIN},{geometry.Y_MIN},{geometry.CELL_M}|{push_height_m:.4f}|{stride}"
+    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder / f"reach_{digest}.npy"

@@ -1,0 +1,36 @@
+"""Time every stage on this machine and write results/benchmarks.md (+ .json).
+
+    python scripts/benchmark.py                 # all sections
+    python scripts/benchmark.py --repeats 50
+"""
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from aer.config import check, parse_cli
+from aer.preflight import preflight
+
+
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    """What to time and where to write the report."""
+
+    repeats: int = 30
+    """Timed runs per stage (after one warm-up)."""
+    out: Path = Path("results/benchmarks.md")
+    """Report path; the JSON goes beside it."""
+
+    def __post_init__(self):
+        check(self.repeats >= 3, "repeats", "must be at least 3")
+
+
+if __name__ == "__main__":
+    config = parse_cli(BenchmarkConfig, description=__doc__)
+    preflight()
+    from aer.benchmark import perception_stages, write_report
+    from aer_tasks.scene_sets import challenging_scene_paths
+
+    sections = {"Perception (one 12-object challenging scene)": perception_stages(challenging_scene_paths()[0], config.repeats)}
+    write_report(sections, config.out, "python scripts/benchmark.py " + " ".join(sys.argv[1:]))
+    print(config.out.read_text())

@@ -1,0 +1,174 @@
+"""Pose estimation: synthetic partial clouds (no simulator), the oracle path, symmetries, and ICP on the
+real simulator's top camera (a lone object at a known pose)."""
+
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from aer.config import ConfigError
+from aer.heightmap import CameraFrame
+from aer.pose_estimation import (
+    PoseEstimationConfig,
+    estimate_pose,
+    model_normals,
+    model_points,
+    pose_error,
+    pose_matrix,
+    target_pose,
+)
+from aer_tasks import layout
+from aer_tasks.envs import TASK_ID
+
+TOLERANCE_M, TOLERANCE_DEG = 0.01, 5.0
+
+
+def yaw_quaternion(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])
+
+
+LYING_FLAT = np.array([np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0])
+"""90 deg about y: the canonical +z axis horizontal, the box on its largest face."""
+
+
+def upper_half(model_id: str, asset_set: str, true_pose: np.ndarray, noise_m: float, seed: int = 1) -> np.ndarray:
+    """(K, 3) world points: the model's upward-facing samples under ``true_pose``, with Gaussian noise."""
+    points = model_points(model_id, asset_set, 4000) @ true_pose[:3, :3].T + true_pose[:3, 3]
+    up = model_normals(model_id, asset_set, 4000) @ true_pose[:3, :3].T
+    rng = np.random.default_rng(seed)
+    return points[up[:, 2] > 0] + rng.normal(scale=noise_m, size=(int(np.count_nonzero(up[:, 2] > 0)), 3))
+
+
+@pytest.mark.parametrize(
+    "model_id, asset_set, quaternion, z",
+    [
+        ("003_cracker_box", "proxy", quaternion_product(yaw_quaternion(0.4), LYING_FLAT), 0.0359),
+        ("035_power_drill", "ycb", yaw_quaternion(-0.7), 0.0944),
+        ("021_bleach_cleanser", "ycb", yaw_quaternion(2.0), 0.1253),
+    ],
+)
+def test_icp_recovers_a_synthetic_upper_half_with_1mm_noise(model_id, asset_set, quaternion, z):
+    true_pose = pose_matrix(np.array([0.55, -0.05, z]), quaternion)
+    estimate = estimate_pose(upper_half(model_id, asset_set, true_pose, 0.001), model_id, asset_set)
+    translation, rotation = pose_error(estimate.matrix, true_pose, model_id, asset_set)
+    assert estimate.ok and estimate.method == "icp", estimate.reason
+    assert translation < TOLERANCE_M and rotation < TOLERANCE_DEG, (translation, rotation)
+    assert estimate.rmse_m < 0.003 and estimate.inlier_fraction > 0.9
+
+
+def test_too_few_points_is_a_failed_estimate_not_an_error():
+    estimate = estimate_pose(np.zeros((5, 3)), "003_cracker_box", "proxy")
+    assert not estimate.ok and "5 visible points" in estimate.reason
+    assert np.isnan(estimate.matrix).all() and estimate.num_points == 5
+
+
+def test_pose_error_is_modulo_the_class_symmetries():
+    base = pose_matrix(np.array([0.5, 0.0, 0.1]), yaw_quaternion(0.3))
+    half_turn = pose_matrix(np.array([0.5, 0.0, 0.1]), yaw_quaternion(0.3 + np.pi))
+    quarter_turn = pose_matrix(np.array([0.5, 0.0, 0.1]), yaw_quaternion(0.3 + np.pi / 2))
+    flipped = pose_matrix(np.array([0.5, 0.0, 0.1]), quaternion_product(yaw_quaternion(0.3), [0.0, 1.0, 0.0, 0.0]))
+    assert pose_error(half_turn, base, "003_cracker_box") == pytest.approx((0.0, 0.0), abs=1e-4)
+    assert pose_error(flipped, base, "003_cracker_box")[1] == pytest.approx(0.0, abs=1e-4)
+    assert pose_error(quarter_turn, base, "003_cracker_box")[1] == pytest.approx(90.0, abs=1e-4)
+    assert pose_error(quarter_turn, base, "036_wood_block")[1] == pytest.approx(0.0, abs=1e-4)
+    assert pose_error(half_turn, base, "006_mustard_bottle", "ycb")[1] == pytest.approx(180.0, abs=1e-4)
+    assert pose_error(quarter_turn, base, "006_mustard_bottle", "proxy")[1] == pytest.approx(0.0, abs=1e-4)
+    assert pose_error(flipped, base, "006_mustard_bottle", "proxy")[1] == pytest.approx(0.0, abs=1e-4)
+    moved = base.copy()
+    moved[:3, 3] += [0.003, 0.004, 0.0]
+    assert pose_error(moved, base, "035_power_drill") == pytest.approx((0.005, 0.0), abs=1e-6)
+
+
+def blank_frame(target_pixels: int) -> CameraFrame:
+    """A 32 x 32 frame 1 m above the table whose first ``target_pixels`` pixels belong to actor 7."""
+    segmentation = np.zeros((32, 32), np.int32)
+    segmentation.reshape(-1)[:target_pixels] = 7
+    return CameraFrame(
+        depth_m=np.ones((32, 32), np.float32),
+        rgb=np.zeros((32, 32, 3), np.uint8),
+        segmentation=segmentation,
+        intrinsic=np.array([[30.0, 0.0, 16.0], [0.0, 30.0, 16.0], [0.0, 0.0, 1.0]]),
+        world_to_cam=np.array([[0.0, -1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.5], [0.0, 0.0, -1.0, 1.0]]),
+    )
+
+
+def test_oracle_returns_the_true_pose_and_needs_one():
+    oracle = PoseEstimationConfig(method="oracle")
+    true_pose = pose_matrix(np.array([0.6, 0.05, 0.04]), yaw_quaternion(0.4))
+    estimate = target_pose(oracle, blank_frame(40), 7, "003_cracker_box", "proxy", true_pose)
+    assert estimate.ok and estimate.method == "oracle" and estimate.num_points == 40
+    np.testing.assert_array_equal(estimate.matrix, true_pose)
+    with pytest.raises(ValueError, match="oracle"):
+        target_pose(oracle, blank_frame(40), 7, "003_cracker_box", "proxy", None)
+
+
+def test_icp_on_a_hidden_target_flags_the_estimate_as_failed():
+    estimate = target_pose(PoseEstimationConfig(), blank_frame(3), 7, "003_cracker_box", "proxy", None)
+    assert not estimate.ok and estimate.num_points == 3
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("method", "magic"), ("hypothesis_points", 10_000), ("candidates", 0), ("max_rmse_m", 0.0), ("min_points", 2)],
+)
+def test_config_range_checks(field, value):
+    with pytest.raises(ConfigError, match=field):
+        PoseEstimationConfig(**{field: value})
+
+
+# ---------------------------------------------------------------- real simulator
+@pytest.fixture(scope="module")
+def env():
+    env = gym.make(TASK_ID, num_objects=1)
+    yield env
+    env.close()
+
+
+def lone_object(model_id: str, pose) -> dict:
+    return {
+        "format": "ae-reorient-scene",
+        "version": 1,
+        "asset_set": "ycb",
+        "seed": None,
+        "objects": [{"model_id": model_id, "pose": [float(v) for v in pose]}],
+        "target_index": 0,
+        "goal": {"xy": list(layout.GOAL_PAD_XY), "yaw": 0.0},
+    }
+
+
+@pytest.mark.render
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "model_id, position, quaternion",
+    [
+        ("003_cracker_box", (0.60, 0.05, 0.0364), quaternion_product(yaw_quaternion(0.4), LYING_FLAT)),
+        ("006_mustard_bottle", (0.45, -0.12, 0.0963), yaw_quaternion(1.0)),
+        ("035_power_drill", (0.50, 0.10, 0.0949), yaw_quaternion(-0.7)),
+    ],
+)
+def test_icp_recovers_a_lone_object_seen_by_the_top_camera(env, model_id, position, quaternion):
+    obs, _ = env.reset(options={"scene": lone_object(model_id, [*position, *quaternion])})
+    actor = env.unwrapped.objects[0]
+    true_pose = pose_matrix(actor.pose.p[0].numpy(), actor.pose.q[0].numpy())
+    frame = CameraFrame.from_observation(obs)
+    seg_id = int(obs["extra"]["target_seg_id"])
+    start = time.perf_counter()
+    estimate = target_pose(PoseEstimationConfig(), frame, seg_id, model_id, "ycb", true_pose)
+    elapsed = time.perf_counter() - start
+    translation, rotation = pose_error(estimate.matrix, true_pose, model_id, "ycb")
+    print(f"{model_id}: {estimate.num_points} points, {translation * 1e3:.2f} mm, {rotation:.2f} deg, "
+          f"rmse {estimate.rmse_m * 1e3:.2f} mm, {elapsed * 1e3:.0f} ms")
+    assert estimate.ok, estimate.reason
+    assert translation < TOLERANCE_M and rotation < TOLERANCE_DEG, (translation, rotation)
