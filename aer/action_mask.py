@@ -9,7 +9,7 @@ A push (direction k, ROI cell) is valid when
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import cv2
@@ -18,20 +18,15 @@ import numpy as np
 from aer import geometry
 from aer.config import check
 from aer.geometry import CELL_M, NUM_DIRECTIONS, ROI, RoiWindow
+from aer.push import PushConfig
 from aer_tasks.agent import CUP_RADIUS_M
-
-PUSH_LENGTH_M = 0.20
-"""The paper's push: 20 cm parallel to the table."""
-
 
 @dataclass(frozen=True)
 class ActionMaskConfig:
     """Rules of the push action mask (see the module docstring)."""
 
-    push_length_m: float = PUSH_LENGTH_M
-    """Length of a push, metres."""
-    push_height_m: float = 0.015
-    """Cup tip height above the table during the push, metres (also the reachability map's height)."""
+    push: PushConfig = field(default_factory=PushConfig)
+    """The push's length and height (the same object the push primitive uses)."""
     cup_radius_m: float = CUP_RADIUS_M
     """Radius of the cup's footprint, metres."""
     start_clearance_m: float = 0.005
@@ -46,8 +41,6 @@ class ActionMaskConfig:
     """Cells between the reachability map's IK samples."""
 
     def __post_init__(self):
-        check(0 < self.push_length_m <= 0.4, "push_length_m", f"must be in (0, 0.4] m, got {self.push_length_m}")
-        check(0 < self.push_height_m < 0.2, "push_height_m", f"must be in (0, 0.2) m, got {self.push_height_m}")
         check(self.cup_radius_m > 0 and self.start_clearance_m >= 0, "cup_radius_m", "cup radius must be > 0, clearance >= 0")
         check(self.free_height_m > 0, "free_height_m", "must be > 0")
         check(self.near_target_m >= 0, "near_target_m", "must be >= 0")
@@ -62,7 +55,7 @@ def push_action_mask(
 
     ``height``: (448, 448) float32 metres; ``target_mask``: (448, 448) bool; ``reach``: (448, 448) bool.
     """
-    reach_cells = int(np.ceil(config.push_length_m / CELL_M)) + 1
+    reach_cells = int(np.ceil(config.push.length_m / CELL_M)) + 1
     near = _pad(_near_target(target_mask, config), reach_cells)
     reach_padded = _pad(reach, reach_cells)
     r0, c0 = window.row0 + reach_cells, window.col0 + reach_cells
@@ -74,7 +67,7 @@ def push_action_mask(
     zero = np.zeros(2, int)
     base = _cup_fits(height, window, config) & roi_view(reach_padded, zero)
     mask = np.zeros((NUM_DIRECTIONS, ROI, ROI), bool)
-    for k, offsets in enumerate(_path_offsets(config.push_length_m, config.path_samples)):
+    for k, offsets in enumerate(_path_offsets(config.push.length_m, config.path_samples)):
         path_near = roi_view(near, offsets[0]).copy()
         for offset in offsets[1:]:
             path_near |= roi_view(near, offset)

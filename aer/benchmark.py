@@ -43,8 +43,57 @@ def time_stage(name: str, fn: Callable[[], object], repeats: int, goal_ms: float
         start = time.perf_counter()
         fn()
         samples.append((time.perf_counter() - start) * 1e3)
-    p25, median, p75 = np.percentile(samples, [25, 50, 75])
-    return StageTiming(name, float(median), float(p25), float(p75), repeats, goal_ms)
+    return summarize(name, samples, goal_ms)
+
+
+def summarize(name: str, samples_ms: list[float], goal_ms: float | None = None) -> StageTiming:
+    """Median and quartiles of measured samples (milliseconds)."""
+    p25, median, p75 = np.percentile(samples_ms, [25, 50, 75])
+    return StageTiming(name, float(median), float(p25), float(p75), len(samples_ms), goal_ms)
+
+
+def primitive_stages(repeats: int) -> list[StageTiming]:
+    """Plan and execution time of a push and of a grasp of a lone box, each from a fresh scene."""
+    import gymnasium as gym
+
+    from aer.grasp import GraspConfig, grasp
+    from aer.heightmap import CameraFrame, obstacle_points
+    from aer.motion import SuctionMotionPlanner
+    from aer.push import PushConfig, push
+    from aer_tasks.envs import TASK_ID
+
+    flat = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
+        "objects": [{"model_id": "004_sugar_box", "pose": [0.45, 0.0, 0.0226, *flat]}],
+        "target_index": 0, "goal": {"xy": [0.30, -0.56], "yaw": 0.0},
+    }
+    env = gym.make(TASK_ID, num_objects=1)
+    rows: dict[str, list[float]] = {}
+    for i in range(repeats + 1):  # the first run warms up
+        obs, _ = env.reset(options={"scene": scene})
+        task, planner = env.unwrapped, SuctionMotionPlanner(env)
+        frame = CameraFrame.from_observation(obs)
+        robot_ids = [link.per_scene_id[0].item() for link in task.agent.robot.links]
+        start = time.perf_counter()
+        pushed = push(planner, start_xy=np.array([0.45 - 0.088 - 0.05, 0.0]), direction=0, config=PushConfig(),
+                      observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(frame, robot_ids))
+        push_wall = (time.perf_counter() - start) * 1e3
+        frame = CameraFrame.from_observation(task.get_obs(info={}))
+        start = time.perf_counter()
+        grasped = grasp(planner, frame=frame, target_id=int(obs["extra"]["target_seg_id"]), target_index=0,
+                        config=GraspConfig(), rng=np.random.default_rng(i))
+        grasp_wall = (time.perf_counter() - start) * 1e3
+        if i == 0:
+            continue
+        for key, value in (
+            ("push: wall, planning + execution", push_wall), ("push: planning (wall)", pushed.planning_time_s * 1e3),
+            ("push: simulated robot time", pushed.sim_time_s * 1e3), ("grasp: wall, planning + execution", grasp_wall),
+            ("grasp: planning (wall)", grasped.planning_time_s * 1e3), ("grasp: simulated robot time", grasped.sim_time_s * 1e3),
+        ):
+            rows.setdefault(key, []).append(value)
+    env.close()
+    return [summarize(name, samples) for name, samples in rows.items()]
 
 
 def perception_stages(scene_path: Path, repeats: int) -> list[StageTiming]:

@@ -114,6 +114,13 @@ def make_heightmaps(frame: CameraFrame) -> HeightMaps:
     return HeightMaps(height.reshape(shape).numpy(), top_pixel.reshape(shape).numpy(), frame)
 
 
+def obstacle_points(frame: CameraFrame, exclude_ids: list[int]) -> np.ndarray:
+    """(N, 3) float32 world points of everything the camera sees except actors in ``exclude_ids`` (e.g. the
+    robot's links), metres: the planner's obstacles."""
+    keep = (frame.depth_m > 0) & ~np.isin(frame.segmentation, exclude_ids)
+    return depth_to_world(frame.depth_m, frame.intrinsic, frame.world_to_cam)[keep]
+
+
 def height_change(before: np.ndarray, after: np.ndarray, threshold_m: float = 0.01, region: np.ndarray | None = None) -> int:
     """Cells whose height changed by more than ``threshold_m`` (metres), within the bool ``region`` if given.
 

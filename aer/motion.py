@@ -1,23 +1,91 @@
-"""Motion planning for the suction Panda: the mplib planner over the agent's URDF + SRDF.
+"""Motion for the suction Panda: plan with mplib (through ManiSkill's base solver) and execute in the sim.
 
-Frames: mplib works in the robot base frame; the base sits at ``aer_tasks.layout.ROBOT_BASE_XYZ`` facing
-+x, so world and base frames differ by that translation only.
+- :class:`SuctionMotionPlanner` plans in joint space (RRTConnect) or along straight lines (screw motion),
+  around obstacles from the camera's point cloud when asked, and returns a typed :class:`PlanResult`
+  (never a bare -1); :meth:`SuctionMotionPlanner.execute` runs a plan at the control rate and reports the
+  simulated robot time (the paper's time metric: robot motion only).
+- Frames: the robot base sits at ``aer_tasks.layout.ROBOT_BASE_XYZ`` facing +x; goals are world poses
+  ``[x, y, z, qw, qx, qy, qz]``.
+
+Known quirks of mplib 0.1.1 handled here: ``IK()`` takes goals in the base frame; the point-cloud flag
+must be set before planning (IK runs before it is applied); ManiSkill's ``PandaStickMotionPlanningSolver``
+crashes in its constructor, so this is a small solver on ManiSkill's base class.
 """
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
+
 import numpy as np
+import sapien
+from mani_skill.examples.motionplanning.base_motionplanner.motionplanner import BaseMotionPlanningSolver
 from transforms3d.quaternions import qmult
 
+from aer.config import check
 from aer_tasks.agent import PandaSuction, resolved_srdf_path, resolved_urdf_path
 from aer_tasks.layout import ROBOT_BASE_XYZ
 
+_VOXEL_OFFSET = 1 << 20
+_VOXEL_MASK = (1 << 21) - 1
 CUP_DOWN_WXYZ = np.array([0.0, 1.0, 0.0, 0.0])
 """Orientation of the TCP with the cup axis (+z of ``suction_tip``) pointing straight down."""
 
 
+@dataclass(frozen=True)
+class MotionConfig:
+    """Planning and execution settings."""
+
+    joint_speed_scale: float = 0.5
+    """Fraction of the Panda's joint velocity limits used by trajectories."""
+    joint_accel_scale: float = 0.5
+    """Fraction of the Panda's joint acceleration limits."""
+    rrt_time_s: float = 1.0
+    """Time budget of one RRTConnect query, seconds."""
+    obstacle_voxel_m: float = 0.01
+    """Voxel size of the obstacle point cloud, metres."""
+    settle_steps: int = 3
+    """Control steps held at a trajectory's last waypoint before it counts as done."""
+
+    def __post_init__(self):
+        check(0 < self.joint_speed_scale <= 1, "joint_speed_scale", f"must be in (0, 1], got {self.joint_speed_scale}")
+        check(0 < self.joint_accel_scale <= 1, "joint_accel_scale", f"must be in (0, 1], got {self.joint_accel_scale}")
+        check(self.rrt_time_s > 0, "rrt_time_s", "must be > 0")
+        check(self.obstacle_voxel_m > 0, "obstacle_voxel_m", "must be > 0")
+        check(self.settle_steps >= 0, "settle_steps", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """What a planning query returned."""
+
+    status: str
+    """'ok', or the failure: 'no_ik', 'no_path', 'start_in_collision', 'planner_error'."""
+    reason: str
+    """Human-readable detail of a failure ('' when ok)."""
+    trajectory: np.ndarray
+    """(T, 7) float64 joint positions, one per control step, radians; (0, 7) on failure."""
+    planning_time_s: float
+    """Wall time spent planning, seconds."""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+@dataclass(frozen=True)
+class ExecutionResult:
+    """What executing a plan took."""
+
+    control_steps: int
+    sim_time_s: float
+    """Simulated robot time, seconds."""
+    stopped: bool = False
+    """Whether a ``stop_when`` predicate ended the motion early."""
+
+
 def make_planner():
-    """An ``mplib.Planner`` for the suction Panda's arm, TCP ``suction_tip``."""
+    """A bare ``mplib.Planner`` for the suction Panda's arm (TCP ``suction_tip``), e.g. for IK only."""
     import mplib
 
     return mplib.Planner(urdf=str(resolved_urdf_path()), srdf=str(resolved_srdf_path()), move_group=PandaSuction.tcp_link_name)
@@ -28,7 +96,149 @@ def world_to_base(position_world: np.ndarray) -> np.ndarray:
     return np.asarray(position_world, dtype=np.float64) - np.asarray(ROBOT_BASE_XYZ)
 
 
+def cup_down_quat(yaw: float = 0.0) -> np.ndarray:
+    """(4,) wxyz orientation of the TCP with the cup pointing down, turned by ``yaw`` about world z."""
+    return qmult(np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]), CUP_DOWN_WXYZ)
+
+
 def cup_down_pose(position_world: np.ndarray, yaw: float = 0.0) -> np.ndarray:
     """[x, y, z, qw, qx, qy, qz] goal in the base frame: TCP at ``position_world``, cup down, turned by ``yaw``."""
-    q_yaw = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-    return np.concatenate([world_to_base(position_world), qmult(q_yaw, CUP_DOWN_WXYZ)])
+    return np.concatenate([world_to_base(position_world), cup_down_quat(yaw)])
+
+
+class SuctionMotionPlanner(BaseMotionPlanningSolver):
+    """Plans and executes arm motions of the suction Panda in one (CPU-sim) ``AERClutter-v1`` env.
+
+    ``fast=True`` executes through the task's ``advance`` (no observation rendered per control step);
+    ``fast=False`` goes through ``env.step``, so wrappers such as ``RecordEpisode`` see every step.
+    """
+
+    MOVE_GROUP = PandaSuction.tcp_link_name
+
+    def __init__(self, env, config: MotionConfig = MotionConfig(), fast: bool = True):
+        super().__init__(
+            env,
+            debug=False,
+            vis=False,
+            base_pose=sapien.Pose(p=list(ROBOT_BASE_XYZ)),
+            print_env_info=False,
+            joint_vel_limits=config.joint_speed_scale,
+            joint_acc_limits=config.joint_accel_scale,
+        )
+        self.config, self.fast = config, fast
+
+    # ------------------------------------------------------------- obstacles
+    def set_obstacles(self, points_world: np.ndarray | None) -> int:
+        """Use these (N, 3) world points (metres) as obstacles, voxelised; None clears them. Returns the count."""
+        if points_world is None or len(points_world) == 0:
+            self.clear_collisions()
+            return 0
+        voxel = self.config.obstacle_voxel_m
+        cells = np.floor(np.asarray(points_world) / voxel).astype(np.int64) + _VOXEL_OFFSET
+        keys = np.unique((cells[:, 0] << 42) | (cells[:, 1] << 21) | cells[:, 2])  # 1-D unique: fast
+        cells = np.stack([keys >> 42, (keys >> 21) & _VOXEL_MASK, keys & _VOXEL_MASK], 1) - _VOXEL_OFFSET
+        cloud = (cells + 0.5) * voxel - np.asarray(ROBOT_BASE_XYZ)
+        self.all_collision_pts = cloud
+        self.planner.update_point_cloud(cloud)
+        self.use_point_cloud = True
+        return len(cloud)
+
+    # ------------------------------------------------------------- planning
+    def current_qpos(self) -> np.ndarray:
+        return self.robot.get_qpos().cpu().numpy()[0]
+
+    def plan_to_pose(self, *, pose_world: np.ndarray, avoid_obstacles: bool = True) -> PlanResult:
+        """Joint-space path (RRTConnect) to a TCP world pose [x, y, z, qw, qx, qy, qz]."""
+        return self._plan(
+            lambda: self.planner.plan_qpos_to_pose(
+                _base_pose(pose_world),
+                self.current_qpos(),
+                time_step=self.base_env.control_timestep,
+                use_point_cloud=avoid_obstacles and self.use_point_cloud,
+                planning_time=self.config.rrt_time_s,
+                wrt_world=True,
+            )
+        )
+
+    def plan_straight(self, *, pose_world: np.ndarray, avoid_obstacles: bool = False) -> PlanResult:
+        """Straight-line TCP path (screw motion) to a world pose; obstacles ignored unless asked."""
+        return self._plan(
+            lambda: self.planner.plan_screw(
+                _base_pose(pose_world),
+                self.current_qpos(),
+                time_step=self.base_env.control_timestep,
+                use_point_cloud=avoid_obstacles and self.use_point_cloud,
+            )
+        )
+
+    def plan_to_qpos(self, *, qpos: np.ndarray, avoid_obstacles: bool = True) -> PlanResult:
+        """Joint-space path to joint positions ``qpos`` (7,), radians."""
+        return self._plan(
+            lambda: self.planner.plan_qpos_to_qpos(
+                [np.asarray(qpos, np.float64)],
+                self.current_qpos(),
+                time_step=self.base_env.control_timestep,
+                use_point_cloud=avoid_obstacles and self.use_point_cloud,
+                planning_time=self.config.rrt_time_s,
+            )
+        )
+
+    def _plan(self, query) -> PlanResult:
+        start = time.perf_counter()
+        try:
+            result = query()
+        except Exception as err:  # mplib raises on degenerate inputs (e.g. a start state in collision)
+            return _failed("planner_error", f"{type(err).__name__}: {err}", start)
+        status = result.get("status", "")
+        if status != "Success":
+            return _failed(*_classify(status), start)
+        return PlanResult("ok", "", np.asarray(result["position"], np.float64), time.perf_counter() - start)
+
+    # ------------------------------------------------------------- execution
+    def execute(self, plan: PlanResult, stop_when=None) -> ExecutionResult:
+        """Track ``plan`` with ``pd_joint_pos`` targets, one waypoint per control step, then hold briefly.
+
+        ``stop_when``: an optional no-argument predicate checked after every control step (e.g. "the cup
+        touches something"); when it holds, the arm stops where it is and ``stopped`` is True.
+        """
+        trajectory = plan.trajectory
+        steps = len(trajectory) + (self.config.settle_steps if len(trajectory) else 0)
+        for i in range(steps):
+            self.step(trajectory[min(i, len(trajectory) - 1)])
+            if stop_when is not None and stop_when():
+                self.hold(self.config.settle_steps)
+                return ExecutionResult(i + 1 + self.config.settle_steps, (i + 1 + self.config.settle_steps) * self.base_env.control_timestep, True)
+        return ExecutionResult(steps, steps * self.base_env.control_timestep)
+
+    def hold(self, control_steps: int) -> ExecutionResult:
+        """Keep the arm where it is for ``control_steps`` (e.g. to let objects settle)."""
+        qpos = self.current_qpos()
+        for _ in range(control_steps):
+            self.step(qpos)
+        return ExecutionResult(control_steps, control_steps * self.base_env.control_timestep)
+
+    def step(self, qpos: np.ndarray) -> None:
+        """One control step towards joint positions ``qpos`` (7,)."""
+        if self.fast:
+            self.base_env.advance(qpos)
+        else:
+            self.env.step(qpos)
+
+
+def _base_pose(pose_world: np.ndarray) -> np.ndarray:
+    pose = np.asarray(pose_world, np.float64).copy()
+    pose[:3] = world_to_base(pose[:3])
+    return pose
+
+
+def _failed(status: str, reason: str, start: float) -> PlanResult:
+    return PlanResult(status, reason, np.zeros((0, 7)), time.perf_counter() - start)
+
+
+def _classify(mplib_status: str) -> tuple[str, str]:
+    text = mplib_status or "no status"
+    if "IK" in text:
+        return "no_ik", text
+    if "collision" in text.lower():
+        return "start_in_collision", text
+    return "no_path", text

@@ -74,7 +74,7 @@ class Perceiver:
     def __init__(self, config: PerceptionConfig = PerceptionConfig()):
         self.config = config
         mask_config = config.action_mask
-        self.reach = reachability_map(mask_config.push_height_m, mask_config.reach_stride)
+        self.reach = reachability_map(mask_config.push.height_m, mask_config.reach_stride)
         """(448, 448) bool: the cup reaches each cell at push height."""
 
     def perceive(self, frame: CameraFrame, target_id: int) -> Perception:

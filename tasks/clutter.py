@@ -95,7 +95,7 @@ class SceneGenerationError(RuntimeError):
     """No pile met the configuration (e.g. the target visibility band) within the allowed attempts."""
 
 
-@register_env(TASK_ID, max_episode_steps=1000)
+@register_env(TASK_ID, max_episode_steps=20_000)
 class ClutterEnv(BaseEnv):
     """**Task Description:**
     A Franka Panda with a suction cup faces a dense pile of YCB objects on a table. One object is the
@@ -300,6 +300,12 @@ class ClutterEnv(BaseEnv):
 
     def _position(self, i: int) -> np.ndarray:
         return self.objects[i].pose.p[0].numpy().astype(np.float64)
+
+    def advance(self, action) -> None:
+        """One control step with ``action`` and no observation, info or reward (the skills' fast path:
+        rendering every control step would cost ~0.2 s each). Suction's slip check still runs."""
+        self._step_action(action)
+        self._elapsed_steps += 1
 
     # ---------------------------------------------------------------- measurements
     @property

@@ -65,7 +65,7 @@ def test_perceiver_finds_roi_and_valid_pushes_toward_a_lone_box(lone_box_obs):
 def test_reachability_map_covers_the_pile_not_the_far_edge():
     from aer.reachability import reachability_map
 
-    reach = reachability_map(ActionMaskConfig().push_height_m)
+    reach = reachability_map(ActionMaskConfig().push.height_m)
     assert reach.shape == (448, 448)
     for xy, expected in (((0.45, 0.0), True), ((0.55, 0.2), True), ((0.94, 0.0), False), ((0.94, 0.44), False)):
         assert reach[tuple(G.world_to_cell(np.array(xy)))] == expected, xy

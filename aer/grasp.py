@@ -1,0 +1,223 @@
+"""Suction grasp of the target: candidates from its visible surface, then approach, touch, seal, lift.
+
+Candidates are target pixels away from the mask's edges, each with the surface normal estimated from the
+organised point cloud; the cup approaches along the normal. Two orderings:
+- ``random``: uniform among valid candidates (ReorientBot-style);
+- ``ranked``: flat patches with upward normals near the visible surface's centre first (our choice:
+  a flat patch seals, an upward normal is easy to reach, the centre limits torque on the seal).
+Success only if the target, not another object, is held after the lift. Never raises for a failure of
+the world: every way of failing is a status in :class:`GraspOutcome`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import cv2
+import numpy as np
+from transforms3d.quaternions import mat2quat
+
+from aer.config import check
+from aer.heightmap import CameraFrame, depth_to_world, obstacle_points
+
+if TYPE_CHECKING:
+    from aer.motion import SuctionMotionPlanner
+
+
+_NORMAL_BASELINE_PX = 4
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """How grasps are chosen and executed."""
+
+    ordering: Literal["ranked", "random"] = "ranked"
+    """'ranked' (flat, upward, central first) or 'random' (ReorientBot-style, uniform among valid)."""
+    edge_margin_px: int = 6
+    """Candidates stay this many pixels inside the target's visible mask (about 1 cm at 1 m)."""
+    pixel_stride: int = 3
+    """Every n-th mask pixel (in u and v) is a candidate."""
+    max_normal_angle_deg: float = 60.0
+    """Candidates whose normal is further than this from straight up are dropped, degrees."""
+    flatness_radius_px: int = 5
+    """Neighbourhood whose normals must agree for a patch to count as flat, pixels."""
+    max_plan_attempts: int = 8
+    """Candidates tried for a plan to the pre-grasp pose before giving up."""
+    approach_distance_m: float = 0.06
+    """Pre-grasp pose: this far out along the normal, metres."""
+    overshoot_m: float = 0.02
+    """The approach aims this far past the surface and stops on contact, metres."""
+    lift_m: float = 0.10
+    """Lift after sealing, metres."""
+
+    def __post_init__(self):
+        check(self.edge_margin_px >= 0 and self.pixel_stride >= 1, "edge_margin_px", "margin >= 0 and stride >= 1 needed")
+        check(0 < self.max_normal_angle_deg <= 90, "max_normal_angle_deg", "must be in (0, 90]")
+        check(self.flatness_radius_px >= 1, "flatness_radius_px", "must be >= 1")
+        check(self.max_plan_attempts >= 1, "max_plan_attempts", "must be >= 1")
+        check(self.approach_distance_m > 0 and self.overshoot_m >= 0 and self.lift_m > 0, "approach_distance_m", "distances must be positive")
+
+
+@dataclass(frozen=True)
+class GraspCandidate:
+    """One place to put the cup."""
+
+    position: np.ndarray
+    """(3,) world point on the target's surface, metres."""
+    normal: np.ndarray
+    """(3,) unit outward surface normal (towards the camera), world."""
+    score: float
+    """Higher is tried first with ``ordering='ranked'``."""
+
+
+@dataclass(frozen=True)
+class GraspOutcome:
+    """What one grasp attempt did."""
+
+    status: str
+    """'ok'; or 'no_candidate' (nothing graspable visible), 'no_plan' (no candidate reachable),
+    'no_contact' (the cup touched nothing), 'no_seal' (touched but suction did not attach),
+    'wrong_object' (another object was attached), 'dropped' (lost during the lift)."""
+    reason: str
+    attached_index: int | None
+    """Index (in the task's objects) of what the cup holds after the lift, or None."""
+    candidate: GraspCandidate | None
+    """The candidate executed (None if none was)."""
+    candidates_tried: int
+    sim_time_s: float
+    """Simulated robot execution time, seconds."""
+    planning_time_s: float
+    """Wall time spent planning, seconds."""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def grasp_candidates(frame: CameraFrame, target_id: int, config: GraspConfig, rng: np.random.Generator) -> list[GraspCandidate]:
+    """Valid candidates on the target's visible surface, in the order ``config.ordering`` tries them."""
+    mask = (frame.segmentation == target_id) & (frame.depth_m > 0)
+    if config.edge_margin_px:
+        kernel = np.ones((2 * config.edge_margin_px + 1,) * 2, np.uint8)
+        mask = cv2.erode(mask.astype(np.uint8), kernel) > 0
+    points = depth_to_world(frame.depth_m, frame.intrinsic, frame.world_to_cam)
+    normals = _normals(points, frame)
+    flat = _flatness(normals, config.flatness_radius_px)
+    grid = np.zeros_like(mask)
+    grid[:: config.pixel_stride, :: config.pixel_stride] = True
+    v, u = np.nonzero(mask & grid)
+    up = normals[v, u, 2]
+    keep = up >= np.cos(np.radians(config.max_normal_angle_deg))
+    v, u = v[keep], u[keep]
+    if v.size == 0:
+        return []
+    position, normal = points[v, u].astype(np.float64), normals[v, u].astype(np.float64)
+    centre = position.mean(0)
+    spread = np.linalg.norm(position - centre, axis=1) / (np.linalg.norm(position - centre, axis=1).max() + 1e-9)
+    score = flat[v, u] + normal[:, 2] - 0.5 * spread
+    order = np.argsort(-score) if config.ordering == "ranked" else rng.permutation(v.size)
+    return [GraspCandidate(position[i], normal[i], float(score[i])) for i in order]
+
+
+def grasp(
+    planner: SuctionMotionPlanner, *, frame: CameraFrame, target_id: int, target_index: int, config: GraspConfig,
+    rng: np.random.Generator,
+) -> GraspOutcome:
+    """Try to pick the target (segmentation id ``target_id``, object index ``target_index``) seen in ``frame``.
+
+    On success the arm holds the target ``lift_m`` above where it was; otherwise whatever was attached is
+    released and the arm is left where the attempt ended (the caller sends it back to observe).
+    """
+    task = planner.base_env
+    candidates = grasp_candidates(frame, target_id, config, rng)
+    if not candidates:
+        return GraspOutcome("no_candidate", "no graspable target pixel in view", None, None, 0, 0.0, 0.0)
+    robot_ids = [link.per_scene_id[0].item() for link in task.agent.robot.links]
+    planner.set_obstacles(obstacle_points(frame, robot_ids))
+    planning = 0.0
+    for tried, candidate in enumerate(candidates[: config.max_plan_attempts], start=1):
+        quat = _cup_against(candidate.normal)
+        pre = planner.plan_to_pose(pose_world=np.concatenate([candidate.position + candidate.normal * config.approach_distance_m, quat]))
+        planning += pre.planning_time_s
+        if pre.ok:
+            return _execute(planner, task, candidate, quat, pre, target_index, config, tried, planning)
+    return GraspOutcome("no_plan", pre.reason, None, None, tried, 0.0, planning)
+
+
+def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: int, config: GraspConfig, tried: int, planning: float) -> GraspOutcome:
+    sim = planner.execute(pre).sim_time_s
+    touch_goal = candidate.position - candidate.normal * config.overshoot_m
+    approach = planner.plan_straight(pose_world=np.concatenate([touch_goal, quat]))
+    planning += approach.planning_time_s
+    if not approach.ok:
+        return GraspOutcome("no_plan", f"approach: {approach.reason}", None, candidate, tried, sim, planning)
+    agent = task.agent
+    touching = lambda: any(agent.is_contacting(o) for o in task.objects)  # noqa: E731
+    sim += planner.execute(approach, stop_when=touching).sim_time_s
+    if not touching():
+        return GraspOutcome("no_contact", "the cup reached the end of the approach without touching", None, candidate, tried, sim, planning)
+    held = agent.activate(task.objects)
+    if held is None:
+        return GraspOutcome("no_seal", "touching, but no contact normal within the seal angle", None, candidate, tried, sim, planning)
+    tcp = task.agent.tcp.pose
+    lift_goal = np.concatenate([tcp.p[0].numpy() + [0.0, 0.0, config.lift_m], tcp.q[0].numpy()])
+    lift = planner.plan_straight(pose_world=lift_goal)
+    planning += lift.planning_time_s
+    if lift.ok:
+        sim += planner.execute(lift).sim_time_s
+    held_index = _index_of(task, agent.attached())
+    if held_index == target_index:
+        return GraspOutcome("ok", "", held_index, candidate, tried, sim, planning)
+    agent.release()
+    if held_index is None:
+        return GraspOutcome("dropped", "the object slipped off during the lift", None, candidate, tried, sim, planning)
+    return GraspOutcome("wrong_object", f"attached object {held_index}, not the target", held_index, candidate, tried, sim, planning)
+
+
+def _index_of(task, actor) -> int | None:
+    if actor is None:
+        return None
+    for i, obj in enumerate(task.objects):
+        if obj is actor:
+            return i
+    return None
+
+
+def _cup_against(normal: np.ndarray) -> np.ndarray:
+    """(4,) wxyz TCP orientation whose +z (out of the cup) points into the surface (-normal), with the
+    smallest turn from the straight-down cup."""
+    down = np.array([0.0, 0.0, -1.0])
+    target = -normal / np.linalg.norm(normal)
+    axis = np.cross(down, target)
+    sin, cos = np.linalg.norm(axis), float(np.dot(down, target))
+    tilt = np.eye(3)
+    if sin > 1e-9:
+        k = axis / sin
+        skew = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        tilt = np.eye(3) + sin * skew + (1 - cos) * skew @ skew
+    cup_down = np.diag([1.0, -1.0, -1.0])  # 180 deg about x: the straight-down cup
+    return mat2quat(tilt @ cup_down)
+
+
+def _normals(points: np.ndarray, frame: CameraFrame) -> np.ndarray:
+    """(H, W, 3) unit normals of the organised cloud (central differences over +-4 pixels: the depth is
+    whole millimetres, so a short baseline tilts normals by up to ~15 deg), oriented towards the camera."""
+    k = _NORMAL_BASELINE_PX
+    du = np.zeros_like(points)
+    dv = np.zeros_like(points)
+    du[:, k:-k] = points[:, 2 * k :] - points[:, : -2 * k]
+    dv[k:-k] = points[2 * k :] - points[: -2 * k]
+    normal = np.cross(du, dv)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True) + 1e-12
+    camera = -frame.world_to_cam[:3, :3].T @ frame.world_to_cam[:3, 3]
+    facing = np.sum(normal * (camera - points), axis=-1) < 0
+    normal[facing] *= -1
+    return normal
+
+
+def _flatness(normals: np.ndarray, radius_px: int) -> np.ndarray:
+    """(H, W) in [0, 1]: length of the mean normal over a (2r+1)^2 window (1 = all normals agree)."""
+    size = (2 * radius_px + 1, 2 * radius_px + 1)
+    mean = np.stack([cv2.blur(normals[..., i], size) for i in range(3)], -1)
+    return np.linalg.norm(mean, axis=-1)

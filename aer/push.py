@@ -1,0 +1,147 @@
+"""The push, AE-Reorient's exploration action: the cup stays vertical and moves parallel to the table.
+
+Sequence: plan around the obstacles to a pre-push pose above the start -> descend to push height ->
+straight 20 cm along the direction (contact with the pile is the point: no obstacle avoidance here) ->
+lift -> back to the observe pose. Never raises for a failure of the world: a step without a plan ends
+the push with that step's status, after which the arm is sent back to observe if it moved.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from aer import geometry
+from aer.config import check
+
+if TYPE_CHECKING:
+    from aer.motion import SuctionMotionPlanner
+
+PUSH_LENGTH_M = 0.20
+"""The paper's push: 20 cm parallel to the table."""
+
+
+@dataclass(frozen=True)
+class PushConfig:
+    """Geometry of a push (shared by the push primitive and the action mask)."""
+
+    length_m: float = PUSH_LENGTH_M
+    """Length of the straight push segment, metres."""
+    height_m: float = 0.015
+    """Cup tip height above the table while pushing, metres."""
+    approach_clearance_m: float = 0.15
+    """Height of the pre-push pose above the push height, metres."""
+    lift_m: float = 0.15
+    """Lift after the push, metres."""
+    moved_threshold_m: float = 0.005
+    """An object whose position changed by more than this counts as moved, metres."""
+
+    def __post_init__(self):
+        check(0 < self.length_m <= 0.4, "length_m", f"must be in (0, 0.4] m, got {self.length_m}")
+        check(0 < self.height_m < 0.2, "height_m", f"must be in (0, 0.2) m, got {self.height_m}")
+        check(self.approach_clearance_m > 0 and self.lift_m > 0, "approach_clearance_m", "clearances must be > 0")
+        check(self.moved_threshold_m > 0, "moved_threshold_m", "must be > 0")
+
+
+@dataclass(frozen=True)
+class PushOutcome:
+    """What one push did."""
+
+    status: str
+    """'ok', or the step that had no plan: 'no_plan_approach', 'no_plan_descend', 'no_plan_push',
+    'no_plan_lift'; 'no_plan_return' when only the way back to observe failed."""
+    reason: str
+    """Planner detail of a failure ('' when ok)."""
+    direction: int
+    """Direction index, 0..15."""
+    start_xy: tuple[float, float]
+    """Commanded start of the push segment, world metres."""
+    executed_length_m: float
+    """TCP displacement along the push direction during the push segment, metres."""
+    lateral_error_m: float
+    """TCP's sideways offset from the commanded line at the end of the push segment, metres."""
+    moved: tuple[int, ...]
+    """Indices of the task's objects that moved by more than ``moved_threshold_m``."""
+    sim_time_s: float
+    """Simulated robot execution time, seconds."""
+    planning_time_s: float
+    """Wall time spent planning, seconds."""
+
+
+@dataclass
+class _Tally:
+    sim_time_s: float = 0.0
+    planning_time_s: float = 0.0
+    push_start: np.ndarray | None = None
+    push_end: np.ndarray | None = None
+
+
+def push(
+    planner: SuctionMotionPlanner, *, start_xy: np.ndarray, direction: int, config: PushConfig, observe_qpos: np.ndarray,
+    obstacles: np.ndarray | None,
+) -> PushOutcome:
+    """Execute one push in ``planner``'s env.
+
+    ``start_xy``: (2,) world start of the push segment, metres; ``direction``: index 0..15;
+    ``obstacles``: (N, 3) world points the approach avoids (the camera's cloud without the robot), or None.
+    """
+    from aer.motion import cup_down_quat
+
+    task = planner.base_env
+    planner.set_obstacles(obstacles)
+    before = _object_positions(task)
+    unit = geometry.direction_vector(direction)
+    start = np.array([*start_xy, config.height_m])
+    end = start + np.array([*(unit * config.length_m), 0.0])
+    quat = cup_down_quat(0.0)
+    above = start + [0.0, 0.0, config.approach_clearance_m]
+    tally = _Tally()
+    steps = (
+        ("no_plan_approach", lambda: planner.plan_to_pose(pose_world=np.concatenate([above, quat]), avoid_obstacles=True)),
+        ("no_plan_descend", lambda: planner.plan_straight(pose_world=np.concatenate([start, quat]))),
+        ("no_plan_push", lambda: planner.plan_straight(pose_world=np.concatenate([end, quat]))),
+        ("no_plan_lift", lambda: planner.plan_straight(pose_world=np.concatenate([end + [0, 0, config.lift_m], quat]))),
+    )
+    status, reason = "ok", ""
+    for name, make_plan in steps:
+        plan = make_plan()
+        tally.planning_time_s += plan.planning_time_s
+        if not plan.ok:
+            status, reason = name, plan.reason
+            break
+        if name == "no_plan_push":
+            tally.push_start = _tcp_xy(task)
+        tally.sim_time_s += planner.execute(plan).sim_time_s
+        if name == "no_plan_push":
+            tally.push_end = _tcp_xy(task)
+    if status != "no_plan_approach":  # the arm left the observe pose: bring it back
+        back = planner.plan_to_qpos(qpos=observe_qpos, avoid_obstacles=False)
+        tally.planning_time_s += back.planning_time_s
+        if back.ok:
+            tally.sim_time_s += planner.execute(back).sim_time_s
+        elif status == "ok":
+            status, reason = "no_plan_return", back.reason
+    return _outcome(status, reason, direction, start_xy, unit, tally, before, _object_positions(task), config)
+
+
+def _outcome(status, reason, direction, start_xy, unit, tally: _Tally, before, after, config: PushConfig) -> PushOutcome:
+    executed = lateral = 0.0
+    if tally.push_start is not None and tally.push_end is not None:
+        executed = float(np.dot(tally.push_end - tally.push_start, unit))
+        offset = tally.push_end - np.asarray(start_xy)
+        lateral = float(abs(unit[0] * offset[1] - unit[1] * offset[0]))
+    moved = tuple(int(i) for i in np.nonzero(np.linalg.norm(after - before, axis=1) > config.moved_threshold_m)[0])
+    return PushOutcome(
+        status, reason, int(direction), (float(start_xy[0]), float(start_xy[1])), executed, lateral, moved,
+        tally.sim_time_s, tally.planning_time_s,
+    )
+
+
+def _tcp_xy(task) -> np.ndarray:
+    return task.agent.tcp.pose.p[0, :2].numpy().astype(np.float64)
+
+
+def _object_positions(task) -> np.ndarray:
+    return np.stack([o.pose.p[0].numpy() for o in task.objects]).astype(np.float64)

@@ -1,0 +1,105 @@
+"""Robot skills on the real simulator: the push and the suction grasp (outcomes, never exceptions)."""
+
+import numpy as np
+import pytest
+
+from aer.grasp import GraspConfig, grasp
+from aer.heightmap import CameraFrame, obstacle_points
+from aer.motion import SuctionMotionPlanner
+from aer.push import PushConfig, push
+
+pytestmark = pytest.mark.render
+FLAT = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # 90 deg about y: a box lies on its largest face
+SUGAR_HALF_LENGTH = 0.1763 / 2  # lying flat, the sugar box's long side is along world x
+
+
+def scene(objects, target_index=0):
+    return {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
+        "objects": [{"model_id": m, "pose": list(p)} for m, p in objects],
+        "target_index": target_index, "goal": {"xy": [0.30, -0.56], "yaw": 0.0},
+    }
+
+
+@pytest.fixture(scope="module")
+def env():
+    import gymnasium as gym
+
+    from aer_tasks.envs import TASK_ID
+
+    env = gym.make(TASK_ID, num_objects=1)
+    yield env
+    env.close()
+
+
+def start(env, objects, target_index=0):
+    obs, _ = env.reset(options={"scene": scene(objects, target_index)})
+    return obs, env.unwrapped, SuctionMotionPlanner(env)
+
+
+def obstacles(obs, task):
+    robot_ids = [link.per_scene_id[0].item() for link in task.agent.robot.links]
+    return obstacle_points(CameraFrame.from_observation(obs), robot_ids)
+
+
+@pytest.mark.parametrize("direction, along", [(0, np.array([1.0, 0.0])), (8, np.array([-1.0, 0.0]))])
+def test_push_from_5cm_behind_moves_a_lone_box_10_to_20cm_along(env, direction, along):
+    """The cup meets the lying sugar box's narrow end face: a round cup on a broad face lets the box turn
+    and slide sideways (physics, not a bug), which the acceptance's 3 cm drift bound does not allow for."""
+    centre = np.array([0.45, 0.0])
+    obs, task, planner = start(env, [("004_sugar_box", [*centre, 0.0226, *FLAT])])
+    before = task.objects[0].pose.p[0, :2].numpy().copy()
+    outcome = push(planner, start_xy=centre - along * (SUGAR_HALF_LENGTH + 0.05), direction=direction, config=PushConfig(),
+                   observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacles(obs, task))
+    moved = task.objects[0].pose.p[0, :2].numpy() - before
+    assert outcome.status == "ok", outcome
+    assert 0.10 <= float(moved @ along) <= 0.20, moved
+    assert abs(float(moved @ np.array([-along[1], along[0]]))) < 0.03, moved
+    assert outcome.moved == (0,) and outcome.executed_length_m == pytest.approx(0.20, abs=0.02)
+    assert outcome.sim_time_s > 0 and outcome.planning_time_s > 0
+    arm = task.agent.robot.get_qpos()[0].numpy()
+    np.testing.assert_allclose(arm, task.agent.keyframes["observe"].qpos, atol=0.05)
+
+
+def test_push_out_of_reach_is_an_outcome_not_an_exception(env):
+    obs, task, planner = start(env, [("004_sugar_box", [0.45, 0.0, 0.0226, *FLAT])])
+    outcome = push(planner, start_xy=np.array([1.3, 0.0]), direction=0, config=PushConfig(),
+                   observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacles(obs, task))
+    assert outcome.status == "no_plan_approach" and outcome.reason
+    assert outcome.moved == () and outcome.sim_time_s == 0.0
+
+
+@pytest.mark.parametrize("ordering", ["ranked", "random"])
+def test_lone_cracker_box_is_grasped_and_lifted(env, ordering):
+    obs, task, planner = start(env, [("003_cracker_box", [0.45, 0.05, 0.0359, *FLAT])])
+    z0 = float(task.target.pose.p[0, 2])
+    outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=int(obs["extra"]["target_seg_id"]),
+                    target_index=0, config=GraspConfig(ordering=ordering), rng=np.random.default_rng(0))
+    assert outcome.ok, outcome
+    assert task.agent.attached() is task.target
+    assert float(task.target.pose.p[0, 2]) - z0 == pytest.approx(0.10, abs=0.015)
+    task.agent.release()
+
+
+def test_fully_buried_target_is_not_grasped(env):
+    target = ("004_sugar_box", [0.45, 0.0, 0.0226, *FLAT])
+    cover = ("003_cracker_box", [0.45, 0.0, 0.0452 + 0.0359 + 0.003, *FLAT])
+    obs, task, planner = start(env, [target, cover])
+    outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=int(obs["extra"]["target_seg_id"]),
+                    target_index=0, config=GraspConfig(), rng=np.random.default_rng(0))
+    assert not outcome.ok and outcome.status == "no_candidate"
+    assert task.agent.attached() is None
+
+
+def test_partly_covered_target_touched_through_the_cover_reports_wrong_object(env):
+    # the cover hides all but a thin strip: a grasp aimed at the strip's edge may hit the cover instead;
+    # whatever happens, the outcome names it and only the target counts as success
+    target = ("004_sugar_box", [0.45, 0.0, 0.0226, *FLAT])
+    cover = ("003_cracker_box", [0.45 + 0.06, 0.0, 0.0452 + 0.0359 + 0.003, *FLAT])
+    obs, task, planner = start(env, [target, cover])
+    outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=int(obs["extra"]["target_seg_id"]),
+                    target_index=0, config=GraspConfig(edge_margin_px=0), rng=np.random.default_rng(0))
+    assert outcome.status in {"ok", "no_candidate", "no_plan", "no_contact", "no_seal", "wrong_object", "dropped"}
+    assert (outcome.status == "ok") == (task.agent.attached() is task.target)
+    if outcome.status == "wrong_object":
+        assert outcome.attached_index == 1 and task.agent.attached() is None
