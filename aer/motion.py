@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import sapien
 from mani_skill.examples.motionplanning.base_motionplanner.motionplanner import BaseMotionPlanningSolver
-from transforms3d.quaternions import qmult
+from transforms3d.quaternions import mat2quat, qmult
 
 from aer.config import check
 from aer_tasks.agent import PandaSuction, resolved_srdf_path, resolved_urdf_path
@@ -126,6 +126,7 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             joint_acc_limits=config.joint_accel_scale,
         )
         self.config, self.fast = config, fast
+        self._carrying = False
 
     # ------------------------------------------------------------- obstacles
     def set_obstacles(self, points_world: np.ndarray | None) -> int:
@@ -147,29 +148,50 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
     def current_qpos(self) -> np.ndarray:
         return self.robot.get_qpos().cpu().numpy()[0]
 
+    def carry_box(self, size: np.ndarray | None, pose_in_tcp: np.ndarray | None = None) -> None:
+        """Carry a box of ``size`` (3,) metres at ``pose_in_tcp`` (4, 4) in collision checks; None stops."""
+        self._carrying = size is not None
+        if self._carrying:
+            rotation, position = pose_in_tcp[:3, :3], pose_in_tcp[:3, 3]
+            self.planner.update_attached_box(np.asarray(size, np.float64), np.concatenate([position, mat2quat(rotation)]))
+
     def plan_to_pose(self, *, pose_world: np.ndarray, avoid_obstacles: bool = True) -> PlanResult:
-        """Joint-space path (RRTConnect) to a TCP world pose [x, y, z, qw, qx, qy, qz]."""
+        """Joint-space path (RRTConnect) to a TCP world pose [x, y, z, qw, qx, qy, qz] (carrying what
+        :meth:`carry_box` set)."""
+        use_cloud = avoid_obstacles and self.use_point_cloud
+        carrying = self._carrying
+        # mplib 0.1.1 runs IK's collision check before it applies these flags: set them first
+        self.planner.planning_world.set_use_point_cloud(use_cloud)
+        self.planner.planning_world.set_use_attach(carrying)
         return self._plan(
             lambda: self.planner.plan_qpos_to_pose(
                 _base_pose(pose_world),
                 self.current_qpos(),
                 time_step=self.base_env.control_timestep,
-                use_point_cloud=avoid_obstacles and self.use_point_cloud,
+                use_point_cloud=use_cloud,
+                use_attach=carrying,
                 planning_time=self.config.rrt_time_s,
                 wrt_world=True,
             )
         )
 
-    def plan_straight(self, *, pose_world: np.ndarray, avoid_obstacles: bool = False) -> PlanResult:
-        """Straight-line TCP path (screw motion) to a world pose; obstacles ignored unless asked."""
+    def plan_straight(self, *, pose_world: np.ndarray, avoid_obstacles: bool = False, start_qpos: np.ndarray | None = None) -> PlanResult:
+        """Straight-line TCP path (screw motion) to a world pose, from the current joints or ``start_qpos``
+        (e.g. the end of a plan not executed yet); obstacles ignored unless asked."""
+        start = self.current_qpos() if start_qpos is None else np.asarray(start_qpos, np.float64)
         return self._plan(
             lambda: self.planner.plan_screw(
                 _base_pose(pose_world),
-                self.current_qpos(),
+                start,
                 time_step=self.base_env.control_timestep,
                 use_point_cloud=avoid_obstacles and self.use_point_cloud,
             )
         )
+
+    def reachable(self, *, pose_world: np.ndarray, attempts: int = 4) -> bool:
+        """Whether IK finds a collision-free arm configuration for a TCP world pose."""
+        status, _ = self.planner.IK(_base_pose(pose_world), self.current_qpos(), n_init_qpos=attempts)
+        return status == "Success"
 
     def plan_to_qpos(self, *, qpos: np.ndarray, avoid_obstacles: bool = True) -> PlanResult:
         """Joint-space path to joint positions ``qpos`` (7,), radians."""

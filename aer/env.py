@@ -1,0 +1,299 @@
+"""The AE-Reorient exploration episode as a TorchRL environment: one step is one push.
+
+This is the one place that adapts the ManiSkill task to TorchRL. The policy sees TensorDict keys only:
+
+- ``height``: (1, 224, 224) float32, metres above the table, the ROI of the workspace heightmap;
+- ``target_mask``: (1, 224, 224) float32, 1 where the top-most point is the target;
+- ``action_mask``: (16 * 224 * 224,) bool, the valid pushes (``aer.action_mask``);
+- ``visibility``: (1,) float32, the target's visibility in [0, 1].
+
+The action is one flat index over 16 directions x ROI cells (``aer.geometry.encode_action``).
+
+Reward, exactly the paper's, with the visibility gain ``dv`` of the push:
+``dv < 0 -> -0.1``; ``0 < dv < 0.1 -> +0.1``; ``0.1 <= dv < 0.3 -> +0.3``; ``dv >= 0.3 -> +0.5``;
+``dv == 0 -> 0`` (the paper leaves it open: no change earns nothing); ``+0.2`` if the heightmap changed
+beyond the threshold (``aer.perception``); ``+1`` if the grasp tried after the push succeeds.
+
+Episode ends (``terminated``): the grasp succeeds; visibility > 90 % and the grasp still fails; the
+target is out of sight or off the table; no push is valid. ``truncated``: the push budget (10) is spent.
+When to explore (the paper's rule): a scene is explored only if the target is < 90 % visible or the
+first grasp fails; with ``skip_solved_scenes`` (training) such scenes are replaced by the next seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import Binary, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from aer import geometry
+from aer.config import check
+from aer.geometry import NUM_DIRECTIONS, ROI
+from aer.grasp import GraspConfig, GraspOutcome, grasp
+from aer.heightmap import CameraFrame, obstacle_points
+from aer.motion import MotionConfig, SuctionMotionPlanner
+from aer.perception import Perceiver, Perception, PerceptionConfig
+from aer.push import PushOutcome, push
+
+NUM_ACTIONS = NUM_DIRECTIONS * ROI * ROI
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """One exploration episode: scene, perception, skills, reward and ending rules."""
+
+    num_objects: int = 12
+    """Objects in each random pile."""
+    asset_set: str = "ycb"
+    """'ycb' or 'proxy'."""
+    max_pushes: int = 10
+    """Push budget per episode (the paper's 10)."""
+    explore_below_visibility: float = 0.9
+    """Scenes whose target is at least this visible are grasped first, and explored only if that fails."""
+    done_visibility: float = 0.9
+    """Above this visibility, a failed grasp ends the episode (exploring more cannot help)."""
+    change_cells: int = 200
+    """Cells changed beyond the height threshold needed for the +0.2 term (200 cells = 8 cm^2)."""
+    skip_solved_scenes: bool = False
+    """Replace scenes that need no exploration by the next seed (training) instead of ending at reset."""
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    """Heightmaps, action mask and height change."""
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+    """Grasp candidates and execution."""
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    """Planning and execution."""
+
+    def __post_init__(self):
+        check(self.num_objects >= 1, "num_objects", "must be at least 1")
+        check(self.asset_set in ("ycb", "proxy"), "asset_set", f"must be 'ycb' or 'proxy', got {self.asset_set!r}")
+        check(self.max_pushes >= 1, "max_pushes", "must be at least 1")
+        check(0 < self.explore_below_visibility <= 1 and 0 < self.done_visibility <= 1, "done_visibility", "must be in (0, 1]")
+        check(self.change_cells >= 1, "change_cells", "must be at least 1")
+
+
+def visibility_reward(dv: float) -> float:
+    """The paper's reward for a visibility gain ``dv`` (see the module docstring; dv == 0 earns 0)."""
+    if dv < 0:
+        return -0.1
+    if dv == 0:
+        return 0.0
+    if dv < 0.1:
+        return 0.1
+    if dv < 0.3:
+        return 0.3
+    return 0.5
+
+
+@dataclass
+class EpisodeState:
+    """What the env remembers within an episode (plain Python: not part of the TensorDict)."""
+
+    perception: Perception
+    visibility: float
+    pushes: int = 0
+    start_visibility: float = 0.0
+    last_push: PushOutcome | None = None
+    last_grasp: GraspOutcome | None = None
+    end_reason: str = ""
+    scenes_skipped: int = 0
+    sim_time_s: float = 0.0
+    planning_time_s: float = 0.0
+    pushes_failed: int = 0
+
+
+class AEReorientEnv(EnvBase):
+    """TorchRL env over one CPU-sim ``AERClutter-v1`` (see the module docstring for keys and rules).
+
+    Scenes come from successive seeds starting at ``seed`` (or ``set_seed``), or from ``scene_files``
+    (cycled), so a collector can drive it without arguments. ``state`` holds the episode's bookkeeping
+    (pushes, outcomes, times, end reason) for logs and evaluation records.
+    """
+
+    def __init__(self, config: EpisodeConfig = EpisodeConfig(), *, seed: int = 0, scene_files: list | None = None, render_mode=None):
+        super().__init__(device="cpu", batch_size=[], allow_done_after_reset=True)
+        import gymnasium as gym
+
+        from aer_tasks.envs import TASK_ID
+
+        self.config = config
+        self.gym_env = gym.make(TASK_ID, num_objects=config.num_objects, asset_set=config.asset_set, render_mode=render_mode)
+        self.task = self.gym_env.unwrapped
+        self.perceiver = Perceiver(config.perception)
+        self.scene_files = list(scene_files or [])
+        self._next_seed, self._next_scene = seed, 0
+        self._rng = np.random.default_rng(seed)
+        self.state: EpisodeState | None = None
+        self._make_specs()
+
+    def _make_specs(self):
+        image = (1, ROI, ROI)
+        self.observation_spec = Composite(
+            height=Unbounded(shape=image, dtype=torch.float32),
+            target_mask=Unbounded(shape=image, dtype=torch.float32),
+            action_mask=Binary(n=NUM_ACTIONS, shape=(NUM_ACTIONS,), dtype=torch.bool),
+            visibility=Unbounded(shape=(1,), dtype=torch.float32),
+        )
+        self.action_spec = Categorical(n=NUM_ACTIONS, shape=(), dtype=torch.int64)
+        self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32)
+        self.done_spec = Composite(
+            done=Binary(n=1, shape=(1,), dtype=torch.bool),
+            terminated=Binary(n=1, shape=(1,), dtype=torch.bool),
+            truncated=Binary(n=1, shape=(1,), dtype=torch.bool),
+        )
+
+    # ------------------------------------------------------------- TorchRL interface
+    def _set_seed(self, seed: int | None):
+        if seed is not None:
+            self._next_seed = int(seed)
+            self._rng = np.random.default_rng(seed)
+
+    def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
+        skipped = 0
+        while True:
+            self._start_scene()
+            state = self.state
+            state.scenes_skipped = skipped
+            if not state.perception.target_seen:
+                return self._observation(done=True, reason="target_out_of_sight")
+            if state.visibility < self.config.explore_below_visibility:
+                return self._observation()
+            first = self._try_grasp()
+            if not first.ok:
+                return self._observation()
+            if not self.config.skip_solved_scenes:
+                return self._observation(done=True, reason="grasped_without_pushing")
+            skipped += 1
+
+    def _step(self, tensordict: TensorDict) -> TensorDict:
+        state = self.state
+        action = int(tensordict["action"])
+        if state.perception.action_mask is None or not state.perception.action_mask.reshape(-1)[action]:
+            raise ValueError(f"action {action} is not a valid push in this state (see the 'action_mask' key)")
+        before = state.perception
+        self._push(action)
+        after = self._observe()
+        dv = after[1] - state.visibility
+        changed = self.perceiver.height_change(before, after[0]) >= self.config.change_cells
+        state.perception, state.visibility = after
+        state.pushes += 1
+        reward = visibility_reward(dv) + (0.2 if changed else 0.0)
+        terminated, reason = self._ending_after_push()
+        if not terminated:
+            outcome = self._try_grasp()
+            if outcome.ok:
+                reward += 1.0
+                terminated, reason = True, "grasped"
+            else:
+                state.perception, state.visibility = self._observe()
+                terminated, reason = self._ending_after_grasp()
+        truncated = not terminated and state.pushes >= self.config.max_pushes
+        if truncated:
+            reason = "push_budget_spent"
+        state.end_reason = reason if (terminated or truncated) else ""
+        out = self._observation(done=terminated or truncated, reason=state.end_reason, truncated=truncated)
+        out["reward"] = torch.tensor([reward], dtype=torch.float32)
+        return out
+
+    # ------------------------------------------------------------- episode pieces
+    def _start_scene(self):
+        if self.scene_files:
+            obs, _ = self.gym_env.reset(options={"scene": str(self.scene_files[self._next_scene % len(self.scene_files)])})
+            self._next_scene += 1
+        else:
+            obs, _ = self.gym_env.reset(seed=self._next_seed)
+            self._next_seed += 1
+        self.planner = SuctionMotionPlanner(self.gym_env, self.config.motion)
+        perception, visibility = self._perceive(obs)
+        self.state = EpisodeState(perception=perception, visibility=visibility, start_visibility=visibility)
+
+    def _observe(self) -> tuple[Perception, float]:
+        return self._perceive(self.task.get_obs())
+
+    def _perceive(self, obs: dict) -> tuple[Perception, float]:
+        self._frame = CameraFrame.from_observation(obs)
+        self._target_id = int(obs["extra"]["target_seg_id"])
+        return self.perceiver.perceive(self._frame, self._target_id), float(self.task.target_visibility().visibility)
+
+    def _push(self, action: int) -> None:
+        state = self.state
+        direction, row, col = geometry.decode_action(action)
+        start_xy = state.perception.window.cell_to_world(np.array([row, col]))
+        robot_ids = [link.per_scene_id[0].item() for link in self.task.agent.robot.links]
+        outcome = push(
+            self.planner, start_xy=start_xy, direction=int(direction), config=self.config.perception.action_mask.push,
+            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, robot_ids),
+        )
+        state.last_push = outcome
+        state.pushes_failed += outcome.status != "ok"
+        state.sim_time_s += outcome.sim_time_s
+        state.planning_time_s += outcome.planning_time_s
+
+    def _try_grasp(self) -> GraspOutcome:
+        state = self.state
+        outcome = grasp(
+            self.planner, frame=self._frame, target_id=self._target_id, target_index=self.task.target_index,
+            config=self.config.grasp, rng=self._rng,
+        )
+        if not outcome.ok:
+            self._back_to_observe()
+        state.last_grasp = outcome
+        state.sim_time_s += outcome.sim_time_s
+        state.planning_time_s += outcome.planning_time_s
+        return outcome
+
+    def _back_to_observe(self) -> None:
+        plan = self.planner.plan_to_qpos(qpos=self.task.agent.keyframes["observe"].qpos, avoid_obstacles=False)
+        if plan.ok:
+            self.state.sim_time_s += self.planner.execute(plan).sim_time_s
+
+    def _ending_after_push(self) -> tuple[bool, str]:
+        state = self.state
+        if not bool(self.task.evaluate()["fail"]) and state.perception.target_seen:
+            return False, ""
+        return True, "target_out_of_sight"
+
+    def _ending_after_grasp(self) -> tuple[bool, str]:
+        state = self.state
+        if not state.perception.target_seen:
+            return True, "target_out_of_sight"
+        if state.visibility > self.config.done_visibility:
+            return True, "visible_but_grasp_failed"
+        if not state.perception.any_valid_push:
+            return True, "no_valid_push"
+        return False, ""
+
+    def _observation(self, done: bool = False, reason: str = "", truncated: bool = False) -> TensorDict:
+        state = self.state
+        perception = state.perception
+        if perception.target_seen:
+            height = perception.roi(perception.maps.height)
+            target = perception.roi(perception.target_mask).astype(np.float32)
+            mask = perception.action_mask.reshape(-1)
+        else:
+            height = np.zeros((ROI, ROI), np.float32)
+            target = np.zeros((ROI, ROI), np.float32)
+            mask = np.zeros(NUM_ACTIONS, bool)
+        if done and not truncated:
+            state.end_reason = reason
+        if mask.any():  # random actions from the spec (e.g. env.rand_action) stay valid
+            self.action_spec.update_mask(torch.from_numpy(mask.copy()))
+        return TensorDict(
+            {
+                "height": torch.from_numpy(np.ascontiguousarray(height))[None],
+                "target_mask": torch.from_numpy(np.ascontiguousarray(target))[None],
+                "action_mask": torch.from_numpy(np.ascontiguousarray(mask)),
+                "visibility": torch.tensor([state.visibility], dtype=torch.float32),
+                "done": torch.tensor([done]),
+                "terminated": torch.tensor([done and not truncated]),
+                "truncated": torch.tensor([truncated]),
+            },
+            batch_size=[],
+        )
+
+    def close(self, *, raise_if_closed: bool = True):
+        self.gym_env.close()
+        super().close(raise_if_closed=raise_if_closed)

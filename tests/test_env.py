@@ -1,0 +1,36 @@
+"""The TorchRL exploration env: specs, the paper's reward table, and an episode on the proxy objects."""
+
+import pytest
+import torch
+
+from aer.env import AEReorientEnv, EpisodeConfig, visibility_reward
+
+
+def test_reward_table_matches_the_paper():
+    assert [visibility_reward(dv) for dv in (-0.2, 0.0, 0.05, 0.1, 0.2, 0.3, 0.6)] == [-0.1, 0.0, 0.1, 0.3, 0.3, 0.5, 0.5]
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_env_passes_check_env_specs_and_runs_pushes():
+    from torchrl.envs.utils import check_env_specs
+
+    env = AEReorientEnv(EpisodeConfig(asset_set="proxy", num_objects=8, max_pushes=2, skip_solved_scenes=True), seed=11)
+    try:
+        check_env_specs(env)
+        td = env.reset()
+        assert td["height"].shape == (1, 224, 224) and td["action_mask"].shape == (16 * 224 * 224,)
+        steps = 0
+        while not td["done"] and steps < 2:
+            td["action"] = env.action_spec.rand()
+            assert td["action_mask"][td["action"]]
+            td = env.step(td)["next"]
+            steps += 1
+            allowed = [r + extra for r in (-0.1, 0.0, 0.1, 0.3, 0.5) for extra in (0.0, 0.2, 1.0, 1.2)]
+            assert min(abs(td["reward"].item() - a) for a in allowed) < 1e-6, td["reward"]
+        assert steps >= 1 and env.state.pushes == steps
+        if td["done"]:
+            assert env.state.end_reason
+        assert env.state.sim_time_s > 0
+    finally:
+        env.close()

@@ -1,0 +1,140 @@
+"""Reorientation and placement (aer.place) on the real simulator: a lone box lying on its side is placed
+upright at the goal, directly or through an intermediate release; an unreachable goal is an outcome."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from aer.config import ConfigError
+from aer.place import PlaceConfig, place, settle_table, top_face_tcp
+from aer.pose_estimation import pose_matrix
+from aer_tasks import layout
+from aer_tasks.objects import bbox_min_max
+
+ON_BIG_FACE = Rotation.from_euler("y", 90, degrees=True)
+"""Model z -> world x: a box lying on its largest face."""
+ON_NARROW_FACE = Rotation.from_euler("x", 90, degrees=True)
+"""Model z -> world -y: a box lying on a narrow side, its base facing +y."""
+CLASSES = ("003_cracker_box", "004_sugar_box")
+SEEDS = range(5)
+
+
+@pytest.fixture(scope="module")
+def env():
+    import gymnasium as gym
+
+    from aer_tasks.envs import TASK_ID
+
+    env = gym.make(TASK_ID)
+    for model_id in CLASSES:  # built on this env before any episode (a cache hit after the first run)
+        settle_table(model_id, "ycb", PlaceConfig().intermediate_clearance_m, env=env)
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def config():
+    return PlaceConfig()
+
+
+def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layout.GOAL_PAD_XY, max_yaw=np.pi):
+    """Reset to one box lying on the table at a seeded xy and yaw; returns a planner for it."""
+    from aer.motion import SuctionMotionPlanner
+
+    rng = np.random.default_rng(seed)
+    rotation = Rotation.from_euler("z", rng.uniform(-max_yaw, max_yaw)) * lying
+    lo, hi = bbox_min_max(model_id, "ycb")
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    z = 0.002 - rotation.apply(corners)[:, 2].min()
+    xy = [rng.uniform(0.42, 0.55), rng.uniform(-0.08, 0.08)]
+    quat = rotation.as_quat(scalar_first=True)
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
+        "objects": [{"model_id": model_id, "pose": [*xy, z, *quat]}],
+        "target_index": 0, "goal": {"xy": list(goal_xy), "yaw": 0.0},
+    }
+    env.reset(options={"scene": scene})
+    return SuctionMotionPlanner(env)
+
+
+def suction(planner, tcp: np.ndarray) -> bool:
+    """Test-side grasp: approach ``tcp`` (4, 4) along the cup axis, stop on contact, activate, lift 10 cm."""
+    task = planner.base_env
+    axis = tcp[:3, 2]
+    quat = Rotation.from_matrix(tcp[:3, :3]).as_quat(scalar_first=True)
+    plan = planner.plan_to_pose(pose_world=np.concatenate([tcp[:3, 3] - 0.06 * axis, quat]), avoid_obstacles=False)
+    if not plan.ok:
+        return False
+    planner.execute(plan)
+    descent = planner.plan_straight(pose_world=np.concatenate([tcp[:3, 3] + 0.015 * axis, quat]))
+    for qpos in descent.trajectory:
+        planner.step(qpos)
+        if task.agent.is_contacting(task.target):
+            planner.step(qpos)
+            break
+    if task.agent.activate([task.target]) is not task.target:
+        return False
+    planner.execute(planner.plan_straight(pose_world=np.concatenate([tcp[:3, 3] + [0.0, 0.0, 0.10], quat])))
+    return task.agent.attached() is task.target
+
+
+def target_pose(task) -> np.ndarray:
+    return pose_matrix(task.target.pose.p[0].numpy(), task.target.pose.q[0].numpy())
+
+
+def base_face_tcp(task) -> np.ndarray:
+    """(4, 4) TCP pose at the centre of the box's base (model -z face), cup axis into it, cup roll down."""
+    pose = target_pose(task)
+    lo, _ = bbox_min_max(task.model_ids[task.target_index], "ycb")
+    axis = pose[:3, 2]  # the cup pushes along +z_model, into the base
+    roll = np.array([0.0, 0.0, -1.0]) - axis[2] * axis
+    roll /= np.linalg.norm(roll)
+    tcp = np.eye(4)
+    tcp[:3, :3] = np.stack([roll, np.cross(axis, roll), axis], 1)
+    tcp[:3, 3] = pose[:3, :3] @ np.array([0.0, 0.0, lo[2]]) + pose[:3, 3]
+    return tcp
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model_id", CLASSES)
+def test_lying_box_grasped_on_top_is_placed_upright_for_4_of_5_seeds(env, config, model_id):
+    outcomes = []
+    for seed in SEEDS:
+        planner = reset_lone_box(env, model_id, ON_BIG_FACE if seed % 2 else ON_NARROW_FACE, seed)
+        assert suction(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped))), f"seed {seed}: test grasp failed"
+        outcomes.append(place(planner, config=config, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
+    successes = [o for o in outcomes if o.status == "ok"]
+    print(model_id, [(o.status, o.used_intermediate, round(o.sim_time_s, 1)) for o in outcomes])
+    assert len(successes) >= 4, outcomes
+    assert all(o.goal_distance_m <= 0.02 and o.goal_angle_deg <= 15 for o in successes)
+
+
+@pytest.mark.slow
+def test_box_held_by_its_base_needs_an_intermediate_release_for_4_of_5_seeds(env, config):
+    model_id = "003_cracker_box"
+    outcomes = []
+    for seed in SEEDS:
+        planner = reset_lone_box(env, model_id, ON_NARROW_FACE, seed, max_yaw=0.4)
+        assert suction(planner, base_face_tcp(env.unwrapped)), f"seed {seed}: test grasp failed"
+        outcomes.append(place(planner, config=config, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
+    print(model_id, "base grasp", [(o.status, o.tries, round(o.sim_time_s, 1)) for o in outcomes])
+    successes = [o for o in outcomes if o.status == "ok"]
+    assert len(successes) >= 4, outcomes
+    assert all(o.used_intermediate and o.tries >= 1 for o in successes)
+
+
+@pytest.mark.slow
+def test_unreachable_goal_returns_a_failure_outcome_with_its_reason(env, config):
+    model_id = "004_sugar_box"
+    planner = reset_lone_box(env, model_id, ON_BIG_FACE, seed=0, goal_xy=(1.5, 0.0))
+    assert suction(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
+    outcome = place(planner, config=config, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
+    assert outcome.status == "goal_unreachable" and outcome.reason
+    assert not outcome.used_intermediate and outcome.goal_distance_m > 1.0
+
+
+def test_place_config_rejects_out_of_range_values():
+    with pytest.raises(ConfigError):
+        PlaceConfig(goal_yaw_offsets_deg=(20.0,))
+    with pytest.raises(ConfigError):
+        PlaceConfig(approach_m=0.0)
