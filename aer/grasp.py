@@ -11,12 +11,13 @@ the world: every way of failing is a status in :class:`GraspOutcome`.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 import cv2
 import numpy as np
-from transforms3d.quaternions import mat2quat
+from transforms3d.quaternions import mat2quat, qmult
 
 from aer.config import check
 from aer.heightmap import CameraFrame, depth_to_world, obstacle_points
@@ -44,6 +45,8 @@ class GraspConfig:
     """Neighbourhood whose normals must agree for a patch to count as flat, pixels."""
     max_plan_attempts: int = 8
     """Candidates tried for a plan to the pre-grasp pose before giving up."""
+    min_spacing_m: float = 0.015
+    """Candidates tried one after another are at least this far apart, metres."""
     approach_distance_m: float = 0.06
     """Pre-grasp pose: this far out along the normal, metres."""
     overshoot_m: float = 0.02
@@ -135,14 +138,39 @@ def grasp(
         return GraspOutcome("no_candidate", "no graspable target pixel in view", None, None, 0, 0.0, 0.0)
     robot_ids = [link.per_scene_id[0].item() for link in task.agent.robot.links]
     planner.set_obstacles(obstacle_points(frame, robot_ids))
-    planning = 0.0
-    for tried, candidate in enumerate(candidates[: config.max_plan_attempts], start=1):
-        quat = _cup_against(candidate.normal)
-        pre = planner.plan_to_pose(pose_world=np.concatenate([candidate.position + candidate.normal * config.approach_distance_m, quat]))
-        planning += pre.planning_time_s
-        if pre.ok:
-            return _execute(planner, task, candidate, quat, pre, target_index, config, tried, planning)
-    return GraspOutcome("no_plan", pre.reason, None, None, tried, 0.0, planning)
+    planning, tried, reason = 0.0, 0, "no candidate passed IK"
+    for candidate in _spread(candidates, config.min_spacing_m)[: config.max_plan_attempts]:
+        tried += 1
+        pre_position = candidate.position + candidate.normal * config.approach_distance_m
+        for quat in _cup_turns(candidate.normal):
+            pose = np.concatenate([pre_position, quat])
+            start = time.perf_counter()
+            reachable = planner.reachable(pose_world=pose)
+            planning += time.perf_counter() - start
+            if not reachable:
+                continue
+            pre = planner.plan_to_pose(pose_world=pose)
+            planning += pre.planning_time_s
+            if pre.ok:
+                return _execute(planner, task, candidate, quat, pre, target_index, config, tried, planning)
+            reason = pre.reason
+    return GraspOutcome("no_plan", reason, None, None, tried, 0.0, planning)
+
+
+def _spread(candidates: list[GraspCandidate], spacing_m: float) -> list[GraspCandidate]:
+    """Keep the order but drop candidates within ``spacing_m`` of one kept earlier (so failed tries differ)."""
+    kept: list[GraspCandidate] = []
+    for candidate in candidates:
+        if all(np.linalg.norm(candidate.position - k.position) >= spacing_m for k in kept):
+            kept.append(candidate)
+    return kept
+
+
+def _cup_turns(normal: np.ndarray) -> list[np.ndarray]:
+    """TCP orientations against ``normal``, turned about the (round) cup's axis by 0, 90, -90, 180 deg:
+    the arm may reach one turn and not another."""
+    base = _cup_against(normal)
+    return [qmult(base, [np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)]) for a in (0.0, np.pi / 2, -np.pi / 2, np.pi)]
 
 
 def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: int, config: GraspConfig, tried: int, planning: float) -> GraspOutcome:

@@ -127,6 +127,8 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         )
         self.config, self.fast = config, fast
         self._carrying = False
+        self.on_step = None
+        """Optional no-argument callable run after every control step (e.g. a video frame recorder)."""
 
     # ------------------------------------------------------------- obstacles
     def set_obstacles(self, points_world: np.ndarray | None) -> int:
@@ -245,6 +247,8 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             self.base_env.advance(qpos)
         else:
             self.env.step(qpos)
+        if self.on_step is not None:
+            self.on_step()
 
 
 def _base_pose(pose_world: np.ndarray) -> np.ndarray:

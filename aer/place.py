@@ -84,6 +84,8 @@ class PlaceConfig:
     """How far below the estimated top face a regrasp descent aims (it stops on contact), metres."""
     carry_attached_box: bool = True
     """Check the carried object (its bounding box attached to the TCP) for collisions while planning."""
+    regrasp_attempts: int = 2
+    """Looks and top-face suction attempts at the released target before the intermediate step fails."""
     pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
     """How the settled object's pose is estimated after an intermediate release."""
 
@@ -96,6 +98,7 @@ class PlaceConfig:
         check(all(abs(v) < 15 for v in self.goal_yaw_offsets_deg), "goal_yaw_offsets_deg", "must lie within (-15, 15) deg")
         check(self.settle_steps >= 1, "settle_steps", "must be >= 1")
         check(self.max_intermediate_tries >= 0, "max_intermediate_tries", "must be >= 0")
+        check(self.regrasp_attempts >= 1, "regrasp_attempts", "must be >= 1")
         check(self.max_ik_candidates >= 1, "max_ik_candidates", "must be >= 1")
         check(len(self.area_xy) >= 1, "area_xy", "must hold at least one spot")
         check(0 < self.upright_tolerance_deg < 90, "upright_tolerance_deg", "must be in (0, 90) deg")
@@ -311,7 +314,12 @@ def _intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Se
         status, reason = _execute_release(planner, plans, config, tally, final="released")
         if status != "released":
             return status, reason, True
-        return (*_regrasp(planner, config, tally), True)
+        for _ in range(config.regrasp_attempts):
+            status, reason = _regrasp(planner, config, tally)
+            if status not in ("regrasp_failed", "pose_estimation_failed"):
+                break
+            _return_to_observe(planner, tally)  # out of the camera's way before the next look
+        return status, reason, True
     return "no_intermediate", "no intermediate release candidate had a plan", False
 
 

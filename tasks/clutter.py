@@ -158,7 +158,7 @@ class ClutterEnv(BaseEnv):
 
     @property
     def _default_human_render_camera_configs(self):
-        pose = sapien_utils.look_at([1.35, 0.75, 0.85], [0.42, 0.0, 0.05])
+        pose = sapien_utils.look_at([1.1, -0.8, 0.8], [0.38, -0.2, 0.1])
         return CameraConfig("render_camera", pose=pose, width=640, height=480, fov=0.9, near=0.05, far=10)
 
     # ---------------------------------------------------------------- scene

@@ -77,4 +77,4 @@ def test_cli_overrides_preset_and_dump_round_trips(tmp_path):
 def test_shipped_presets_load():
     from aer.demo import DemoConfig
 
-    assert load_config(DemoConfig, Path(__file__).parents[1] / "configs" / "demo.yaml").seed == 0
+    assert load_config(DemoConfig, Path(__file__).parents[1] / "configs" / "demo.yaml") == DemoConfig()

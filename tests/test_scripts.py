@@ -1,0 +1,36 @@
+"""Smoke runs of the entry points with tiny budgets, in fresh processes (as a user runs them)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = [pytest.mark.render, pytest.mark.slow]
+
+
+def run(*args, timeout=300):
+    out = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out
+
+
+def test_demo_writes_a_video_images_and_a_summary(tmp_path):
+    run("scripts/demo.py", "--asset-set", "proxy", "--num-objects", "3", "--video-every", "20", "--runs-root", str(tmp_path))
+    (run_dir,) = tmp_path.iterdir()
+    for name in ("episode.mp4", "top_rgb.png", "overview.png", "summary.json", "config.yaml", "log.txt"):
+        assert (run_dir / name).stat().st_size > 0, name
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["grasp"] and isinstance(summary["success"], bool) and len(summary["objects"]) == 3
+
+
+def test_make_scenes_writes_loadable_scene_files(tmp_path):
+    from aer_tasks.scene_file import load_scene
+
+    run("scripts/make_scenes.py", "--count", "1", "--asset-set", "proxy", "--num-objects", "6",
+        "--visibility-low", "0.01", "--visibility-high", "1.0", "--out-dir", str(tmp_path), "--prefix", "t")
+    (path,) = tmp_path.glob("t_00_seed*.json")
+    spec = load_scene(path)
+    assert len(spec.model_ids) == 6 and 0.01 <= spec.target_visibility <= 1.0
