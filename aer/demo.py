@@ -51,6 +51,7 @@ def run_demo(config: DemoConfig) -> Path:
     from aer.heightmap import CameraFrame
     from aer.motion import SuctionMotionPlanner
     from aer.place import PlaceConfig, place
+    from aer.pose_estimation import PoseEstimationConfig, target_pose
     from aer.video import FrameRecorder
     from aer_tasks.envs import TASK_ID
 
@@ -64,9 +65,13 @@ def run_demo(config: DemoConfig) -> Path:
     planner = SuctionMotionPlanner(env)
     planner.on_step = recorder = FrameRecorder(task, every=config.video_every)
     recorder.capture()
-    picked = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=int(obs["extra"]["target_seg_id"]),
-                   target_index=task.target_index, config=GraspConfig(), rng=np.random.default_rng(config.seed))
-    placed = place(planner, config=PlaceConfig()) if picked.ok else None
+    frame, target_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
+    estimate = target_pose(PoseEstimationConfig(), frame, target_id, task.model_ids[task.target_index], config.asset_set)
+    picked = grasp(planner, frame=frame, target_id=target_id, target_index=task.target_index, config=GraspConfig(),
+                   rng=np.random.default_rng(config.seed), object_pose=estimate.matrix if estimate.ok else None)
+    placed = None
+    if picked.ok and picked.tcp_in_object is not None:
+        placed = place(planner, config=PlaceConfig(), grasp_in_object=picked.tcp_in_object)
     recorder.capture()
     recorder.write(run_dir / "episode.mp4")
     final = task.evaluate()

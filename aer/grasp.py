@@ -11,6 +11,7 @@ the world: every way of failing is a status in :class:`GraspOutcome`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
@@ -21,6 +22,7 @@ from transforms3d.quaternions import mat2quat, qmult
 
 from aer.config import check
 from aer.heightmap import CameraFrame, depth_to_world, obstacle_points
+from aer.pose_estimation import pose_matrix
 
 if TYPE_CHECKING:
     from aer.motion import SuctionMotionPlanner
@@ -92,6 +94,9 @@ class GraspOutcome:
     """Simulated robot execution time, seconds."""
     planning_time_s: float
     """Wall time spent planning, seconds."""
+    tcp_in_object: np.ndarray | None = None
+    """(4, 4) TCP pose in the target's model frame when the cup sealed, from the ``object_pose`` estimate
+    given to :func:`grasp` (None without one): what the place needs to know about the grasp."""
 
     @property
     def ok(self) -> bool:
@@ -125,9 +130,12 @@ def grasp_candidates(frame: CameraFrame, target_id: int, config: GraspConfig, rn
 
 def grasp(
     planner: SuctionMotionPlanner, *, frame: CameraFrame, target_id: int, target_index: int, config: GraspConfig,
-    rng: np.random.Generator,
+    rng: np.random.Generator, object_pose: np.ndarray | None = None,
 ) -> GraspOutcome:
     """Try to pick the target (segmentation id ``target_id``, object index ``target_index``) seen in ``frame``.
+
+    ``object_pose``: (4, 4) estimated model -> world pose of the target (``aer.pose_estimation``); when
+    given, the outcome carries the grasp in the object's frame.
 
     On success the arm holds the target ``lift_m`` above where it was; otherwise whatever was attached is
     released and the arm is left where the attempt ended (the caller sends it back to observe).
@@ -152,7 +160,8 @@ def grasp(
             pre = planner.plan_to_pose(pose_world=pose)
             planning += pre.planning_time_s
             if pre.ok:
-                return _execute(planner, task, candidate, quat, pre, target_index, config, tried, planning)
+                outcome = _execute(planner, task, candidate, quat, pre, target_index, config, tried, planning)
+                return _with_grasp_in_object(outcome, object_pose)
             reason = pre.reason
     return GraspOutcome("no_plan", reason, None, None, tried, 0.0, planning)
 
@@ -189,6 +198,7 @@ def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: 
     if held is None:
         return GraspOutcome("no_seal", "touching, but no contact normal within the seal angle", None, candidate, tried, sim, planning)
     tcp = task.agent.tcp.pose
+    sealed_at = pose_matrix(tcp.p[0].numpy(), tcp.q[0].numpy())
     lift_goal = np.concatenate([tcp.p[0].numpy() + [0.0, 0.0, config.lift_m], tcp.q[0].numpy()])
     lift = planner.plan_straight(pose_world=lift_goal)
     planning += lift.planning_time_s
@@ -196,11 +206,18 @@ def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: 
         sim += planner.execute(lift).sim_time_s
     held_index = _index_of(task, agent.attached())
     if held_index == target_index:
-        return GraspOutcome("ok", "", held_index, candidate, tried, sim, planning)
+        return GraspOutcome("ok", "", held_index, candidate, tried, sim, planning, tcp_in_object=sealed_at)
     agent.release()
     if held_index is None:
         return GraspOutcome("dropped", "the object slipped off during the lift", None, candidate, tried, sim, planning)
     return GraspOutcome("wrong_object", f"attached object {held_index}, not the target", held_index, candidate, tried, sim, planning)
+
+
+def _with_grasp_in_object(outcome: GraspOutcome, object_pose: np.ndarray | None) -> GraspOutcome:
+    """Turn the TCP's world pose at sealing (kept in ``tcp_in_object`` by ``_execute``) into the object frame."""
+    if outcome.tcp_in_object is None or object_pose is None:
+        return dataclasses.replace(outcome, tcp_in_object=None)
+    return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(object_pose) @ outcome.tcp_in_object)
 
 
 def _index_of(task, actor) -> int | None:

@@ -146,6 +146,8 @@ class SettleTable:
 
 @dataclass
 class _Tally:
+    grasp_in_object: np.ndarray
+    """(4, 4) TCP pose in the target's model frame, as estimated when the current grasp was made."""
     sim_time_s: float = 0.0
     planning_time_s: float = 0.0
 
@@ -155,13 +157,18 @@ class _Tally:
 
 
 # --------------------------------------------------------------------------- public entry point
-def place(planner: SuctionMotionPlanner, *, config: PlaceConfig, settle: SettleTable | None = None) -> PlaceOutcome:
+def place(
+    planner: SuctionMotionPlanner, *, config: PlaceConfig, grasp_in_object: np.ndarray, settle: SettleTable | None = None
+) -> PlaceOutcome:
     """Reorient and place the held target at the task's goal pose; the arm ends at its observe pose.
+
+    ``grasp_in_object``: (4, 4) TCP pose in the target's model frame, from the pose estimate made when
+    the grasp was made (``GraspOutcome.tcp_in_object``); :func:`tcp_in_object` gives the oracle's.
 
     ``settle`` is the target class's table (:func:`settle_table`); without it the intermediate step is
     not tried. Obstacles are taken from a fresh top-camera frame (robot and target excluded).
     """
-    task, tally = planner.base_env, _Tally()
+    task, tally = planner.base_env, _Tally(grasp_in_object=np.asarray(grasp_in_object, np.float64))
     if task.agent.attached() is not task.target:
         return _outcome(task, tally, "no_grasp", "the cup does not hold the target", False, 0)
     _set_scene_obstacles(planner)
@@ -209,7 +216,7 @@ def _place_direct(planner: SuctionMotionPlanner, config: PlaceConfig, tally: _Ta
     """Plan and execute the place from the current grasp; 'no_plan' when no goal candidate has one."""
     task = planner.base_env
     reasons = []
-    for tcp_goal in goal_tcp_candidates(task, tcp_in_object(task), config):
+    for tcp_goal in goal_tcp_candidates(task, tally.grasp_in_object, config):
         plans = _plan_release(planner, tcp_goal, config, tally)
         if isinstance(plans, str):
             reasons.append(plans)
@@ -223,7 +230,7 @@ def _plan_release(planner: SuctionMotionPlanner, tcp_release: np.ndarray, config
     straight descent planned from the approach's last waypoint; or the failing step's status (str)."""
     above = tcp_release.copy()
     above[2, 3] += config.approach_m
-    approach = tally.plan(_plan_carrying(planner, above, config))
+    approach = tally.plan(_plan_carrying(planner, above, config, tally))
     if not approach.ok:
         return approach.status
     descent = tally.plan(planner.plan_straight(pose_world=_pose7(tcp_release), start_qpos=approach.trajectory[-1]))
@@ -263,24 +270,24 @@ def _return_to_observe(planner: SuctionMotionPlanner, tally: _Tally) -> None:
 
 
 # --------------------------------------------------------------------------- planning with the carried object
-def _plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: PlaceConfig) -> PlanResult:
+def _plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: PlaceConfig, tally: _Tally) -> PlanResult:
     """RRTConnect to a TCP world pose around the obstacle cloud, with the held object's bounding box
     attached to the TCP in the collision checks (``carry_attached_box``)."""
     carry = config.carry_attached_box and planner.base_env.agent.attached() is not None
     if carry:
-        planner.carry_box(*_attached_box(planner.base_env))
+        planner.carry_box(*_attached_box(planner.base_env, tally.grasp_in_object))
     else:
         planner.carry_box(None)
     return planner.plan_to_pose(pose_world=_pose7(tcp_goal))
 
 
-def _attached_box(task, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+def _attached_box(task, grasp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """(3,) size, metres, and (4, 4) pose in the TCP frame of the held object's bounding box, shrunk by
     ``shrink_m`` per side so that the face under the cup does not count as touching the cup."""
     lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
     centre = np.eye(4)
     centre[:3, 3] = (lo + hi) / 2
-    box_in_tcp = np.linalg.inv(tcp_in_object(task)) @ centre
+    box_in_tcp = np.linalg.inv(grasp_in_object) @ centre
     return np.maximum(hi - lo - 2 * shrink_m, 0.005), box_in_tcp
 
 
@@ -299,7 +306,7 @@ def _intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Se
     predicted to settle where a top-face regrasp reaches the goal; 'no_intermediate' when none has a plan.
     """
     task = planner.base_env
-    grasp = tcp_in_object(task)
+    grasp = tally.grasp_in_object
     spots = free_spots(planner, config)
     if not spots:
         return "no_intermediate", "no free spot in the reorientation area", False
@@ -412,6 +419,7 @@ def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: _Tally) 
         return "regrasp_failed", "the cup did not touch the target"
     if task.agent.activate([task.target]) is not task.target:
         return "regrasp_failed", "the cup did not seal on the target"
+    tally.grasp_in_object = np.linalg.inv(estimate.matrix) @ _tcp_pose(task)
     lift = tally.plan(planner.plan_straight(pose_world=np.concatenate([top + [0, 0, config.lift_m], quat])))
     if lift.ok:
         tally.sim_time_s += planner.execute(lift).sim_time_s
@@ -540,7 +548,8 @@ def _lone_scene(model_id: str, asset_set: str, z: float) -> dict:
 
 # --------------------------------------------------------------------------- small helpers
 def tcp_in_object(task) -> np.ndarray:
-    """(4, 4) TCP pose in the target's model frame (the grasp), metres."""
+    """(4, 4) TCP pose in the target's model frame (the grasp), metres, from the simulator's true pose:
+    the oracle (tests, ablations); the pipeline passes the estimate made at grasp time instead."""
     target = pose_matrix(task.target.pose.p[0].numpy(), task.target.pose.q[0].numpy())
     return np.linalg.inv(target) @ _tcp_pose(task)
 

@@ -6,9 +6,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
-from aer.place import PlaceConfig, place, settle_table, top_face_tcp
+from aer.place import PlaceConfig, place, settle_table, tcp_in_object, top_face_tcp
 from aer.pose_estimation import pose_matrix
 from aer_tasks import layout
+from aer_tasks.agent import SuctionConfig
 from aer_tasks.objects import bbox_min_max
 
 ON_BIG_FACE = Rotation.from_euler("y", 90, degrees=True)
@@ -57,14 +58,16 @@ def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layou
     return SuctionMotionPlanner(env)
 
 
-def suction(planner, tcp: np.ndarray) -> bool:
-    """Test-side grasp: approach ``tcp`` (4, 4) along the cup axis, stop on contact, activate, lift 10 cm."""
+def suction(planner, tcp: np.ndarray) -> np.ndarray | None:
+    """Test-side grasp: approach ``tcp`` (4, 4) along the cup axis, stop on contact, activate, lift 10 cm.
+
+    Returns the TCP's (4, 4) world pose when the cup sealed, or None if the grasp failed."""
     task = planner.base_env
     axis = tcp[:3, 2]
     quat = Rotation.from_matrix(tcp[:3, :3]).as_quat(scalar_first=True)
     plan = planner.plan_to_pose(pose_world=np.concatenate([tcp[:3, 3] - 0.06 * axis, quat]), avoid_obstacles=False)
     if not plan.ok:
-        return False
+        return None
     planner.execute(plan)
     descent = planner.plan_straight(pose_world=np.concatenate([tcp[:3, 3] + 0.015 * axis, quat]))
     for qpos in descent.trajectory:
@@ -73,9 +76,18 @@ def suction(planner, tcp: np.ndarray) -> bool:
             planner.step(qpos)
             break
     if task.agent.activate([task.target]) is not task.target:
-        return False
+        return None
+    sealed = pose_matrix(task.agent.tcp.pose.p[0].numpy(), task.agent.tcp.pose.q[0].numpy())
     planner.execute(planner.plan_straight(pose_world=np.concatenate([tcp[:3, 3] + [0.0, 0.0, 0.10], quat])))
-    return task.agent.attached() is task.target
+    return sealed if task.agent.attached() is task.target else None
+
+
+def grasp_oracle(planner, tcp: np.ndarray) -> np.ndarray:
+    """Grasp at ``tcp`` and return the grasp in the target's frame from the simulator's true pose (the
+    oracle). With ICP's estimate instead, a flat-coloured box can come out upside down: its geometry
+    is symmetric under a half turn about a horizontal axis (see the session notes)."""
+    assert suction(planner, tcp) is not None, "test grasp failed"
+    return tcp_in_object(planner.base_env)
 
 
 def target_pose(task) -> np.ndarray:
@@ -101,8 +113,8 @@ def test_lying_box_grasped_on_top_is_placed_upright_for_4_of_5_seeds(env, config
     outcomes = []
     for seed in SEEDS:
         planner = reset_lone_box(env, model_id, ON_BIG_FACE if seed % 2 else ON_NARROW_FACE, seed)
-        assert suction(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped))), f"seed {seed}: test grasp failed"
-        outcomes.append(place(planner, config=config, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
+        grasp = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
+        outcomes.append(place(planner, config=config, grasp_in_object=grasp, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
     successes = [o for o in outcomes if o.status == "ok"]
     print(model_id, [(o.status, o.used_intermediate, round(o.sim_time_s, 1)) for o in outcomes])
     assert len(successes) >= 4, outcomes
@@ -111,13 +123,18 @@ def test_lying_box_grasped_on_top_is_placed_upright_for_4_of_5_seeds(env, config
 
 @pytest.mark.slow
 def test_box_held_by_its_base_needs_an_intermediate_release_for_4_of_5_seeds(env, config):
+    """Held by its base (cup horizontal), with ReorientBot's ideal suction weld: this test is about the
+    choice of release and the regrasp; with the realistic cup the horizontal carry drops the box in about
+    1 of 5 seeds (slip), which the realistic runs report as 'dropped'."""
     model_id = "003_cracker_box"
     outcomes = []
     for seed in SEEDS:
         planner = reset_lone_box(env, model_id, ON_NARROW_FACE, seed, max_yaw=0.4)
-        assert suction(planner, base_face_tcp(env.unwrapped)), f"seed {seed}: test grasp failed"
-        outcomes.append(place(planner, config=config, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
-    print(model_id, "base grasp", [(o.status, o.tries, round(o.sim_time_s, 1)) for o in outcomes])
+        env.unwrapped.agent.configure_suction(SuctionConfig(ideal=True))
+        grasp = grasp_oracle(planner, base_face_tcp(env.unwrapped))
+        outcomes.append(place(planner, config=config, grasp_in_object=grasp, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
+    env.unwrapped.agent.configure_suction(SuctionConfig())
+    print(model_id, "base grasp", [(o.status, o.tries, round(o.sim_time_s, 1), o.reason) for o in outcomes])
     successes = [o for o in outcomes if o.status == "ok"]
     assert len(successes) >= 4, outcomes
     assert all(o.used_intermediate and o.tries >= 1 for o in successes)
@@ -127,8 +144,8 @@ def test_box_held_by_its_base_needs_an_intermediate_release_for_4_of_5_seeds(env
 def test_unreachable_goal_returns_a_failure_outcome_with_its_reason(env, config):
     model_id = "004_sugar_box"
     planner = reset_lone_box(env, model_id, ON_BIG_FACE, seed=0, goal_xy=(1.5, 0.0))
-    assert suction(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
-    outcome = place(planner, config=config, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
+    grasp = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
+    outcome = place(planner, config=config, grasp_in_object=grasp, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
     assert outcome.status == "goal_unreachable" and outcome.reason
     assert not outcome.used_intermediate and outcome.goal_distance_m > 1.0
 
