@@ -162,7 +162,8 @@ class AEReorientEnv(EnvBase):
             if state.visibility < self.config.explore_below_visibility:
                 return self._observation()
             first = self._try_grasp()
-            if not first.ok:
+            if not first.ok:  # the attempt may have moved things: look again before exploring
+                state.perception, state.visibility = self._observe()
                 return self._observation()
             if not self.config.skip_solved_scenes:
                 return self._observation(done=True, reason="grasped_without_pushing")
