@@ -37,6 +37,7 @@ from aer.grasp import GraspConfig, GraspOutcome, grasp
 from aer.heightmap import CameraFrame, obstacle_points
 from aer.motion import MotionConfig, SuctionMotionPlanner
 from aer.perception import Perceiver, Perception, PerceptionConfig
+from aer.pose_estimation import PoseEstimationConfig, target_pose
 from aer.push import PushOutcome, push
 
 NUM_ACTIONS = NUM_DIRECTIONS * ROI * ROI
@@ -60,6 +61,9 @@ class EpisodeConfig:
     """Cells changed beyond the height threshold needed for the +0.2 term (200 cells = 8 cm^2)."""
     skip_solved_scenes: bool = False
     """Replace scenes that need no exploration by the next seed (training) instead of ending at reset."""
+    estimate_grasp_pose: bool = False
+    """Estimate the target's pose (ICP) before each grasp, so a successful grasp is known in the object's
+    frame (``GraspOutcome.tcp_in_object``, needed to place it; evaluation turns this on)."""
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     """Heightmaps, action mask and height change."""
     grasp: GraspConfig = field(default_factory=GraspConfig)
@@ -233,11 +237,20 @@ class AEReorientEnv(EnvBase):
         state.sim_time_s += outcome.sim_time_s
         state.planning_time_s += outcome.planning_time_s
 
+    def grasp_now(self) -> GraspOutcome:
+        """Try to grasp the target from the current view (the no-push baseline's only action)."""
+        return self._try_grasp()
+
     def _try_grasp(self) -> GraspOutcome:
         state = self.state
+        object_pose = None
+        if self.config.estimate_grasp_pose:
+            model_id = self.task.model_ids[self.task.target_index]
+            estimate = target_pose(PoseEstimationConfig(), self._frame, self._target_id, model_id, self.config.asset_set)
+            object_pose = estimate.matrix if estimate.ok else None
         outcome = grasp(
             self.planner, frame=self._frame, target_id=self._target_id, target_index=self.task.target_index,
-            config=self.config.grasp, rng=self._rng,
+            config=self.config.grasp, rng=self._rng, object_pose=object_pose,
         )
         if not outcome.ok:
             self._back_to_observe()
