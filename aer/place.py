@@ -185,7 +185,19 @@ def place(
     if status == "no_plan":
         status = "no_intermediate"
     _return_to_observe(planner, tally)
+    if status == "placed":
+        _wait_until_at_rest(planner, tally)
     return _outcome(task, tally, status, reason, tries > 0, tries)
+
+
+def _wait_until_at_rest(planner: SuctionMotionPlanner, tally: _Tally, max_steps: int = 60) -> None:
+    """Hold the arm until the released target rests (success is judged on a resting object), at most
+    ``max_steps`` control steps (3 s)."""
+    target = planner.base_env.target
+    for _ in range(max_steps):
+        if float(target.linear_velocity[0].norm()) < 0.01 and float(target.angular_velocity[0].norm()) < 0.1:
+            return
+        tally.sim_time_s += planner.hold(1).sim_time_s
 
 
 def _outcome(task, tally: _Tally, status: str, reason: str, used_intermediate: bool, tries: int) -> PlaceOutcome:
