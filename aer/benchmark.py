@@ -74,10 +74,9 @@ def primitive_stages(repeats: int) -> list[StageTiming]:
         obs, _ = env.reset(options={"scene": scene})
         task, planner = env.unwrapped, SuctionMotionPlanner(env)
         frame = CameraFrame.from_observation(obs)
-        robot_ids = [link.per_scene_id[0].item() for link in task.agent.robot.links]
         start = time.perf_counter()
         pushed = push(planner, start_xy=np.array([0.45 - 0.088 - 0.05, 0.0]), direction=0, config=PushConfig(),
-                      observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(frame, robot_ids))
+                      observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(frame, task.robot_seg_ids))
         push_wall = (time.perf_counter() - start) * 1e3
         frame = CameraFrame.from_observation(task.get_obs(info={}))
         start = time.perf_counter()

@@ -227,10 +227,9 @@ class AEReorientEnv(EnvBase):
         state = self.state
         direction, row, col = geometry.decode_action(action)
         start_xy = state.perception.window.cell_to_world(np.array([row, col]))
-        robot_ids = [link.per_scene_id[0].item() for link in self.task.agent.robot.links]
         outcome = push(
             self.planner, start_xy=start_xy, direction=int(direction), config=self.config.perception.action_mask.push,
-            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, robot_ids),
+            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, self.task.robot_seg_ids),
         )
         state.last_push = outcome
         state.pushes_failed += outcome.status != "ok"

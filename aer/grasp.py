@@ -144,8 +144,7 @@ def grasp(
     candidates = grasp_candidates(frame, target_id, config, rng)
     if not candidates:
         return GraspOutcome("no_candidate", "no graspable target pixel in view", None, None, 0, 0.0, 0.0)
-    robot_ids = [link.per_scene_id[0].item() for link in task.agent.robot.links]
-    planner.set_obstacles(obstacle_points(frame, robot_ids))
+    planner.set_obstacles(obstacle_points(frame, task.robot_seg_ids))
     planning, tried, reason = 0.0, 0, "no candidate passed IK"
     for candidate in _spread(candidates, config.min_spacing_m)[: config.max_plan_attempts]:
         tried += 1

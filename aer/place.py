@@ -307,7 +307,7 @@ def _set_scene_obstacles(planner: SuctionMotionPlanner) -> None:
     """Obstacles from a fresh top-camera frame, without the robot's links and the target."""
     task = planner.base_env
     frame = CameraFrame.from_observation(task.get_obs())
-    planner.set_obstacles(obstacle_points(frame, _robot_ids(task) + [_seg_id(task.target)]))
+    planner.set_obstacles(obstacle_points(frame, task.robot_seg_ids + [_seg_id(task.target)]))
 
 
 # --------------------------------------------------------------------------- intermediate step
@@ -594,9 +594,6 @@ def _ik_ok(planner: SuctionMotionPlanner, tcp_pose: np.ndarray, tally: _Tally) -
     tally.planning_time_s += time.perf_counter() - start
     return ok
 
-
-def _robot_ids(task) -> list[int]:
-    return [int(link.per_scene_id[0]) for link in task.agent.robot.links]
 
 
 def _seg_id(actor) -> int:

@@ -309,6 +309,11 @@ class ClutterEnv(BaseEnv):
 
     # ---------------------------------------------------------------- measurements
     @property
+    def robot_seg_ids(self) -> list[int]:
+        """Per-scene segmentation ids of the robot's links (to remove the robot from the camera's cloud)."""
+        return [int(link.per_scene_id[0]) for link in self.agent.robot.links]
+
+    @property
     def target(self) -> Actor:
         """The target object."""
         return self.objects[self.target_index]
