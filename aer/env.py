@@ -131,6 +131,8 @@ class AEReorientEnv(EnvBase):
         self._next_seed, self._next_scene = seed, 0
         self._rng = np.random.default_rng(seed)
         self.state: EpisodeState | None = None
+        self.on_robot_step = None
+        """Called after every control step of the robot (e.g. an ``aer.video.FrameRecorder``), or None."""
         self._make_specs()
 
     def _make_specs(self):
@@ -212,6 +214,7 @@ class AEReorientEnv(EnvBase):
             obs, _ = self.gym_env.reset(seed=self._next_seed)
             self._next_seed += 1
         self.planner = SuctionMotionPlanner(self.gym_env, self.config.motion)
+        self.planner.on_step = self.on_robot_step
         perception, visibility = self._perceive(obs)
         self.state = EpisodeState(perception=perception, visibility=visibility, start_visibility=visibility)
 

@@ -3,7 +3,7 @@
 Reproducibility: the CPU sim is bit-reproducible for the same call sequence in a fresh process, but
 PhysX state carries over between episodes inside one process; so every episode runs in its own process
 (a pool with ``maxtasksperchild=1``). Resumability: each finished episode is appended (and flushed) to
-``<out_dir>/<method>__<scenes>.jsonl``; a rerun skips the episodes already there, so an interrupted
+``<out_dir>/<method>__<scenes>.jsonl`` (``random-<N>obj`` for random piles of N objects); a rerun skips the episodes already there, so an interrupted
 evaluation loses at most the episodes in flight and never repeats one.
 """
 
@@ -47,19 +47,34 @@ class EvalConfig:
     """Allow the place's intermediate release (needs the class's settle table, built once and cached)."""
     out_dir: Path = Path("results/eval")
     """Folder of the JSONL files."""
+    video_episodes: tuple[int, ...] = ()
+    """Episode indices to film: ``<out_dir>/videos/<method>__<scenes>__epNNN.mp4``, the overview camera with
+    the top view and each chosen push beside it. Filming renders only; the records stay the same."""
+    video_every: int = 5
+    """Video frame every this many control steps (20 per simulated second)."""
 
     def __post_init__(self):
         check(self.method in METHODS, "method", f"must be one of {', '.join(METHODS)}, got {self.method!r}")
         check(self.episodes >= 1 and self.workers >= 1, "episodes", "episodes and workers must be at least 1")
         check(self.asset_set in ("ycb", "proxy"), "asset_set", f"must be 'ycb' or 'proxy', got {self.asset_set!r}")
         check(self.max_pushes >= 1, "max_pushes", "must be at least 1")
+        check(self.video_every >= 1, "video_every", "must be at least 1")
         if self.scenes not in ("random", "challenging"):
             check(Path(self.scenes).is_dir(), "scenes", f"must be 'random', 'challenging' or a folder, got {self.scenes!r}")
 
     @property
+    def scenes_name(self) -> str:
+        """'random-<N>obj', 'challenging', or the scene folder's name."""
+        if self.scenes == "random":
+            return f"random-{self.num_objects}obj"
+        return self.scenes if self.scenes == "challenging" else Path(self.scenes).name
+
+    @property
     def jsonl_path(self) -> Path:
-        name = self.scenes if self.scenes in ("random", "challenging") else Path(self.scenes).name
-        return self.out_dir / f"{self.method}__{name}.jsonl"
+        return self.out_dir / f"{self.method}__{self.scenes_name}.jsonl"
+
+    def video_path(self, episode: int) -> Path:
+        return self.out_dir / "videos" / f"{self.method}__{self.scenes_name}__ep{episode:03d}.mp4"
 
 
 def episode_specs(config: EvalConfig) -> list[dict]:
@@ -124,49 +139,84 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     import numpy as np
 
     from aer.env import AEReorientEnv, EpisodeConfig
-    from aer.place import PlaceConfig, place, settle_table
-    from aer.policies import heuristic_push, random_push
+    from aer.video import FrameRecorder
 
     episode = EpisodeConfig(num_objects=config.num_objects, asset_set=config.asset_set, max_pushes=config.max_pushes, estimate_grasp_pose=True)
     scene_files = [spec["scene_file"]] if "scene_file" in spec else None
-    env = AEReorientEnv(episode, seed=spec.get("seed", 0), scene_files=scene_files)
+    filmed = spec["episode"] in config.video_episodes
+    env = AEReorientEnv(episode, seed=spec.get("seed", 0), scene_files=scene_files, render_mode="rgb_array" if filmed else None)
+    recorder = env.on_robot_step = FrameRecorder(env.task, every=config.video_every) if filmed else None
     rng = np.random.default_rng(spec.get("seed", spec["episode"]))
     try:
         td = env.reset()
-        state = env.state
-        if not td["done"] and config.method == "none" and state.last_grasp is None:
-            env.grasp_now()  # no pushes: the one grasp attempt, if the reset did not make it already
-        while not td["done"] and config.method != "none":
-            if config.method == "random":
-                action = random_push(td["action_mask"], rng)
-            else:
-                action = heuristic_push(td["height"], td["target_mask"], td["action_mask"], rng)
-            td["action"] = action
-            td = env.step(td)["next"]
-        held = env.task.target_held()
-        grasp = state.last_grasp
-        placed = None
-        if held and grasp is not None and grasp.tcp_in_object is not None:
-            model_id = env.task.model_ids[env.task.target_index]
-            place_config = PlaceConfig()
-            settle = settle_table(model_id, config.asset_set, place_config.intermediate_clearance_m) if config.intermediate_release else None
-            placed = place(env.planner, config=place_config, grasp_in_object=grasp.tcp_in_object, settle=settle)
-        success = bool(env.task.evaluate()["success"])
-        return {
-            **spec,
-            "method": config.method,
-            "success": success,
-            "grasp_success": bool(held),
-            "visibility_start": round(state.start_visibility, 4),
-            "visibility_final_grasp": round(state.visibility, 4),
-            "pushes": state.pushes,
-            "push_failures": state.pushes_failed,
-            "sim_time_s": round(state.sim_time_s + (placed.sim_time_s if placed else 0.0), 2),
-            "planning_time_s": round(state.planning_time_s + (placed.planning_time_s if placed else 0.0), 3),
-            "end_reason": state.end_reason or (grasp.status if grasp else ""),
-            "grasp_status": grasp.status if grasp else None,
-            "place_status": placed.status if placed else None,
-            "failure_reason": "" if success else (placed.reason if placed else (state.end_reason or (grasp.status if grasp else "no_grasp"))),
-        }
+        _explore(env, td, config.method, rng, recorder)
+        placed = _place_held_target(env, config)
+        if recorder is not None:
+            recorder.capture()
+            recorder.write(config.video_path(spec["episode"]))
+        return _record(env, config, spec, placed)
     finally:
         env.close()
+
+
+def _explore(env, td, method: str, rng, recorder) -> None:
+    """Push as ``method`` says until the episode ends (``none``: the one grasp attempt only)."""
+    from aer.policies import heuristic_push, random_push
+
+    state = env.state
+    _show_decision(env, recorder, None, f"start: visibility {state.visibility:.0%}")
+    if not td["done"] and method == "none" and state.last_grasp is None:
+        env.grasp_now()  # no pushes: the one grasp attempt, if the reset did not make it already
+    while not td["done"] and method != "none":
+        if method == "random":
+            action = random_push(td["action_mask"], rng)
+        else:
+            action = heuristic_push(td["height"], td["target_mask"], td["action_mask"], rng)
+        _show_decision(env, recorder, int(action), f"push {state.pushes + 1}: visibility {state.visibility:.0%}")
+        td["action"] = action
+        td = env.step(td)["next"]
+
+
+def _show_decision(env, recorder, action: int | None, caption: str) -> None:
+    if recorder is None or not env.state.perception.target_seen:
+        return
+    from aer.video import push_panel
+
+    recorder.panel = push_panel(env.state.perception, action, env.config.perception.action_mask.push.length_m, caption)
+    recorder.capture()
+
+
+def _place_held_target(env, config: EvalConfig):
+    """Reorient and place the target if the last grasp holds it (with a known grasp pose); else None."""
+    from aer.place import PlaceConfig, place, settle_table
+
+    grasp = env.state.last_grasp
+    if not (env.task.target_held() and grasp is not None and grasp.tcp_in_object is not None):
+        return None
+    model_id = env.task.model_ids[env.task.target_index]
+    place_config = PlaceConfig()
+    settle = settle_table(model_id, config.asset_set, place_config.intermediate_clearance_m) if config.intermediate_release else None
+    return place(env.planner, config=place_config, grasp_in_object=grasp.tcp_in_object, settle=settle)
+
+
+def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
+    state, grasp = env.state, env.state.last_grasp
+    success = bool(env.task.evaluate()["success"])
+    return {
+        **spec,
+        "scenes": config.scenes if config.scenes in ("random", "challenging") else Path(config.scenes).name,
+        "num_objects": len(env.task.model_ids),
+        "method": config.method,
+        "success": success,
+        "grasp_success": bool(env.task.target_held() or (placed is not None)),
+        "visibility_start": round(state.start_visibility, 4),
+        "visibility_final_grasp": round(state.visibility, 4),
+        "pushes": state.pushes,
+        "push_failures": state.pushes_failed,
+        "sim_time_s": round(state.sim_time_s + (placed.sim_time_s if placed else 0.0), 2),
+        "planning_time_s": round(state.planning_time_s + (placed.planning_time_s if placed else 0.0), 3),
+        "end_reason": state.end_reason or (grasp.status if grasp else ""),
+        "grasp_status": grasp.status if grasp else None,
+        "place_status": placed.status if placed else None,
+        "failure_reason": "" if success else (placed.reason if placed else (state.end_reason or (grasp.status if grasp else "no_grasp"))),
+    }

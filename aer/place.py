@@ -74,8 +74,11 @@ class PlaceConfig:
     """Intermediate releases tried at most before giving up."""
     max_ik_candidates: int = 60
     """IK checks spent at most on intermediate release candidates per try."""
-    area_xy: tuple[tuple[float, float], ...] = ((0.45, -0.38), (0.33, -0.38), (0.57, -0.38), (0.45, 0.38), (0.33, 0.38))
-    """Candidate release spots of the reorientation area (beside the pile, reachable, in view), world metres."""
+    area_xy: tuple[tuple[float, float], ...] = (
+        (0.45, -0.38), (0.33, -0.38), (0.57, -0.38), (0.45, 0.38), (0.33, 0.38), (0.57, 0.38), (0.33, 0.48), (0.45, 0.48)
+    )
+    """Candidate release spots of the reorientation area, tried in this order (beside the pile, reachable with
+    the cup vertical, in the camera's view, away from the goal pad), world metres."""
     free_radius_m: float = 0.13
     """A spot is free when no obstacle point higher than 1 cm lies within this distance of it, metres."""
     upright_tolerance_deg: float = 15.0
@@ -334,10 +337,10 @@ def _intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Se
         if status != "released":
             return status, reason, True
         for _ in range(config.regrasp_attempts):
+            _return_to_observe(planner, tally)  # the arm out of the camera's view before each look
             status, reason = _regrasp(planner, config, tally)
             if status not in ("regrasp_failed", "pose_estimation_failed"):
                 break
-            _return_to_observe(planner, tally)  # out of the camera's way before the next look
         return status, reason, True
     return "no_intermediate", "no intermediate release candidate had a plan", False
 

@@ -89,13 +89,19 @@ def resolved_srdf_path() -> Path:
     return resolved_urdf_path().with_suffix(".srdf")
 
 
+_WELD_LINEAR = (1e7, 1e4)
+"""Ideal weld's linear drive: stiffness (N/m) and damping (N s/m), no force limit."""
+_WELD_ANGULAR = (1e6, 1e3)
+"""Ideal weld's angular (slerp) drive: stiffness (N m/rad) and damping (N m s/rad), no torque limit."""
+
+
 @dataclass(frozen=True)
 class SuctionConfig:
     """How the suction cup seals and holds. Defaults are the realistic model; ``ideal=True`` is ReorientBot's."""
 
     ideal: bool = False
-    """Hold with a locked weld (all six motions locked, no force limit, never slips), as in ReorientBot's
-    experiments. When True, the hold_* fields and ``max_slip_m`` are unused."""
+    """Hold with a near-rigid weld (a very stiff six-axis drive without force limits: the object turns
+    under 0.1 deg in the cup, never slips), as in ReorientBot's experiments. When True, the hold_* fields and ``max_slip_m`` are unused."""
     max_contact_distance_m: float = 0.002
     """A contact point counts as touching when its separation is at most this (m; negative = penetration)."""
     max_seal_angle_deg: float | None = 20.0
@@ -339,9 +345,11 @@ class PandaSuction(BaseAgent):
         drive = self.scene.sub_scenes[0].create_drive(cup, pose_in_cup, obj, sapien.Pose())
         cfg = self.suction_config
         if cfg.ideal:
-            for set_limit in (drive.set_limit_x, drive.set_limit_y, drive.set_limit_z, drive.set_limit_twist):
-                set_limit(0, 0)
-            drive.set_limit_cone(0, 0)
+            # A very stiff drive, not zero-range limits: PhysX rejects empty angular limits (a twist pair
+            # needs lower < upper, a cone positive angles) and the held object then turned 4-115 deg in the cup.
+            for set_drive in (drive.set_drive_property_x, drive.set_drive_property_y, drive.set_drive_property_z):
+                set_drive(*_WELD_LINEAR, np.inf)
+            drive.set_drive_property_slerp(*_WELD_ANGULAR, np.inf)
         else:
             # PhysX reads drive limits as impulses per physics step (eDRIVE_LIMITS_ARE_FORCES is not set).
             dt = self.scene.timestep

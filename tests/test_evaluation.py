@@ -15,7 +15,7 @@ from aer.evaluation import EvalConfig, evaluate, finished_episodes
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 FIELDS = {
-    "episode", "seed", "method", "success", "grasp_success", "visibility_start", "visibility_final_grasp", "pushes",
+    "episode", "seed", "scenes", "num_objects", "method", "success", "grasp_success", "visibility_start", "visibility_final_grasp", "pushes",
     "push_failures", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "failure_reason",
 }
 SHORT = dict(scenes="random", episodes=2, num_objects=4, asset_set="proxy", max_pushes=1, intermediate_release=False, workers=2)
@@ -28,6 +28,7 @@ def test_two_short_episodes_write_complete_records(tmp_path, method):
     assert sorted(r["episode"] for r in records) == [0, 1]
     for record in records:
         assert set(record) == FIELDS and record["method"] == method
+        assert record["scenes"] == "random" and record["num_objects"] == 4
         assert 0.0 <= record["visibility_start"] <= 1.0 and 0 <= record["pushes"] <= 1
         assert record["success"] == (record["failure_reason"] == "")
         if method == "none":
@@ -37,7 +38,7 @@ def test_two_short_episodes_write_complete_records(tmp_path, method):
 def test_killed_evaluation_resumes_without_duplicates_or_gaps(tmp_path):
     args = [sys.executable, "scripts/evaluate.py", "--method", "none", "--scenes", "random", "--episodes", "3",
             "--num-objects", "4", "--asset-set", "proxy", "--no-intermediate-release", "--workers", "1", "--out-dir", str(tmp_path)]
-    path = tmp_path / "none__random.jsonl"
+    path = tmp_path / "none__random-4obj.jsonl"
     run = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 240
     while time.time() < deadline and len(finished_episodes(path)) < 1:

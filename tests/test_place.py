@@ -117,7 +117,7 @@ def test_lying_box_grasped_on_top_is_placed_upright_for_4_of_5_seeds(env, config
         grasp = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
         outcomes.append(place(planner, config=config, grasp_in_object=grasp, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
     successes = [o for o in outcomes if o.status == "ok"]
-    print(model_id, [(o.status, o.used_intermediate, round(o.sim_time_s, 1)) for o in outcomes])
+    print(model_id, [(o.status, o.used_intermediate, round(o.sim_time_s, 1), round(o.goal_distance_m, 4), round(o.goal_angle_deg, 1)) for o in outcomes])
     assert len(successes) >= 4, outcomes
     assert all(o.goal_distance_m <= 0.02 and o.goal_angle_deg <= 15 for o in successes)
 
@@ -125,10 +125,8 @@ def test_lying_box_grasped_on_top_is_placed_upright_for_4_of_5_seeds(env, config
 @pytest.mark.slow
 def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, config):
     """Held by its base (cup horizontal), with ReorientBot's ideal suction weld: this test is about the
-    choice of release and the regrasp. The target is 4 of 5 seeds; measured runs gave 2/5 to 5/5 (the
-    planner's RRT is not seeded, so runs differ; misses: the box toppling at the goal, a regrasp without
-    IK), so the test asserts the floor seen, 2 of 5, and that every outcome is a reported status. With the
-    realistic cup the horizontal carry also drops the box in about 1 of 5 seeds (slip)."""
+    choice of release and the regrasp. No direct place exists (the cup would point up at the goal), so
+    every success went through a release and a regrasp. Measured: 5/5."""
     model_id = "003_cracker_box"
     outcomes = []
     for seed in SEEDS:
@@ -137,11 +135,36 @@ def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, con
         grasp = grasp_oracle(planner, base_face_tcp(env.unwrapped))
         outcomes.append(place(planner, config=config, grasp_in_object=grasp, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
     env.unwrapped.agent.configure_suction(SuctionConfig())
-    print(model_id, "base grasp", [(o.status, o.tries, round(o.sim_time_s, 1), o.reason) for o in outcomes])
+    print(model_id, "base grasp", [(o.status, o.tries, round(o.sim_time_s, 1), round(o.goal_distance_m, 4), round(o.goal_angle_deg, 1), o.reason) for o in outcomes])
     successes = [o for o in outcomes if o.status == "ok"]
-    assert len(successes) >= 2, outcomes
+    assert len(successes) >= 4, outcomes
     assert all(o.used_intermediate and o.tries >= 1 for o in successes)
+    assert all(o.goal_distance_m <= 0.02 and o.goal_angle_deg <= 15 for o in successes)
     assert all(o.status in PLACE_STATUSES for o in outcomes)
+
+
+@pytest.mark.slow
+def test_ideal_weld_keeps_a_box_held_by_its_base_rigid_in_the_cup(env):
+    """Held by its base (cup horizontal, the box's weight as a lever on the cup), the ideal weld keeps the
+    grasp: the box turns under 0.2 deg and moves under 1 mm in the cup over a 1 s hold and a 20 cm lift.
+    (PhysX ignores zero-range angular joint limits: a weld built from them let the box turn 4-115 deg.)"""
+    planner = reset_lone_box(env, "003_cracker_box", ON_NARROW_FACE, seed=1, max_yaw=0.4)
+    task = env.unwrapped
+    task.agent.configure_suction(SuctionConfig(ideal=True))
+    try:
+        before = grasp_oracle(planner, base_face_tcp(task))
+        planner.hold(20)
+        up = pose_matrix(task.agent.tcp.pose.p[0].numpy(), task.agent.tcp.pose.q[0].numpy())
+        up[2, 3] += 0.20
+        lift = planner.plan_straight(pose_world=np.concatenate([up[:3, 3], Rotation.from_matrix(up[:3, :3]).as_quat(scalar_first=True)]))
+        assert lift.ok, lift.reason
+        planner.execute(lift)
+        after = tcp_in_object(task)
+    finally:
+        task.agent.release()
+        task.agent.configure_suction(SuctionConfig())
+    turned = np.degrees(Rotation.from_matrix(before[:3, :3].T @ after[:3, :3]).magnitude())
+    assert turned < 0.2 and np.linalg.norm(after[:3, 3] - before[:3, 3]) < 0.001
 
 
 @pytest.mark.slow

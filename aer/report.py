@@ -1,0 +1,234 @@
+"""Table 1 and the figures, from the evaluation's JSONL records (``aer.evaluation``).
+
+Every number here is computed from the records; nothing is typed in. The paper's own numbers appear only
+in a separate, labelled reference table.
+
+- :func:`table1_rows`: one row per (setting, method) with the paper's columns: pick-and-place success rate
+  (Wilson 95 % interval), target visibility at the final grasp (mean, t 95 % interval), robot execution
+  time over successful episodes (mean, t 95 % interval), plus the mean visibility gain per push over
+  episodes that pushed, and the episode counts.
+- :func:`plot_challenging_visibility` (the paper's Fig. 7) and :func:`plot_grasp_vs_visibility` (Fig. 1).
+
+A setting is read from each record (``scenes`` and ``num_objects``), so file names carry no meaning.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+METHOD_ORDER = ("none", "random", "heuristic", "learned")
+PAPER_REFERENCE = (
+    "| Setting | Method | Success | Final grasp visibility | Execution time |\n"
+    "|---|---|---|---|---|\n"
+    "| random, 12 objects | ReorientBot (no pushes) | 23.1 % | 84.6 % | |\n"
+    "| random, 12 objects | AE-Reorient | 30.7 % | 88.7 % | +11.3 s vs no pushes |\n"
+    "| challenging | ReorientBot (no pushes) | 0 % | | |\n"
+    "| challenging | AE-Reorient | 16.7 % | +34.1 points | |\n"
+)
+"""The paper's reported numbers (from the design notes), shown for comparison only."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean (or rate) with its 95 % interval and the number of values behind it."""
+
+    value: float
+    low: float
+    high: float
+    count: int
+
+    def text(self, scale: float = 1.0, unit: str = "", digits: int = 1) -> str:
+        if self.count == 0:
+            return "n/a"
+        return f"{self.value * scale:.{digits}f}{unit} [{self.low * scale:.{digits}f}, {self.high * scale:.{digits}f}]"
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.96) -> Estimate:
+    """Success rate with its Wilson score interval (95 % for z = 1.96); good at small n and rates near 0 or 1."""
+    if trials == 0:
+        return Estimate(math.nan, math.nan, math.nan, 0)
+    rate = successes / trials
+    centre = (rate + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(rate * (1 - rate) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return Estimate(rate, max(0.0, centre - half), min(1.0, centre + half), trials)
+
+
+def mean_interval(values) -> Estimate:
+    """Mean with Student-t 95 % interval (the mean alone when there is one value)."""
+    from scipy.stats import t
+
+    values = np.asarray(list(values), np.float64)
+    if values.size == 0:
+        return Estimate(math.nan, math.nan, math.nan, 0)
+    mean = float(values.mean())
+    if values.size == 1:
+        return Estimate(mean, mean, mean, 1)
+    half = float(t.ppf(0.975, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size))
+    return Estimate(mean, mean - half, mean + half, int(values.size))
+
+
+def load_records(eval_dir: Path) -> list[dict]:
+    """All records of every ``*.jsonl`` under ``eval_dir`` (a torn last line from a kill is skipped)."""
+    records = []
+    for path in sorted(Path(eval_dir).glob("*.jsonl")):
+        for line in path.read_text().splitlines():
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return records
+
+
+def setting_of(record: dict) -> str:
+    """'random, 12 objects', 'challenging', or the scene folder's name."""
+    scenes = record.get("scenes", "random")
+    return f"random, {record.get('num_objects', 12)} objects" if scenes == "random" else scenes
+
+
+def gain_per_push(record: dict) -> float:
+    """Visibility gain from the start to the final grasp, per push (records with pushes > 0)."""
+    return (record["visibility_final_grasp"] - record["visibility_start"]) / record["pushes"]
+
+
+def table1_rows(records: list[dict]) -> list[dict]:
+    """One dict per (setting, method) present, settings in first-seen order, methods in :data:`METHOD_ORDER`."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for record in records:
+        groups.setdefault((setting_of(record), record["method"]), []).append(record)
+    settings = list(dict.fromkeys(setting for setting, _ in groups))
+    rows = []
+    for setting in settings:
+        for method in sorted({m for s, m in groups if s == setting}, key=_method_rank):
+            group = groups[(setting, method)]
+            pushed = [r for r in group if r["pushes"] > 0]
+            rows.append({
+                "setting": setting,
+                "method": method,
+                "episodes": len(group),
+                "success": wilson_interval(sum(r["success"] for r in group), len(group)),
+                "grasp_success": wilson_interval(sum(r["grasp_success"] for r in group), len(group)),
+                "visibility_final_grasp": mean_interval(r["visibility_final_grasp"] for r in group),
+                "execution_time_s": mean_interval(r["sim_time_s"] for r in group if r["success"]),
+                "pushes": mean_interval(r["pushes"] for r in group),
+                "gain_per_push": mean_interval(gain_per_push(r) for r in pushed),
+            })
+    return rows
+
+
+def _method_rank(method: str) -> int:
+    return METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
+
+
+def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str) -> None:
+    """Write the table as Markdown (with the command that made it) and as CSV (values and bounds)."""
+    lines = [
+        "# Table 1: pick-and-place in clutter",
+        "",
+        f"Made by `{command}` from the JSONL records in `results/eval/`. Intervals are 95 %: Wilson for rates,",
+        "Student-t for means. Execution time is simulated robot motion (planning and inference excluded), over",
+        "successful episodes. Visibility gain per push is over the episodes that pushed.",
+        "",
+        "| Setting | Method | Episodes | Success | Grasp success | Final grasp visibility | Execution time (s) | Pushes | Visibility gain per push |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['setting']} | {row['method']} | {row['episodes']} "
+            f"| {row['success'].text(100, ' %')} ({round(row['success'].value * row['episodes'])}/{row['episodes']}) "
+            f"| {row['grasp_success'].text(100, ' %')} "
+            f"| {row['visibility_final_grasp'].text(100, ' %')} "
+            f"| {row['execution_time_s'].text()} (n={row['execution_time_s'].count}) "
+            f"| {row['pushes'].text(digits=2)} "
+            f"| {row['gain_per_push'].text(100, ' pts', 2)} (n={row['gain_per_push'].count}) |"
+        )
+    lines += ["", "## The paper's reported numbers (for reference; not our runs)", "", PAPER_REFERENCE]
+    md_path.write_text("\n".join(lines))
+    estimates = ("success", "grasp_success", "visibility_final_grasp", "execution_time_s", "pushes", "gain_per_push")
+    with csv_path.open("w", newline="") as out:
+        writer = csv.writer(out)
+        writer.writerow(["setting", "method", "episodes"] + [f"{k}_{p}" for k in estimates for p in ("mean", "low", "high", "n")])
+        for row in rows:
+            values = []
+            for key in estimates:
+                e = row[key]
+                values += [f"{e.value:.4f}", f"{e.low:.4f}", f"{e.high:.4f}", e.count]
+            writer.writerow([row["setting"], row["method"], row["episodes"]] + values)
+
+
+def plot_challenging_visibility(records: list[dict], path: Path) -> None:
+    """Fig. 7: per challenging scene, the target's visibility at the start and at the final grasp per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    chosen = [r for r in records if setting_of(r) == "challenging"]
+    scenes = sorted({Path(r["scene_file"]).stem for r in chosen})
+    methods = sorted({r["method"] for r in chosen}, key=_method_rank)
+    by_key = {(Path(r["scene_file"]).stem, r["method"]): r for r in chosen}
+    width = 0.8 / (len(methods) + 1)
+    fig, ax = plt.subplots(figsize=(max(6, 1.4 * len(scenes)), 3.6))
+    x = np.arange(len(scenes))
+    start = [next((by_key[(s, m)]["visibility_start"] for m in methods if (s, m) in by_key), np.nan) for s in scenes]
+    ax.bar(x, np.array(start) * 100, width, color="0.7", label="at start")
+    for i, method in enumerate(methods):
+        final = [by_key[(s, method)]["visibility_final_grasp"] * 100 if (s, method) in by_key else np.nan for s in scenes]
+        bars = ax.bar(x + (i + 1) * width, final, width, label=f"{method}: final grasp")
+        for bar, scene in zip(bars, scenes):
+            if (scene, method) in by_key and by_key[(scene, method)]["success"]:
+                ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height() + 1, "✓", ha="center", fontsize=8)
+    ax.set_xticks(x + width * len(methods) / 2, scenes, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("target visibility (%)")
+    ax.set_ylim(0, 110)
+    ax.set_title("Challenging scenes: visibility at the start and at the final grasp (✓ = placed)")
+    ax.legend(fontsize=7, ncol=len(methods) + 1, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_grasp_vs_visibility(records: list[dict], path: Path, bins: int = 5) -> None:
+    """Fig. 1: grasp success rate against the target's visibility at the final grasp, binned, one line per
+    random-scene setting (6 and 12 objects), every method's final grasps pooled; Wilson intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    edges = np.linspace(0, 1, bins + 1)
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    settings = sorted({setting_of(r) for r in records if r.get("scenes", "random") == "random"})
+    for setting in settings:
+        chosen = [r for r in records if setting_of(r) == setting]
+        visibility = np.array([r["visibility_final_grasp"] for r in chosen])
+        grasped = np.array([r["grasp_success"] for r in chosen], bool)
+        index = np.clip(np.digitize(visibility, edges[1:-1]), 0, bins - 1)
+        centres, rates, lows, highs, counts = [], [], [], [], []
+        for b in range(bins):
+            n = int((index == b).sum())
+            if n == 0:
+                continue
+            e = wilson_interval(int(grasped[index == b].sum()), n)
+            centres.append((edges[b] + edges[b + 1]) / 2 * 100)
+            rates.append(e.value * 100)
+            lows.append((e.value - e.low) * 100)
+            highs.append((e.high - e.value) * 100)
+            counts.append(n)
+        ax.errorbar(centres, rates, yerr=[lows, highs], marker="o", capsize=3, label=f"{setting} ({len(chosen)} grasps)")
+        for cx, cy, n in zip(centres, rates, counts):
+            ax.annotate(f"n={n}", (cx, cy), textcoords="offset points", xytext=(4, -10), fontsize=7)
+    ax.set_xlabel("target visibility at the grasp (%)")
+    ax.set_ylabel("grasp success (%)")
+    ax.set_xlim(0, 100)
+    ax.set_ylim(-5, 105)
+    ax.set_title("Grasp success against visibility")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
