@@ -202,6 +202,8 @@ def _place_held_target(env, config: EvalConfig):
 def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
     state, grasp = env.state, env.state.last_grasp
     success = bool(env.task.evaluate()["success"])
+    if config.scenes == "challenging":  # a shipped file: its name, not this machine's install path
+        spec = {**spec, "scene_file": Path(spec["scene_file"]).name}
     return {
         **spec,
         "scenes": config.scenes if config.scenes in ("random", "challenging") else Path(config.scenes).name,
