@@ -60,7 +60,8 @@ class EpisodeConfig:
     change_cells: int = 200
     """Cells changed beyond the height threshold needed for the +0.2 term (200 cells = 8 cm^2)."""
     skip_solved_scenes: bool = False
-    """Replace scenes that need no exploration by the next seed (training) instead of ending at reset."""
+    """Replace scenes that need no exploration (or cannot have any: target out of sight) by the next seed
+    (training) instead of ending at reset."""
     estimate_grasp_pose: bool = False
     """Estimate the target's pose (ICP) before each grasp, so a successful grasp is known in the object's
     frame (``GraspOutcome.tcp_in_object``, needed to place it; evaluation turns this on)."""
@@ -131,6 +132,8 @@ class AEReorientEnv(EnvBase):
         self._next_seed, self._next_scene = seed, 0
         self._rng = np.random.default_rng(seed)
         self.state: EpisodeState | None = None
+        self._episode_done = True
+        self._cursor_at_reset = self._cursor()
         self.on_robot_step = None
         """Called after every control step of the robot (e.g. an ``aer.video.FrameRecorder``), or None."""
         self._make_specs()
@@ -157,13 +160,30 @@ class AEReorientEnv(EnvBase):
             self._next_seed = int(seed)
             self._rng = np.random.default_rng(seed)
 
+    def scene_cursor(self) -> dict:
+        """Where the next unfinished episode starts: its first scene seed (or scene file index) and the env's
+        RNG state. After an episode ended that is the next reset; during one (or just after a collector's
+        automatic reset) it is that episode's own start. :meth:`set_scene_cursor` on a fresh env replays it."""
+        return dict(self._cursor() if self._episode_done else self._cursor_at_reset)
+
+    def set_scene_cursor(self, cursor: dict) -> None:
+        self._next_seed, self._next_scene = cursor["next_seed"], cursor["next_scene"]
+        self._rng.bit_generator.state = cursor["rng"]
+
+    def _cursor(self) -> dict:
+        return {"next_seed": self._next_seed, "next_scene": self._next_scene, "rng": self._rng.bit_generator.state}
+
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
+        self._cursor_at_reset = self._cursor()
         skipped = 0
         while True:
             self._start_scene()
             state = self.state
             state.scenes_skipped = skipped
             if not state.perception.target_seen:
+                if self.config.skip_solved_scenes:  # nothing to explore: training takes the next scene
+                    skipped += 1
+                    continue
                 return self._observation(done=True, reason="target_out_of_sight")
             if state.visibility < self.config.explore_below_visibility:
                 return self._observation()
@@ -295,6 +315,7 @@ class AEReorientEnv(EnvBase):
             mask = np.zeros(NUM_ACTIONS, bool)
         if done and not truncated:
             state.end_reason = reason
+        self._episode_done = done
         if mask.any():  # random actions from the spec (e.g. env.rand_action) stay valid
             self.action_spec.update_mask(torch.from_numpy(mask.copy()))
         return TensorDict(

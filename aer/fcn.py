@@ -1,0 +1,172 @@
+"""The push Q-network: a compact fully convolutional network over the ROI heightmaps, one Q value per
+(push direction, ROI cell), trained from scratch (no pretrained weights can be fetched here).
+
+Two ways to handle the 16 push directions (``FCNConfig.directions``):
+
+- ``"rotate"`` (the paper's / VPG's): the input is rotated 16 times so that each push direction points
+  along +row (direction 0), one batched pass predicts a single Q map per rotation, and each map is rotated
+  back. Equivariant by construction; 16x the compute.
+- ``"channels"``: 16 output channels on the unrotated input; rotation equivariance is learned from
+  augmentation (:func:`rotate_transition`: rotate the observation by k x 22.5 deg, shift the direction by k).
+
+Inputs are the env's keys ``height`` and ``target_mask``, (B, 1, 224, 224) float32 or unbatched (1, 224, 224)
+(the collector may call the policy without a batch dimension). Output: (B, 16 * 224 * 224) float32 Q values
+flattened as ``aer.geometry.encode_action`` (direction-major). GroupNorm only: BatchNorm breaks on
+unbatched calls and on batch size 1.
+
+Rotation convention: maps are indexed (row, col) = (world x, world y); direction k points along angle
+k x 22.5 deg from +row towards +col (``aer.geometry.direction_vector``). :func:`rotate_maps` by angle a moves
+content at offset d from the map centre to offset R(a) d, so a push in direction k becomes one in k + a/22.5.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from aer.config import check
+from aer.geometry import NUM_DIRECTIONS, ROI
+
+HEIGHT_SCALE_M = 0.2
+"""Heights are divided by this before entering the network (objects are at most ~0.3 m tall), metres."""
+
+
+@dataclass(frozen=True)
+class FCNConfig:
+    """Architecture of the push Q-network."""
+
+    directions: Literal["rotate", "channels"] = "channels"
+    """'rotate' (VPG: 16 rotated passes) or 'channels' (16 output channels + rotation augmentation)."""
+    width: int = 16
+    """Channels of the first stage; stages have width, 2 x width, 4 x width."""
+    groups: int = 8
+    """GroupNorm groups per normalisation layer."""
+
+    def __post_init__(self):
+        check(self.directions in ("rotate", "channels"), "directions", f"must be 'rotate' or 'channels', got {self.directions!r}")
+        check(self.width >= 8 and self.width % self.groups == 0, "width", f"must be >= 8 and divisible by groups ({self.groups})")
+
+
+def _conv(cin: int, cout: int, groups: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
+        nn.GroupNorm(groups, cout),
+        nn.ReLU(inplace=True),
+    )
+
+
+class _Residual(nn.Module):
+    def __init__(self, channels: int, groups: int, dilation: int):
+        super().__init__()
+        self.body = nn.Sequential(_conv(channels, channels, groups, dilation=dilation), _conv(channels, channels, groups, dilation=dilation))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.body(x)
+
+
+class _UNet(nn.Module):
+    """(B, 2, H, W) -> (B, out, H, W): three stride-2 stages, a dilated residual bottleneck at 1/8, a
+    skip-connected decoder to 1/4 resolution, and a bilinear upsampling of the Q maps to full resolution
+    (as VPG predicts coarse and upsamples; a push's effect varies little over 4 cells = 8 mm). The
+    receptive field covers the whole 224-cell ROI."""
+
+    def __init__(self, out_channels: int, width: int, groups: int):
+        super().__init__()
+        w1, w2, w3 = width, 2 * width, 4 * width
+        self.down1, self.down2, self.down3 = _conv(2, w1, groups, 2), _conv(w1, w2, groups, 2), _conv(w2, w3, groups, 2)
+        self.bottleneck = nn.Sequential(_Residual(w3, groups, 2), _Residual(w3, groups, 4))
+        self.up = _conv(w3 + w2, w2, groups)
+        self.head = nn.Conv2d(w2, out_channels, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        d2 = self.down2(self.down1(x))
+        y = self.bottleneck(self.down3(d2))
+        y = self.up(torch.cat([_upsample(y, d2), d2], 1))
+        return _upsample(self.head(y), x)
+
+
+def _upsample(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    return F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False)
+
+
+class PushFCN(nn.Module):
+    """Q values of every push: ``forward(height, target_mask) -> (B, 16 * 224 * 224)`` (see the module docstring)."""
+
+    def __init__(self, config: FCNConfig = FCNConfig()):
+        super().__init__()
+        self.config = config
+        self.net = _UNet(1 if config.directions == "rotate" else NUM_DIRECTIONS, config.width, config.groups)
+
+    def forward(self, height: torch.Tensor, target_mask: torch.Tensor) -> torch.Tensor:
+        unbatched = height.dim() == 3
+        if unbatched:
+            height, target_mask = height[None], target_mask[None]
+        x = torch.cat([height / HEIGHT_SCALE_M, target_mask], 1)
+        q = self._rotated(x) if self.config.directions == "rotate" else self.net(x)
+        q = q.reshape(q.shape[0], -1)
+        return q[0] if unbatched else q
+
+    def q_maps(self, height: torch.Tensor, target_mask: torch.Tensor) -> torch.Tensor:
+        """(B, 16, 224, 224) Q values (for images and analysis)."""
+        return self(height, target_mask).reshape(-1, NUM_DIRECTIONS, ROI, ROI)
+
+    def _rotated(self, x: torch.Tensor) -> torch.Tensor:
+        b = x.shape[0]
+        angles = -torch.arange(NUM_DIRECTIONS, dtype=x.dtype) * (2 * math.pi / NUM_DIRECTIONS)
+        # turn the scene by -k x 22.5 deg so that direction k points along direction 0, predict, turn back
+        turned = rotate_maps(x.repeat_interleave(NUM_DIRECTIONS, 0), angles.repeat(b))
+        q = self.net(turned)
+        return rotate_maps(q, -angles.repeat(b)).reshape(b, NUM_DIRECTIONS, *x.shape[-2:])
+
+
+def rotate_maps(maps: torch.Tensor, angles: torch.Tensor, mode: str = "bilinear") -> torch.Tensor:
+    """Turn (N, C, H, W) maps about their centre by ``angles`` (N,) radians (from +row towards +col);
+    cells that come from outside the map are 0."""
+    cos, sin = torch.cos(angles), torch.sin(angles)
+    # affine_grid maps output (x = col, y = row) to input coordinates: the inverse rotation, in (col, row) order
+    theta = torch.stack([torch.stack([cos, -sin, torch.zeros_like(cos)], -1), torch.stack([sin, cos, torch.zeros_like(cos)], -1)], 1)
+    grid = F.affine_grid(theta.to(maps.dtype), list(maps.shape), align_corners=False)
+    return F.grid_sample(maps, grid, mode=mode, padding_mode="zeros", align_corners=False)
+
+
+def rotate_transition(batch, k: torch.Tensor):
+    """Rotation augmentation of a (B,) batch of transitions by ``k`` (B,) steps of 22.5 deg, in place of a copy.
+
+    Rotates ``height``/``target_mask`` of the observation and of ``next``, the action masks (direction index
+    shifted by k, nearest-cell rotation) and the action (its cell turned about the ROI centre, its direction
+    shifted by k). Actions whose turned cell leaves the ROI or lands on an invalid cell keep k = 0.
+    """
+    from aer.geometry import decode_action, encode_action
+
+    batch = batch.clone()
+    angles = k.to(torch.float32) * (2 * math.pi / NUM_DIRECTIONS)
+    direction, row, col = (torch.as_tensor(v) for v in decode_action(batch["action"].numpy()))
+    centre = (ROI - 1) / 2
+    cos, sin = torch.cos(angles), torch.sin(angles)
+    new_row = torch.round(centre + cos * (row - centre) - sin * (col - centre)).long()
+    new_col = torch.round(centre + sin * (row - centre) + cos * (col - centre)).long()
+    new_dir = (direction + k) % NUM_DIRECTIONS
+    inside = (new_row >= 0) & (new_row < ROI) & (new_col >= 0) & (new_col < ROI)
+    new_mask = _rotate_action_mask(batch["action_mask"], angles, k)
+    flat = torch.as_tensor(encode_action(new_dir.numpy(), new_row.clamp(0, ROI - 1).numpy(), new_col.clamp(0, ROI - 1).numpy()))
+    keep = inside & new_mask.gather(1, flat[:, None])[:, 0]
+    angles, k = torch.where(keep, angles, 0.0), torch.where(keep, k, 0)
+    for prefix in ((), ("next",)):
+        for key in ("height", "target_mask"):
+            batch[prefix + (key,)] = rotate_maps(batch[prefix + (key,)], angles)
+        batch[prefix + ("action_mask",)] = _rotate_action_mask(batch[prefix + ("action_mask",)], angles, k)
+    batch["action"] = torch.where(keep, flat, batch["action"])
+    return batch
+
+
+def _rotate_action_mask(mask: torch.Tensor, angles: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """(B, 16 * 224 * 224) bool masks turned by ``angles`` (B,): cells rotated (nearest), directions shifted by k (B,)."""
+    b = mask.shape[0]
+    maps = rotate_maps(mask.reshape(b, NUM_DIRECTIONS, ROI, ROI).to(torch.float32), angles, mode="nearest") > 0.5
+    index = (torch.arange(NUM_DIRECTIONS)[None] - k[:, None]) % NUM_DIRECTIONS  # new direction d holds old d - k
+    return maps.gather(1, index[:, :, None, None].expand(-1, -1, ROI, ROI)).reshape(b, -1)

@@ -1,0 +1,28 @@
+# DQN training of the push FCN (fields: aer/train.py:TrainConfig). About 3 h on 2 CPU cores.
+name: train
+seed: 0
+first_scene_seed: 200000
+total_transitions: 2500
+learning_starts: 64
+updates_per_transition: 1
+batch_size: 8
+lr: 1.0e-4
+gamma: 0.5
+target_update_interval: 100
+buffer_size: 5000
+checkpoint_every_episodes: 5
+qmap_every: 200
+validate_every: 500
+network:
+  directions: channels
+  width: 16
+exploration:
+  eps_start: 1.0
+  eps_end: 0.1
+  anneal_transitions: 1500
+  heuristic_fraction: 0.5
+episode:
+  num_objects: 12
+  asset_set: ycb
+  max_pushes: 10
+  skip_solved_scenes: true

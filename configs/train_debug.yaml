@@ -1,0 +1,22 @@
+# A few transitions on the proxy objects: the smoke and resume tests run this (fields: aer/train.py:TrainConfig).
+name: train_debug
+seed: 0
+total_transitions: 4
+learning_starts: 1
+batch_size: 2
+buffer_size: 64
+target_update_interval: 2
+checkpoint_every_episodes: 1
+qmap_every: 2
+validate_every: 0
+wandb: false
+network:
+  width: 8
+  groups: 4
+exploration:
+  anneal_transitions: 4
+episode:
+  num_objects: 5
+  asset_set: proxy
+  max_pushes: 2
+  skip_solved_scenes: true

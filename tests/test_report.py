@@ -1,0 +1,57 @@
+"""Table 1 statistics and figures (aer.report) on hand-made records: known intervals, grouping, files."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from aer.report import gain_per_push, mean_interval, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, wilson_interval, write_table1
+
+
+def record(method, success, pushes=0, v0=0.5, v1=0.5, t=20.0, scenes="random", n=12, **extra):
+    return {"method": method, "success": success, "grasp_success": success or pushes > 1, "pushes": pushes,
+            "visibility_start": v0, "visibility_final_grasp": v1, "sim_time_s": t, "scenes": scenes, "num_objects": n, **extra}
+
+
+def test_wilson_interval_matches_known_values():
+    e = wilson_interval(5, 10)
+    assert e.value == 0.5 and e.low == pytest.approx(0.2366, abs=1e-4) and e.high == pytest.approx(0.7634, abs=1e-4)
+    e = wilson_interval(0, 10)
+    assert e.low == 0.0 and e.high == pytest.approx(0.2775, abs=1e-4)
+    assert wilson_interval(0, 0).count == 0
+
+
+def test_mean_interval_is_student_t():
+    e = mean_interval([1.0, 2.0, 3.0])
+    assert e.value == 2.0 and e.high - e.value == pytest.approx(4.3027 / np.sqrt(3), abs=1e-3)
+    assert mean_interval([]).count == 0 and mean_interval([4.0]).low == 4.0
+
+
+def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
+    records = [record("random", True, pushes=2, v0=0.2, v1=0.6, t=30.0), record("random", False, pushes=4, v0=0.1, v1=0.3),
+               record("none", True, t=10.0), record("none", False), record("none", False),
+               record("heuristic", True, scenes="challenging", n=10, scene_file="c0.json"),
+               record("none", False, scenes="random", n=6)]
+    rows = table1_rows(records)
+    assert [(r["setting"], r["method"]) for r in rows] == [
+        ("random, 12 objects", "none"), ("random, 12 objects", "random"), ("challenging", "heuristic"), ("random, 6 objects", "none")]
+    none, random = rows[0], rows[1]
+    assert none["episodes"] == 3 and none["success"].value == pytest.approx(1 / 3)
+    assert none["execution_time_s"].value == 10.0 and none["execution_time_s"].count == 1  # successes only
+    assert random["gain_per_push"].value == pytest.approx(np.mean([0.4 / 2, 0.2 / 4]))
+    assert none["gain_per_push"].count == 0
+    assert gain_per_push(records[0]) == pytest.approx(0.2)
+    write_table1(rows, tmp_path / "t.md", tmp_path / "t.csv", "cmd")
+    text = (tmp_path / "t.md").read_text()
+    assert "| random, 12 objects | none | 3 | 33.3 %" in text and "(1/3)" in text and "`cmd`" in text
+    table = list(csv.DictReader((tmp_path / "t.csv").open()))
+    assert len(table) == 4 and float(table[1]["success_mean"]) == 0.5
+
+
+def test_figures_are_written(tmp_path):
+    records = [record(m, i % 2 == 0, pushes=i % 3, v0=0.1, v1=0.1 + 0.1 * i, scenes="challenging", n=12, scene_file=f"s{i % 3}.json")
+               for i, m in enumerate(["none", "random", "heuristic"] * 3)]
+    records += [record("none", i % 3 == 0, v0=i / 20, v1=i / 20, n=n) for i in range(20) for n in (6, 12)]
+    plot_challenging_visibility(records, tmp_path / "fig7.png")
+    plot_grasp_vs_visibility(records, tmp_path / "fig1.png")
+    assert (tmp_path / "fig7.png").stat().st_size > 10_000 and (tmp_path / "fig1.png").stat().st_size > 10_000

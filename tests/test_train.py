@@ -1,0 +1,104 @@
+"""DQN training (aer.train, scripts/train.py) on the debug preset, and the FCN's rotation conventions.
+
+The training runs are real: the proxy-object clutter task, the planner, TorchRL's collector, buffer and loss.
+"""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from aer.fcn import FCNConfig, PushFCN, rotate_maps, rotate_transition
+from aer.geometry import NUM_DIRECTIONS, ROI, decode_action, encode_action
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_rotate_maps_turns_content_from_rows_towards_columns():
+    x = torch.zeros(1, 1, ROI, ROI)
+    x[0, 0, 121, 111] = 1.0  # about 10 cells along +row (direction 0) from the centre (111.5, 111.5)
+    y = rotate_maps(x, torch.tensor([math.pi / 2]))  # a quarter turn: direction 0 -> direction 4 (+col)
+    assert divmod(int(y.argmax()), ROI) == (112, 121)  # offset (9.5, -0.5) from the centre -> (0.5, 9.5)
+    assert torch.allclose(rotate_maps(y, torch.tensor([-math.pi / 2])), x, atol=1e-4)  # float32 grid coordinates
+
+
+def test_rotated_fcn_is_equivariant_to_quarter_turns():
+    torch.manual_seed(0)
+    net = PushFCN(FCNConfig(directions="rotate", width=8, groups=4)).eval()
+    height, target = torch.rand(1, 1, ROI, ROI) * 0.1, (torch.rand(1, 1, ROI, ROI) > 0.8).float()
+    turn = torch.tensor([math.pi / 2])
+    with torch.no_grad():
+        q = net.q_maps(height, target)
+        q_turned = net.q_maps(rotate_maps(height, turn), rotate_maps(target, turn))
+    expected = rotate_maps(q, turn).roll(NUM_DIRECTIONS // 4, dims=1)  # direction k becomes k + 4
+    inner = slice(8, ROI - 8)  # borders see zero padding differently
+    assert torch.allclose(q_turned[..., inner, inner], expected[..., inner, inner], atol=1e-4)
+
+
+def test_rotate_transition_moves_action_and_mask_together():
+    from tensordict import TensorDict
+
+    mask = torch.zeros(1, NUM_DIRECTIONS * ROI * ROI, dtype=torch.bool)
+    action = int(encode_action(1, 111 + 20, 111))
+    mask[0, action] = True
+    obs = {"height": torch.zeros(1, 1, ROI, ROI), "target_mask": torch.zeros(1, 1, ROI, ROI), "action_mask": mask}
+    batch = TensorDict({**obs, "action": torch.tensor([action]), "next": dict(obs)}, [1])
+    turned = rotate_transition(batch, torch.tensor([4]))  # a quarter turn
+    direction, row, col = decode_action(int(turned["action"][0]))
+    assert (int(direction), int(row), int(col)) == (5, 112, 131)  # offset (19.5, -0.5) -> (0.5, 19.5)
+    assert bool(turned["action_mask"][0, int(turned["action"][0])]) and int(turned["action_mask"].sum()) == 1
+
+
+def run_train(*args, timeout=900):
+    cmd = [sys.executable, "scripts/train.py", "--config", "configs/train_debug.yaml", *args]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return Path(done.stdout.strip().splitlines()[-1].split("run in ")[1].split(" (")[0])
+
+
+def updates(run_dir: Path) -> list[dict]:
+    return [json.loads(line) for line in (run_dir / "updates.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
+    """Train one episode, checkpoint, resume to the end == train to the end in one go: same losses, same
+    sampled indices, same transition counts. The uninterrupted run also shows what a run writes."""
+    from aer.train import load_model
+
+    whole = run_train("--runs-root", str(tmp_path / "whole"), "--total-transitions", "5")
+    for name in ("checkpoint.pt", "model.pt", "config.yaml", "updates.jsonl"):
+        assert (whole / name).is_file(), name
+    assert list((whole / "qmaps").glob("*.png")) and list((whole / "metrics").rglob("*loss*"))
+    log = updates(whole)
+    assert log and all(math.isfinite(u["loss"]) and len(u["indices"]) == 2 for u in log)
+    net = load_model(whole)
+    assert net(torch.zeros(1, ROI, ROI), torch.zeros(1, ROI, ROI)).shape == (NUM_DIRECTIONS * ROI * ROI,)
+
+    part = run_train("--runs-root", str(tmp_path / "part"), "--total-transitions", "5", "--stop-after-episodes", "1")
+    first = len(updates(part))
+    resumed = run_train("--resume", str(part), "--total-transitions", "5")
+    assert resumed == part
+    assert 1 <= first < len(log)  # the resume did part of the work
+    assert updates(part) == log
+
+
+@pytest.mark.slow
+def test_resume_with_another_config_is_refused_before_training(tmp_path):
+    from aer.config import ConfigError, load_config
+    from aer.train import TrainConfig, _open_run_dir
+
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    from aer.config import dump_config
+
+    dump_config(load_config(TrainConfig, ROOT / "configs/train_debug.yaml"), run_dir / "config.yaml")
+    (run_dir / "checkpoint.pt").write_bytes(b"")
+    other = load_config(TrainConfig, ROOT / "configs/train_debug.yaml", overrides={"gamma": 0.9, "resume": str(run_dir)})
+    with pytest.raises(ConfigError, match="gamma"):
+        _open_run_dir(other)
