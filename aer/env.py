@@ -228,12 +228,14 @@ class AEReorientEnv(EnvBase):
     # ------------------------------------------------------------- episode pieces
     def _start_scene(self):
         if self.scene_files:
+            planner_seed = self._next_scene
             obs, _ = self.gym_env.reset(options={"scene": str(self.scene_files[self._next_scene % len(self.scene_files)])})
             self._next_scene += 1
         else:
+            planner_seed = self._next_seed
             obs, _ = self.gym_env.reset(seed=self._next_seed)
             self._next_seed += 1
-        self.planner = SuctionMotionPlanner(self.gym_env, self.config.motion)
+        self.planner = SuctionMotionPlanner(self.gym_env, self.config.motion, seed=planner_seed)
         self.planner.on_step = self.on_robot_step
         perception, visibility = self._perceive(obs)
         self.state = EpisodeState(perception=perception, visibility=visibility, start_visibility=visibility)

@@ -106,16 +106,27 @@ def cup_down_pose(position_world: np.ndarray, yaw: float = 0.0) -> np.ndarray:
     return np.concatenate([world_to_base(position_world), cup_down_quat(yaw)])
 
 
+def seed_planner_rng(seed: int) -> None:
+    """Seed the C library's ``rand()``, from which mplib's IK (pinocchio's random configurations) draws
+    its restarts. Unseeded, a process's plans depend on everything it planned before, so an episode run
+    after others differed from the same episode in a fresh process; seeded per episode, they match."""
+    import ctypes
+
+    ctypes.CDLL(None).srand(ctypes.c_uint(seed % 2**32))
+
+
 class SuctionMotionPlanner(BaseMotionPlanningSolver):
     """Plans and executes arm motions of the suction Panda in one (CPU-sim) ``AERClutter-v1`` env.
 
     ``fast=True`` executes through the task's ``advance`` (no observation rendered per control step);
     ``fast=False`` goes through ``env.step``, so wrappers such as ``RecordEpisode`` see every step.
+    ``seed`` seeds the planner's random IK restarts (:func:`seed_planner_rng`): give each episode its own.
     """
 
     MOVE_GROUP = PandaSuction.tcp_link_name
 
-    def __init__(self, env, config: MotionConfig = MotionConfig(), fast: bool = True):
+    def __init__(self, env, config: MotionConfig = MotionConfig(), fast: bool = True, seed: int = 0):
+        seed_planner_rng(seed)
         super().__init__(
             env,
             debug=False,

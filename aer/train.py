@@ -278,11 +278,12 @@ def train(config: TrainConfig, progress: bool = True) -> Path:
 
     run_dir = _open_run_dir(config)
     trainer = build(config, run_dir)
-    if config.resume is not None:
-        _load_checkpoint(trainer, run_dir / CHECKPOINT)
+    saved = _load_checkpoint(trainer, run_dir / CHECKPOINT) if config.resume is not None else None
     stop = _StopFlag()
     policy = TensorDictSequential(trainer.actor, trainer.exploration)
     collector = Collector(trainer.env, policy, frames_per_batch=1, total_frames=-1)
+    if saved is not None:  # the collector runs the policy once when built: draw from the saved state again
+        _set_rngs(trainer, saved)
     bar = tqdm(total=config.total_transitions, initial=trainer.transitions, desc="transitions", unit="push", disable=not progress)
     episodes_here = 0
     try:
@@ -319,7 +320,7 @@ def _open_run_dir(config: TrainConfig) -> Path:
     check((run_dir / CHECKPOINT).is_file(), "resume", f"{run_dir} has no {CHECKPOINT}: give a run folder written by scripts/train.py")
     saved = load_config(TrainConfig, run_dir / "config.yaml")
     mine, theirs = to_dict(replace(config, resume=None)), to_dict(replace(saved, resume=None))
-    differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in ("total_transitions", "stop_after_episodes", "wandb"))
+    differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in ("total_transitions", "stop_after_episodes", "wandb", "runs_root"))
     check(not differ, "resume", f"the run in {run_dir} was made with other values of: {', '.join(differ)}; resume with its config.yaml")
     return run_dir
 
@@ -332,6 +333,12 @@ def _store(trainer: Trainer, batch: TensorDict) -> None:
     if trainer.episode_start_visibility is None:
         trainer.episode_start_visibility = float(batch["visibility"])
     trainer.buffer.extend(compact(batch[None]))
+    with (trainer.run_dir / "transitions.jsonl").open("a") as out:
+        out.write(json.dumps({
+            "transition": trainer.transitions, "episode": trainer.episodes + 1, "action": int(batch["action"]),
+            "reward": round(float(batch["next", "reward"]), 4), "visibility": round(float(batch["visibility"]), 4),
+            "next_visibility": round(float(batch["next", "visibility"]), 4), "done": bool(batch["next", "done"]),
+        }) + "\n")
 
 
 def _update(trainer: Trainer) -> None:
@@ -455,7 +462,6 @@ def save_checkpoint(trainer: Trainer) -> Path:
         "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
         "env": trainer.env.scene_cursor(),
         "counters": {"transitions": trainer.transitions, "updates": trainer.updates, "episodes": trainer.episodes},
-        "updates_lines": trainer.updates,
     }
     tmp = run_dir / (CHECKPOINT + ".tmp")
     torch.save(state, tmp)
@@ -471,23 +477,30 @@ def save_checkpoint(trainer: Trainer) -> Path:
     return run_dir / CHECKPOINT
 
 
-def _load_checkpoint(trainer: Trainer, path: Path) -> None:
+def _load_checkpoint(trainer: Trainer, path: Path) -> dict:
+    """Restore the whole training state from ``path``; returns it (see :func:`_set_rngs`)."""
     state = torch.load(path, weights_only=False)
     trainer.actor.load_state_dict(state["model"])
     trainer.loss.load_state_dict(state["loss"])
     trainer.optimizer.load_state_dict(state["optimizer"])
     trainer.exploration.steps.fill_(state["exploration"]["steps"])
-    trainer.exploration.generator.set_state(state["exploration"]["generator"])
     trainer.target_updater.counter = state["target_updater_counter"]
-    trainer.augment_generator.set_state(state["augment_generator"])
-    torch.set_rng_state(state["rng"]["torch"])
-    np.random.set_state(state["rng"]["numpy"])
-    random.setstate(state["rng"]["python"])
+    _set_rngs(trainer, state)
     trainer.env.set_scene_cursor(state["env"])
     counters = state["counters"]
     trainer.transitions, trainer.updates, trainer.episodes = counters["transitions"], counters["updates"], counters["episodes"]
     trainer.buffer.loads(path.parent / "buffer")
-    _truncate_lines(path.parent / "updates.jsonl", state["updates_lines"])
+    _truncate_lines(path.parent / "updates.jsonl", trainer.updates)
+    _truncate_lines(path.parent / "transitions.jsonl", trainer.transitions)
+    return state
+
+
+def _set_rngs(trainer: Trainer, state: dict) -> None:
+    trainer.exploration.generator.set_state(state["exploration"]["generator"])
+    trainer.augment_generator.set_state(state["augment_generator"])
+    torch.set_rng_state(state["rng"]["torch"])
+    np.random.set_state(state["rng"]["numpy"])
+    random.setstate(state["rng"]["python"])
 
 
 def _truncate_lines(path: Path, keep: int) -> None:
