@@ -15,7 +15,8 @@ Reward, exactly the paper's, with the visibility gain ``dv`` of the push:
 beyond the threshold (``aer.perception``); ``+1`` if the grasp tried after the push succeeds.
 
 Episode ends (``terminated``): the grasp succeeds; visibility > 90 % and the grasp still fails; the
-target is out of sight or off the table; no push is valid. ``truncated``: the push budget (10) is spent.
+target is out of sight or off the table; no push is valid; the physics blew up (``physics_fault: ...``,
+see ``ClutterEnv.physics_fault``: recorded as the end reason, never raised). ``truncated``: the push budget (10) is spent.
 When to explore (the paper's rule): a scene is explored only if the target is < 90 % visible or the
 first grasp fails; with ``skip_solved_scenes`` (training) such scenes are replaced by the next seed.
 """
@@ -290,6 +291,9 @@ class AEReorientEnv(EnvBase):
 
     def _ending_after_push(self) -> tuple[bool, str]:
         state = self.state
+        fault = self.task.physics_fault()
+        if fault:
+            return True, fault
         if not bool(self.task.evaluate()["fail"]) and state.perception.target_seen:
             return False, ""
         return True, "target_out_of_sight"

@@ -18,16 +18,17 @@ from typing import Literal
 
 from aer.config import check
 
-METHODS = ("none", "random", "heuristic")
-"""Methods runnable now; 'learned' arrives with the trained FCN."""
+METHODS = ("none", "random", "heuristic", "learned")
+"""The compared methods (the paper's Table 1 rows)."""
 
 
 @dataclass(frozen=True)
 class EvalConfig:
     """What to evaluate, on which scenes, and where the records go."""
 
-    method: Literal["none", "random", "heuristic"] = "none"
-    """'none' (ReorientBot-style: grasp, reorient, place), 'random' or 'heuristic' pushes when the grasp fails."""
+    method: Literal["none", "random", "heuristic", "learned"] = "none"
+    """'none' (ReorientBot-style: grasp, reorient, place); 'random', 'heuristic' or 'learned' (the FCN in
+    ``model``) pushes when the grasp fails."""
     scenes: str = "random"
     """'random' (``episodes`` seeds from ``first_seed``), 'challenging' (the 6 shipped scene files), or a
     folder of scene files."""
@@ -45,6 +46,8 @@ class EvalConfig:
     """Push budget per episode."""
     intermediate_release: bool = True
     """Allow the place's intermediate release (needs the class's settle table, built once and cached)."""
+    model: Path = Path("results/learned/model.pt")
+    """The trained FCN (``model.pt`` of a training run) for ``method: learned``."""
     out_dir: Path = Path("results/eval")
     """Folder of the JSONL files."""
     video_episodes: tuple[int, ...] = ()
@@ -59,6 +62,8 @@ class EvalConfig:
         check(self.asset_set in ("ycb", "proxy"), "asset_set", f"must be 'ycb' or 'proxy', got {self.asset_set!r}")
         check(self.max_pushes >= 1, "max_pushes", "must be at least 1")
         check(self.video_every >= 1, "video_every", "must be at least 1")
+        if self.method == "learned":
+            check(Path(self.model).is_file(), "model", f"no model file {self.model}: train one (scripts/train.py) or pass --model")
         if self.scenes not in ("random", "challenging"):
             check(Path(self.scenes).is_dir(), "scenes", f"must be 'random', 'challenging' or a folder, got {self.scenes!r}")
 
@@ -130,8 +135,19 @@ def _drop_torn_line(path: Path) -> None:
 
 
 def _run_episode_job(job: tuple[EvalConfig, dict]) -> dict:
+    """One episode in a worker; an exception (a bug or a simulator crash, not a failure of the world) is
+    recorded as a failed episode with its error, the traceback appended to ``errors.log``, and the run goes on."""
+    import traceback
+
     config, spec = job
-    return run_episode(config, spec)
+    try:
+        return run_episode(config, spec)
+    except Exception as err:  # noqa: BLE001 - one broken episode must not end a 100-episode run
+        with (config.out_dir / "errors.log").open("a") as out:
+            out.write(f"episode {spec}:\n{traceback.format_exc()}\n")
+        return {**spec, "scenes": config.scenes, "num_objects": config.num_objects, "method": config.method,
+                "success": False, "grasp_success": False, "error": f"{type(err).__name__}: {err}",
+                "failure_reason": f"error: {type(err).__name__}: {err}"}
 
 
 def run_episode(config: EvalConfig, spec: dict) -> dict:
@@ -149,7 +165,7 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     rng = np.random.default_rng(spec.get("seed", spec["episode"]))
     try:
         td = env.reset()
-        _explore(env, td, config.method, rng, recorder)
+        _explore(env, td, config, rng, recorder)
         placed = _place_held_target(env, config)
         if recorder is not None:
             recorder.capture()
@@ -159,17 +175,23 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
         env.close()
 
 
-def _explore(env, td, method: str, rng, recorder) -> None:
-    """Push as ``method`` says until the episode ends (``none``: the one grasp attempt only)."""
-    from aer.policies import heuristic_push, random_push
+def _explore(env, td, config: EvalConfig, rng, recorder) -> None:
+    """Push as ``config.method`` says until the episode ends (``none``: the one grasp attempt only)."""
+    from aer.policies import heuristic_push, learned_push, random_push
 
-    state = env.state
+    method, state = config.method, env.state
+    if method == "learned":
+        from aer.train import load_model
+
+        net = load_model(config.model)
     _show_decision(env, recorder, None, f"start: visibility {state.visibility:.0%}")
     if not td["done"] and method == "none" and state.last_grasp is None:
         env.grasp_now()  # no pushes: the one grasp attempt, if the reset did not make it already
     while not td["done"] and method != "none":
         if method == "random":
             action = random_push(td["action_mask"], rng)
+        elif method == "learned":
+            action = learned_push(net, td["height"], td["target_mask"], td["action_mask"])
         else:
             action = heuristic_push(td["height"], td["target_mask"], td["action_mask"], rng)
         _show_decision(env, recorder, int(action), f"push {state.pushes + 1}: visibility {state.visibility:.0%}")
@@ -209,6 +231,7 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "scenes": config.scenes if config.scenes in ("random", "challenging") else Path(config.scenes).name,
         "num_objects": len(env.task.model_ids),
         "method": config.method,
+        **({"model": str(config.model)} if config.method == "learned" else {}),
         "success": success,
         "grasp_success": bool(env.task.target_held() or (placed is not None)),
         "visibility_start": round(state.start_visibility, 4),

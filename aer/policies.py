@@ -1,8 +1,8 @@
 """Push policies that need no learning, over the TorchRL env's TensorDict keys (never simulator state).
 
 - :func:`random_push`: uniform among the valid pushes (the paper's 'random' baseline);
-- :func:`heuristic_push`: push the tallest object next to the target away from it.
-The learned FCN policy (``learned``) takes the same keys.
+- :func:`heuristic_push`: push the tallest object next to the target away from it;
+- :func:`learned_push`: the trained FCN's best valid push (greedy).
 """
 
 from __future__ import annotations
@@ -61,3 +61,10 @@ def _tallest_neighbour(heights: np.ndarray, target: np.ndarray) -> np.ndarray | 
     if top <= 0.01:
         return None
     return np.argwhere(candidates >= top - 0.02).mean(0)
+
+
+def learned_push(net: torch.nn.Module, height: torch.Tensor, target_mask: torch.Tensor, action_mask: torch.Tensor) -> int:
+    """The valid action with the highest Q value of ``net`` (an ``aer.fcn.PushFCN``); inputs as above."""
+    with torch.no_grad():
+        q = net(height, target_mask).reshape(-1)
+    return int(torch.where(action_mask.reshape(-1), q, -torch.inf).argmax())

@@ -106,16 +106,18 @@ def table1_rows(records: list[dict]) -> list[dict]:
     for setting in settings:
         for method in sorted({m for s, m in groups if s == setting}, key=_method_rank):
             group = groups[(setting, method)]
-            pushed = [r for r in group if r["pushes"] > 0]
+            ran = [r for r in group if "error" not in r]  # errored episodes count as failures, have no measures
+            pushed = [r for r in ran if r["pushes"] > 0]
             rows.append({
                 "setting": setting,
                 "method": method,
                 "episodes": len(group),
                 "success": wilson_interval(sum(r["success"] for r in group), len(group)),
                 "grasp_success": wilson_interval(sum(r["grasp_success"] for r in group), len(group)),
-                "visibility_final_grasp": mean_interval(r["visibility_final_grasp"] for r in group),
-                "execution_time_s": mean_interval(r["sim_time_s"] for r in group if r["success"]),
-                "pushes": mean_interval(r["pushes"] for r in group),
+                "errors": len(group) - len(ran),
+                "visibility_final_grasp": mean_interval(r["visibility_final_grasp"] for r in ran),
+                "execution_time_s": mean_interval(r["sim_time_s"] for r in ran if r["success"]),
+                "pushes": mean_interval(r["pushes"] for r in ran),
                 "gain_per_push": mean_interval(gain_per_push(r) for r in pushed),
             })
     return rows
@@ -132,14 +134,15 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str) 
         "",
         f"Made by `{command}` from the JSONL records in `results/eval/`. Intervals are 95 %: Wilson for rates,",
         "Student-t for means. Execution time is simulated robot motion (planning and inference excluded), over",
-        "successful episodes. Visibility gain per push is over the episodes that pushed.",
+        "successful episodes. Visibility gain per push is over the episodes that pushed. Episodes that raised an",
+        "error (none unless the Errors column says so) count as failures and have no other measures.",
         "",
-        "| Setting | Method | Episodes | Success | Grasp success | Final grasp visibility | Execution time (s) | Pushes | Visibility gain per push |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| Setting | Method | Episodes | Errors | Success | Grasp success | Final grasp visibility | Execution time (s) | Pushes | Visibility gain per push |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         lines.append(
-            f"| {row['setting']} | {row['method']} | {row['episodes']} "
+            f"| {row['setting']} | {row['method']} | {row['episodes']} | {row['errors']} "
             f"| {row['success'].text(100, ' %')} ({round(row['success'].value * row['episodes'])}/{row['episodes']}) "
             f"| {row['grasp_success'].text(100, ' %')} "
             f"| {row['visibility_final_grasp'].text(100, ' %')} "
@@ -152,13 +155,13 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str) 
     estimates = ("success", "grasp_success", "visibility_final_grasp", "execution_time_s", "pushes", "gain_per_push")
     with csv_path.open("w", newline="") as out:
         writer = csv.writer(out)
-        writer.writerow(["setting", "method", "episodes"] + [f"{k}_{p}" for k in estimates for p in ("mean", "low", "high", "n")])
+        writer.writerow(["setting", "method", "episodes", "errors"] + [f"{k}_{p}" for k in estimates for p in ("mean", "low", "high", "n")])
         for row in rows:
             values = []
             for key in estimates:
                 e = row[key]
                 values += [f"{e.value:.4f}", f"{e.low:.4f}", f"{e.high:.4f}", e.count]
-            writer.writerow([row["setting"], row["method"], row["episodes"]] + values)
+            writer.writerow([row["setting"], row["method"], row["episodes"], row["errors"]] + values)
 
 
 def plot_challenging_visibility(records: list[dict], path: Path) -> None:
@@ -168,7 +171,7 @@ def plot_challenging_visibility(records: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    chosen = [r for r in records if setting_of(r) == "challenging"]
+    chosen = [r for r in records if setting_of(r) == "challenging" and "error" not in r]
     scenes = sorted({Path(r["scene_file"]).stem for r in chosen})
     methods = sorted({r["method"] for r in chosen}, key=_method_rank)
     by_key = {(Path(r["scene_file"]).stem, r["method"]): r for r in chosen}
@@ -205,7 +208,7 @@ def plot_grasp_vs_visibility(records: list[dict], path: Path, bins: int = 5) -> 
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     settings = sorted({setting_of(r) for r in records if r.get("scenes", "random") == "random"})
     for setting in settings:
-        chosen = [r for r in records if setting_of(r) == setting]
+        chosen = [r for r in records if setting_of(r) == setting and "error" not in r]
         visibility = np.array([r["visibility_final_grasp"] for r in chosen])
         grasped = np.array([r["grasp_success"] for r in chosen], bool)
         index = np.clip(np.digitize(visibility, edges[1:-1]), 0, bins - 1)

@@ -398,16 +398,12 @@ def _log(trainer: Trainer, values: dict, step: int) -> None:
 
 
 # --------------------------------------------------------------------------- validation and Q maps
-def greedy_push(actor, td: TensorDict) -> int:
-    """The network's best valid push for an observation TensorDict (keys of ``aer.env``)."""
-    with torch.no_grad():
-        return int(actor(td.select("height", "target_mask", "action_mask").clone())["action"])
-
-
 def validate(trainer: Trainer) -> dict:
     """Greedy pushes on the validation scenes (exploration only): mean visibility gain per push and the
     share of scenes whose target was grasped."""
-    env = AEReorientEnv(trainer.config.episode, seed=0)
+    from aer.policies import learned_push
+
+    env, net = AEReorientEnv(trainer.config.episode, seed=0), _network(trainer)
     gains, grasped = [], []
     try:
         for seed in trainer.config.validation_seeds:
@@ -415,7 +411,7 @@ def validate(trainer: Trainer) -> dict:
             td = env.reset()
             start, pushes = float(td["visibility"]), 0
             while not bool(td["done"]):
-                td["action"] = torch.tensor(greedy_push(trainer.actor, td))
+                td["action"] = torch.tensor(learned_push(net, td["height"], td["target_mask"], td["action_mask"]))
                 td = env.step(td)["next"]
                 pushes += 1
             gains.append((float(td["visibility"]) - start) / max(pushes, 1))
@@ -423,6 +419,11 @@ def validate(trainer: Trainer) -> dict:
     finally:
         env.close()
     return {"validation/visibility_gain_per_push": float(np.mean(gains)), "validation/grasp_success": float(np.mean(grasped))}
+
+
+def _network(trainer: Trainer) -> PushFCN:
+    """The online network inside the actor (QValueActor -> TensorDictModule -> PushFCN)."""
+    return trainer.actor.module[0].module
 
 
 def _write_qmap(trainer: Trainer) -> None:
@@ -434,7 +435,7 @@ def _write_qmap(trainer: Trainer) -> None:
         return
     td = trainer.env._observation()
     with torch.no_grad():
-        q = trainer.actor.module[0].module.q_maps(td["height"], td["target_mask"])[0]
+        q = _network(trainer).q_maps(td["height"], td["target_mask"])[0]
     best = q.max(0).values.numpy()
     height = td["height"][0].numpy()
     images = [(np.clip(height / 0.2, 0, 1) * 255).astype(np.uint8), ((best - best.min()) / (np.ptp(best) + 1e-9) * 255).astype(np.uint8)]
@@ -472,7 +473,7 @@ def save_checkpoint(trainer: Trainer) -> Path:
     buffer_tmp.rename(buffer_dir)
     tmp.replace(run_dir / CHECKPOINT)
     shutil.rmtree(old_buffer, ignore_errors=True)
-    save_model(trainer.actor.module[0].module, trainer.config.network, run_dir / "model.pt")
+    save_model(_network(trainer), trainer.config.network, run_dir / "model.pt")
     log.info("checkpoint at %d transitions, %d updates", trainer.transitions, trainer.updates)
     return run_dir / CHECKPOINT
 

@@ -8,7 +8,8 @@ buffer_size: 64
 target_update_interval: 2
 checkpoint_every_episodes: 1
 qmap_every: 2
-validate_every: 0
+validate_every: 4
+validation_seeds: [300000]
 wandb: false
 network:
   width: 8

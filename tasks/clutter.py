@@ -32,6 +32,12 @@ TASK_ID = "AERClutter-v1"
 TOP_CAMERA = "top_camera"
 
 
+MAX_SANE_SPEED_M_S = 5.0
+"""An object faster than this (a 1.3 m fall reaches 5 m/s; pushes move at < 0.5 m/s) is a physics blow-up."""
+THROUGH_TABLE_M = 0.02
+"""An object's origin this far below the table top, inside its footprint, has gone through it, metres."""
+
+
 @dataclass(frozen=True)
 class ClutterConfig:
     """Scene, camera, goal and success settings of the clutter task (``gym.make`` keyword arguments)."""
@@ -360,6 +366,20 @@ class ClutterEnv(BaseEnv):
     def target_held(self) -> bool:
         """Whether the suction cup holds the target."""
         return self.agent is not None and self.agent.attached() is self.target
+
+    def physics_fault(self) -> str:
+        """'' when the simulation is sane, else what broke: a non-finite pose or velocity, an object faster
+        than ``MAX_SANE_SPEED_M_S``, or one below the table top over the table (it went through)."""
+        for i, obj in enumerate(self.objects):
+            pose, velocity = obj.pose.raw_pose[0].numpy(), obj.linear_velocity[0].numpy()
+            if not (np.isfinite(pose).all() and np.isfinite(velocity).all()):
+                return f"physics_fault: object {i} ({self.model_ids[i]}) has a non-finite pose or velocity"
+            if np.linalg.norm(velocity) > MAX_SANE_SPEED_M_S:
+                return f"physics_fault: object {i} ({self.model_ids[i]}) moves at {np.linalg.norm(velocity):.1f} m/s"
+            over_table = layout.on_table(np.array([pose[0], pose[1], 0.0]))
+            if over_table and pose[2] < -THROUGH_TABLE_M:
+                return f"physics_fault: object {i} ({self.model_ids[i]}) is {-pose[2]:.3f} m below the table top"
+        return ""
 
     def evaluate(self) -> dict:
         distance, angle = self.goal_error()

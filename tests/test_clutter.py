@@ -198,3 +198,17 @@ def test_proxy_object_set_builds_primitives_of_the_catalogue_sizes():
         assert 0.0 <= float(info["target_visibility"]) <= 1.0
     finally:
         env.close()
+
+
+def test_physics_faults_are_detected_and_named(env):
+    import torch
+
+    env.reset(seed=0)
+    task = env.unwrapped
+    assert task.physics_fault() == ""
+    task.objects[1].set_linear_velocity(torch.tensor([0.0, 0.0, 9.0]))
+    assert "moves at 9.0 m/s" in task.physics_fault() and "object 1" in task.physics_fault()
+    task.objects[1].set_linear_velocity(torch.zeros(3))
+    p = task.objects[2].pose.p[0].clone()
+    task.objects[2].set_pose(Pose.create_from_pq(p=torch.tensor([p[0], p[1], -0.1])))
+    assert "below the table top" in task.physics_fault() and "object 2" in task.physics_fault()

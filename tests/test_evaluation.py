@@ -21,13 +21,18 @@ FIELDS = {
 SHORT = dict(scenes="random", episodes=2, num_objects=4, asset_set="proxy", max_pushes=1, intermediate_release=False, workers=2)
 
 
-@pytest.mark.parametrize("method", ["none", "random", "heuristic"])
+@pytest.mark.parametrize("method", ["none", "random", "heuristic", "learned"])
 def test_two_short_episodes_write_complete_records(tmp_path, method):
-    path = evaluate(EvalConfig(method=method, out_dir=tmp_path, **SHORT), progress=False)
+    from aer.fcn import FCNConfig, PushFCN
+    from aer.train import save_model
+
+    network = FCNConfig(width=8, groups=4)
+    save_model(PushFCN(network), network, tmp_path / "model.pt")  # untrained: the wiring is under test
+    path = evaluate(EvalConfig(method=method, out_dir=tmp_path, model=tmp_path / "model.pt", **SHORT), progress=False)
     records = [json.loads(line) for line in path.read_text().splitlines()]
     assert sorted(r["episode"] for r in records) == [0, 1]
     for record in records:
-        assert set(record) == FIELDS and record["method"] == method
+        assert set(record) == FIELDS | ({"model"} if method == "learned" else set()) and record["method"] == method
         assert record["scenes"] == "random" and record["num_objects"] == 4
         assert 0.0 <= record["visibility_start"] <= 1.0 and 0 <= record["pushes"] <= 1
         assert record["success"] == (record["failure_reason"] == "")

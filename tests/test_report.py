@@ -43,7 +43,7 @@ def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     assert gain_per_push(records[0]) == pytest.approx(0.2)
     write_table1(rows, tmp_path / "t.md", tmp_path / "t.csv", "cmd")
     text = (tmp_path / "t.md").read_text()
-    assert "| random, 12 objects | none | 3 | 33.3 %" in text and "(1/3)" in text and "`cmd`" in text
+    assert "| random, 12 objects | none | 3 | 0 | 33.3 %" in text and "(1/3)" in text and "`cmd`" in text
     table = list(csv.DictReader((tmp_path / "t.csv").open()))
     assert len(table) == 4 and float(table[1]["success_mean"]) == 0.5
 
