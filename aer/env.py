@@ -60,6 +60,9 @@ class EpisodeConfig:
     """Above this visibility, a failed grasp ends the episode (exploring more cannot help)."""
     change_cells: int = 200
     """Cells changed beyond the height threshold needed for the +0.2 term (200 cells = 8 cm^2)."""
+    target_visibility_range: tuple[float, float] = (0.01, 1.0)
+    """The target is drawn among objects this visible at the start (the task's ``target_visibility_range``);
+    training uses (0.01, 0.9): every scene then needs exploring, and none is built only to be skipped."""
     skip_solved_scenes: bool = False
     """Replace scenes that need no exploration (or cannot have any: target out of sight) by the next seed
     (training) instead of ending at reset."""
@@ -126,7 +129,10 @@ class AEReorientEnv(EnvBase):
         from aer_tasks.envs import TASK_ID
 
         self.config = config
-        self.gym_env = gym.make(TASK_ID, num_objects=config.num_objects, asset_set=config.asset_set, render_mode=render_mode)
+        self.gym_env = gym.make(
+            TASK_ID, num_objects=config.num_objects, asset_set=config.asset_set, render_mode=render_mode,
+            target_visibility_range=tuple(config.target_visibility_range),
+        )
         self.task = self.gym_env.unwrapped
         self.perceiver = Perceiver(config.perception)
         self.scene_files = list(scene_files or [])

@@ -222,6 +222,7 @@ class Trainer:
     episode_return: float = 0.0
     episode_pushes: int = 0
     episode_start_visibility: float | None = None
+    last_store_time: float = field(default_factory=time.perf_counter)
 
 
 def build(config: TrainConfig, run_dir: Path) -> Trainer:
@@ -333,12 +334,15 @@ def _store(trainer: Trainer, batch: TensorDict) -> None:
     if trainer.episode_start_visibility is None:
         trainer.episode_start_visibility = float(batch["visibility"])
     trainer.buffer.extend(compact(batch[None]))
+    now = time.perf_counter()
     with (trainer.run_dir / "transitions.jsonl").open("a") as out:
         out.write(json.dumps({
             "transition": trainer.transitions, "episode": trainer.episodes + 1, "action": int(batch["action"]),
             "reward": round(float(batch["next", "reward"]), 4), "visibility": round(float(batch["visibility"]), 4),
             "next_visibility": round(float(batch["next", "visibility"]), 4), "done": bool(batch["next", "done"]),
+            "wall_s": round(now - trainer.last_store_time, 2),  # since the previous transition: push, grasp, resets, updates
         }) + "\n")
+    trainer.last_store_time = now
 
 
 def _update(trainer: Trainer) -> None:

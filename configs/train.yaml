@@ -26,3 +26,4 @@ episode:
   asset_set: ycb
   max_pushes: 10
   skip_solved_scenes: true
+  target_visibility_range: [0.01, 0.9]
