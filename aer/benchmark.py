@@ -131,6 +131,108 @@ def perception_stages(scene_path: Path, repeats: int) -> list[StageTiming]:
     return stages
 
 
+class VPGDenseNetFCN:
+    """The VPG-style baseline for the decision-time ratio: DenseNet-121 features (random init, torchvision)
+    over 16 rotated copies of the ROI (height replicated to 3 channels), a 1x1 head, upsampled back."""
+
+    def __init__(self):
+        import torch
+        from torchvision.models import densenet121
+
+        self.trunk = densenet121(weights=None).features.eval()
+        self.head = torch.nn.Conv2d(1024, 1, 1).eval()
+
+    def __call__(self, height, target_mask):
+        import torch
+        from torch.nn import functional as F
+
+        from aer.fcn import rotate_maps
+        from aer.geometry import NUM_DIRECTIONS
+
+        angles = -torch.arange(NUM_DIRECTIONS, dtype=torch.float32) * (2 * np.pi / NUM_DIRECTIONS)
+        x = torch.cat([height, height, target_mask], 1).repeat(NUM_DIRECTIONS, 1, 1, 1)
+        q = self.head(self.trunk(rotate_maps(x, angles)))
+        q = F.interpolate(q, size=height.shape[-2:], mode="bilinear", align_corners=False)
+        return rotate_maps(q, -angles).reshape(1, -1)
+
+
+def policy_stages(repeats: int) -> list[StageTiming]:
+    """One push decision (Q maps over 16 x 224 x 224 + masked argmax, batch 1, all cores): our FCN in both
+    direction modes and the VPG-style DenseNet-121 FCN; the last row is the ratio DenseNet / ours."""
+    import torch
+
+    from aer.fcn import FCNConfig, PushFCN
+    from aer.geometry import NUM_DIRECTIONS, ROI
+    from aer.policies import learned_push
+
+    generator = torch.Generator().manual_seed(0)
+    height = torch.rand(1, 1, ROI, ROI, generator=generator) * 0.2
+    target = (torch.rand(1, 1, ROI, ROI, generator=generator) > 0.9).float()
+    mask = torch.rand(NUM_DIRECTIONS * ROI * ROI, generator=generator) > 0.5
+    nets = {
+        "our FCN, 16 output channels (default)": PushFCN(FCNConfig(directions="channels")).eval(),
+        "our FCN, 16 rotated passes": PushFCN(FCNConfig(directions="rotate")).eval(),
+        "VPG-style DenseNet-121 FCN, 16 rotated passes": VPGDenseNetFCN(),
+    }
+    stages = []
+    with torch.no_grad():
+        for name, net in nets.items():
+            runs = repeats if "DenseNet" not in name else max(3, repeats // 10)
+            goal = 50.0 if "default" in name else None
+            stages.append(time_stage(f"decision: {name}", lambda net=net: learned_push(net, height, target, mask), runs, goal_ms=goal))
+    ratio = stages[2].median_ms / stages[0].median_ms
+    stages.append(StageTiming(f"ratio DenseNet / ours (goal >= 20x): {ratio:.0f}x", ratio, ratio, ratio, 1, None))
+    return stages
+
+
+def learning_stages(repeats: int, batch_size: int = 8) -> list[StageTiming]:
+    """A prioritized-replay sample (and unpacking) plus one DQN update of the default FCN, batch ``batch_size``,
+    on stored transitions of the real layout (:func:`aer.train.compact`)."""
+    import tempfile
+
+    import torch
+    from tensordict import TensorDict
+    from tensordict.nn import TensorDictModule
+    from torchrl.data import Categorical, LazyMemmapStorage, TensorDictPrioritizedReplayBuffer
+    from torchrl.modules import QValueActor
+    from torchrl.objectives import DQNLoss
+
+    from aer.fcn import PushFCN
+    from aer.geometry import NUM_DIRECTIONS, ROI
+    from aer.train import compact, expand
+
+    n = NUM_DIRECTIONS * ROI * ROI
+    spec = Categorical(n=n, shape=(), dtype=torch.int64)
+    actor = QValueActor(TensorDictModule(PushFCN(), in_keys=["height", "target_mask"], out_keys=["action_value"]),
+                        in_keys=["height", "target_mask"], spec=spec, action_mask_key="action_mask")
+    loss = DQNLoss(actor, loss_function="smooth_l1", delay_value=True, action_space=spec)
+    loss.make_value_estimator(gamma=0.5)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=1e-4)
+    obs = lambda: {"height": torch.rand(64, 1, ROI, ROI) * 0.2, "target_mask": (torch.rand(64, 1, ROI, ROI) > 0.9).float(),  # noqa: E731
+                   "action_mask": torch.rand(64, n) > 0.5, "visibility": torch.rand(64, 1)}
+    batch = TensorDict({**obs(), "action": torch.randint(n, (64,)), "next": {**obs(), "reward": torch.rand(64, 1),
+                        "done": torch.zeros(64, 1, dtype=torch.bool), "terminated": torch.zeros(64, 1, dtype=torch.bool),
+                        "truncated": torch.zeros(64, 1, dtype=torch.bool)}}, [64])
+    batch["action_mask"][torch.arange(64), batch["action"]] = True  # the taken push was valid
+    with tempfile.TemporaryDirectory() as scratch:
+        buffer = TensorDictPrioritizedReplayBuffer(alpha=0.6, beta=0.4, storage=LazyMemmapStorage(64, scratch_dir=scratch), batch_size=batch_size)
+        buffer.extend(compact(batch))
+
+        def update():
+            sample = buffer.sample()
+            data = expand(sample)
+            value = loss(data)["loss"]
+            optimizer.zero_grad()
+            value.backward()
+            optimizer.step()
+            sample["td_error"] = data["td_error"]
+            buffer.update_tensordict_priority(sample)
+
+        stages = [time_stage(f"replay sample + unpack (batch {batch_size})", lambda: expand(buffer.sample()), repeats),
+                  time_stage(f"replay sample + one DQN update (batch {batch_size})", update, max(3, repeats // 3))]
+    return stages
+
+
 def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: str) -> None:
     """Write ``out_md`` (Markdown table per section) and the same numbers as JSON beside it."""
     lines = [

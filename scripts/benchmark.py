@@ -28,12 +28,14 @@ class BenchmarkConfig:
 if __name__ == "__main__":
     config = parse_cli(BenchmarkConfig, description=__doc__)
     preflight()
-    from aer.benchmark import perception_stages, primitive_stages, write_report
+    from aer.benchmark import learning_stages, perception_stages, policy_stages, primitive_stages, write_report
     from aer_tasks.scene_sets import challenging_scene_paths
 
     sections = {
         "Perception (one 12-object challenging scene)": perception_stages(challenging_scene_paths()[0], config.repeats),
         "Primitives (a lone sugar box; robot time is simulated)": primitive_stages(max(3, config.repeats // 3)),
+        "Policy decision (one observation, 16 x 224 x 224 Q values)": policy_stages(config.repeats),
+        "Learning (prioritized replay, DQN loss, Adam)": learning_stages(config.repeats),
     }
     write_report(sections, config.out, "python scripts/benchmark.py " + " ".join(sys.argv[1:]))
     print(config.out.read_text())

@@ -102,3 +102,41 @@ def test_resume_with_another_config_is_refused_before_training(tmp_path):
     other = load_config(TrainConfig, ROOT / "configs/train_debug.yaml", overrides={"gamma": 0.9, "resume": str(run_dir)})
     with pytest.raises(ConfigError, match="gamma"):
         _open_run_dir(other)
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_sigterm_finishes_the_episode_writes_a_checkpoint_and_exits_cleanly(tmp_path):
+    import os
+    import signal
+    import time
+
+    cmd = [sys.executable, "scripts/train.py", "--config", "configs/train_debug.yaml", "--runs-root", str(tmp_path),
+           "--total-transitions", "1000"]
+    run = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    deadline = time.time() + 600
+    while time.time() < deadline and not list(tmp_path.glob("*/transitions.jsonl")):
+        time.sleep(0.5)
+    run.send_signal(signal.SIGTERM)
+    out, _ = run.communicate(timeout=600)
+    assert run.returncode == 0
+    run_dir = next(tmp_path.glob("train_debug__*"))
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    transitions = [json.loads(line) for line in (run_dir / "transitions.jsonl").read_text().splitlines()]
+    assert state["counters"]["transitions"] == len(transitions) < 1000 and transitions[-1]["done"]
+    assert not list(run_dir.glob("*.tmp")) and os.path.isdir(run_dir / "buffer")
+
+
+def test_model_file_of_another_architecture_is_rejected_with_the_fix(tmp_path):
+    from aer.config import ConfigError
+    from aer.train import load_model
+
+    net = PushFCN(FCNConfig(width=8, groups=4))
+    torch.save({"network": {"directions": "channels", "width": 16, "groups": 8}, "state_dict": net.state_dict()}, tmp_path / "model.pt")
+    with pytest.raises(ConfigError, match="does not match"):
+        load_model(tmp_path / "model.pt")
+    torch.save({"weights": 1}, tmp_path / "other.pt")
+    with pytest.raises(ConfigError, match="not a model written by"):
+        load_model(tmp_path / "other.pt")
+    with pytest.raises(ConfigError, match="scripts/train.py"):
+        load_model(tmp_path / "missing.pt")
