@@ -1,8 +1,9 @@
 """Evaluation: run a method on a scene set, one episode per fresh worker process, one JSONL line each.
 
-Reproducibility: the CPU sim is bit-reproducible for the same call sequence in a fresh process, but
-PhysX state carries over between episodes inside one process; so every episode runs in its own process
-(a pool with ``maxtasksperchild=1``). Resumability: each finished episode is appended (and flushed) to
+Reproducibility and isolation: every episode runs in its own fresh Python process
+(``python -m aer.evaluation``), ``workers`` of them at a time. A process that crashes (a segfault in the
+simulator or planner) or runs past ``episode_timeout_s`` is recorded as an errored episode and the run
+goes on; a multiprocessing pool would instead wait forever for a task whose worker died. Resumability: each finished episode is appended (and flushed) to
 ``<out_dir>/<method>__<scenes>.jsonl`` (``random-<N>obj`` for random piles of N objects); a rerun skips the episodes already there, so an interrupted
 evaluation loses at most the episodes in flight and never repeats one.
 """
@@ -10,7 +11,6 @@ evaluation loses at most the episodes in flight and never repeats one.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,6 +55,8 @@ class EvalConfig:
     the top view and each chosen push beside it. Filming renders only; the records stay the same."""
     video_every: int = 5
     """Video frame every this many control steps (20 per simulated second)."""
+    episode_timeout_s: float = 1800.0
+    """An episode's process still running after this long is killed and recorded as an error, seconds."""
 
     def __post_init__(self):
         check(self.method in METHODS, "method", f"must be one of {', '.join(METHODS)}, got {self.method!r}")
@@ -109,6 +111,8 @@ def finished_episodes(path: Path) -> set[int]:
 
 def evaluate(config: EvalConfig, progress: bool = True) -> Path:
     """Run the pending episodes of ``config`` and append their records; returns the JSONL path."""
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
     from tqdm import tqdm
 
     path = config.jsonl_path
@@ -116,14 +120,58 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Path:
     _drop_torn_line(path)
     done = finished_episodes(path)
     pending = [spec for spec in episode_specs(config) if spec["episode"] not in done]
-    context = mp.get_context("spawn")
-    with context.Pool(config.workers, maxtasksperchild=1) as pool, path.open("a") as out:
-        records = pool.imap_unordered(_run_episode_job, [(config, spec) for spec in pending])
-        for record in tqdm(records, total=len(pending), desc=f"{config.method} on {config.scenes}", unit="episode", disable=not progress):
-            out.write(json.dumps(record) + "\n")
+    commit = _code_version()
+    with ThreadPoolExecutor(config.workers) as threads, path.open("a") as out:
+        futures = [threads.submit(_run_episode_process, config, spec) for spec in pending]
+        for future in tqdm(as_completed(futures), total=len(pending), desc=f"{config.method} on {config.scenes}", unit="episode", disable=not progress):
+            out.write(json.dumps({**future.result(), "commit": commit}) + "\n")
             out.flush()
             os.fsync(out.fileno())
     return path
+
+
+def _run_episode_process(config: EvalConfig, spec: dict) -> dict:
+    """One episode in a fresh ``python -m aer.evaluation`` process; its record, or an error record when the
+    process fails, crashes or times out (details appended to ``errors.log``)."""
+    import subprocess
+    import sys
+
+    from aer.config import to_dict
+
+    job = json.dumps({"config": to_dict(config), "spec": spec})
+    try:
+        done = subprocess.run([sys.executable, "-m", "aer.evaluation", job], capture_output=True, text=True, timeout=config.episode_timeout_s)
+    except subprocess.TimeoutExpired:
+        return _error_record(config, spec, f"timeout: the episode ran past {config.episode_timeout_s} s", "")
+    lines = done.stdout.strip().splitlines()
+    if done.returncode == 0 and lines and lines[-1].startswith(_RECORD_PREFIX):
+        return json.loads(lines[-1][len(_RECORD_PREFIX):])
+    how = f"signal {-done.returncode}" if done.returncode < 0 else f"exit code {done.returncode}"
+    return _error_record(config, spec, f"worker process failed ({how})", done.stderr[-4000:])
+
+
+def _error_record(config: EvalConfig, spec: dict, error: str, detail: str) -> dict:
+    with (config.out_dir / "errors.log").open("a") as log:
+        log.write(f"episode {spec}: {error}\n{detail}\n")
+    return {**spec, "scenes": config.scenes, "num_objects": config.num_objects, "method": config.method,
+            "success": False, "grasp_success": False, "error": error, "failure_reason": f"error: {error}"}
+
+
+def _code_version() -> str:
+    """The git commit of the code that runs (``unknown`` outside a checkout); '+' marks uncommitted changes."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return commit + ("+" if dirty else "")
+
+
+_RECORD_PREFIX = "AER-RECORD "
+"""Marks the record line a worker process prints last (libraries may print to stdout before it)."""
 
 
 def _drop_torn_line(path: Path) -> None:
@@ -132,22 +180,6 @@ def _drop_torn_line(path: Path) -> None:
         text = path.read_text()
         if text and not text.endswith("\n"):
             path.write_text(text[: text.rfind("\n") + 1])
-
-
-def _run_episode_job(job: tuple[EvalConfig, dict]) -> dict:
-    """One episode in a worker; an exception (a bug or a simulator crash, not a failure of the world) is
-    recorded as a failed episode with its error, the traceback appended to ``errors.log``, and the run goes on."""
-    import traceback
-
-    config, spec = job
-    try:
-        return run_episode(config, spec)
-    except Exception as err:  # noqa: BLE001 - one broken episode must not end a 100-episode run
-        with (config.out_dir / "errors.log").open("a") as out:
-            out.write(f"episode {spec}:\n{traceback.format_exc()}\n")
-        return {**spec, "scenes": config.scenes, "num_objects": config.num_objects, "method": config.method,
-                "success": False, "grasp_success": False, "error": f"{type(err).__name__}: {err}",
-                "failure_reason": f"error: {type(err).__name__}: {err}"}
 
 
 def run_episode(config: EvalConfig, spec: dict) -> dict:
@@ -245,3 +277,13 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "place_status": placed.status if placed else None,
         "failure_reason": "" if success else (placed.reason if placed else (state.end_reason or (grasp.status if grasp else "no_grasp"))),
     }
+
+
+if __name__ == "__main__":  # one episode in this fresh process: python -m aer.evaluation '{"config": ..., "spec": ...}'
+    import sys
+
+    from aer.config import from_dict
+
+    job = json.loads(sys.argv[1])
+    record = run_episode(from_dict(EvalConfig, job["config"], source="evaluation job"), job["spec"])
+    print(_RECORD_PREFIX + json.dumps(record), flush=True)

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 FIELDS = {
     "episode", "seed", "scenes", "num_objects", "method", "success", "grasp_success", "visibility_start", "visibility_final_grasp", "pushes",
-    "push_failures", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "failure_reason",
+    "push_failures", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "failure_reason", "commit",
 }
 SHORT = dict(scenes="random", episodes=2, num_objects=4, asset_set="proxy", max_pushes=1, intermediate_release=False, workers=2)
 
@@ -55,3 +55,12 @@ def test_killed_evaluation_resumes_without_duplicates_or_gaps(tmp_path):
     subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=400)
     episodes = [json.loads(line)["episode"] for line in path.read_text().splitlines()]
     assert sorted(episodes) == [0, 1, 2]
+
+
+def test_an_episode_that_overruns_is_recorded_as_an_error_and_the_run_goes_on(tmp_path):
+    config = EvalConfig(method="none", out_dir=tmp_path, episode_timeout_s=1.0, **SHORT)
+    path = evaluate(config, progress=False)
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    assert sorted(r["episode"] for r in records) == [0, 1]
+    assert all(not r["success"] and r["error"].startswith("timeout") for r in records)
+    assert "timeout" in (tmp_path / "errors.log").read_text()
