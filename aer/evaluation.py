@@ -77,6 +77,11 @@ class EvalConfig:
         return self.scenes if self.scenes == "challenging" else Path(self.scenes).name
 
     @property
+    def scenes_label(self) -> str:
+        """What records name the scene set: 'random', 'challenging', or the scene folder's name."""
+        return self.scenes if self.scenes in ("random", "challenging") else Path(self.scenes).name
+
+    @property
     def jsonl_path(self) -> Path:
         return self.out_dir / f"{self.method}__{self.scenes_name}.jsonl"
 
@@ -153,7 +158,7 @@ def _run_episode_process(config: EvalConfig, spec: dict) -> dict:
 def _error_record(config: EvalConfig, spec: dict, error: str, detail: str) -> dict:
     with (config.out_dir / "errors.log").open("a") as log:
         log.write(f"episode {spec}: {error}\n{detail}\n")
-    return {**spec, "scenes": config.scenes, "num_objects": config.num_objects, "method": config.method,
+    return {**spec, "scenes": config.scenes_label, "num_objects": config.num_objects, "method": config.method,
             "success": False, "grasp_success": False, "error": error, "failure_reason": f"error: {error}"}
 
 
@@ -260,7 +265,7 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         spec = {**spec, "scene_file": Path(spec["scene_file"]).name}
     return {
         **spec,
-        "scenes": config.scenes if config.scenes in ("random", "challenging") else Path(config.scenes).name,
+        "scenes": config.scenes_label,
         "num_objects": len(env.task.model_ids),
         "method": config.method,
         **({"model": str(config.model)} if config.method == "learned" else {}),

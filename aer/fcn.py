@@ -135,7 +135,7 @@ def rotate_maps(maps: torch.Tensor, angles: torch.Tensor, mode: str = "bilinear"
 
 
 def rotate_transition(batch, k: torch.Tensor):
-    """Rotation augmentation of a (B,) batch of transitions by ``k`` (B,) steps of 22.5 deg, in place of a copy.
+    """Rotation augmentation of a (B,) batch of transitions by ``k`` (B,) steps of 22.5 deg; returns a rotated copy.
 
     Rotates ``height``/``target_mask`` of the observation and of ``next``, the action masks (direction index
     shifted by k, nearest-cell rotation) and the action (its cell turned about the ROI centre, its direction
