@@ -134,6 +134,7 @@ class AEReorientEnv(EnvBase):
             target_visibility_range=tuple(config.target_visibility_range),
         )
         self.task = self.gym_env.unwrapped
+        _freeze_long_lived_objects()
         self.perceiver = Perceiver(config.perception)
         self.scene_files = list(scene_files or [])
         self._next_seed, self._next_scene = seed, 0
@@ -346,3 +347,14 @@ class AEReorientEnv(EnvBase):
     def close(self, *, raise_if_closed: bool = True):
         self.gym_env.close()
         super().close(raise_if_closed=raise_if_closed)
+
+
+def _freeze_long_lived_objects() -> None:
+    """Move every object alive now (torch, the modules, the first scene) out of the garbage collector's
+    reach. ManiSkill runs a full ``gc.collect()`` at each scene rebuild, i.e. at every reset here; with
+    the long-lived objects frozen it scans only what episodes created: ~0.3 s -> ~0 s per reset."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
+

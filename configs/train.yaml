@@ -10,7 +10,7 @@ lr: 1.0e-4
 gamma: 0.5
 target_update_interval: 100
 buffer_size: 5000
-checkpoint_every_episodes: 5
+checkpoint_every_episodes: 20
 qmap_every: 200
 validate_every: 500
 network:

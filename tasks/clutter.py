@@ -75,7 +75,7 @@ class ClutterConfig:
     camera_height: int = layout.CAMERA_HEIGHT
     """Top camera height, pixels."""
     visibility_tile: int = 256
-    """Side of the visibility camera's tiles, pixels."""
+    """Side of the visibility camera's window tiles, pixels."""
     suction: SuctionConfig = field(default_factory=SuctionConfig)
     """Suction realism (seal angle, finite hold force, slip); ``SuctionConfig(ideal=True)``: a rigid weld."""
 
@@ -220,6 +220,7 @@ class ClutterEnv(BaseEnv):
     def _after_reconfigure(self, options: dict):
         sub_scene = self.scene.sub_scenes[0]
         self._visibility_camera = VisibilityCamera(sub_scene, self.top_camera, _top_camera_pose().sp, self.config.visibility_tile)
+        self._visibility_cache: tuple[bytes, VisibilityReading] | None = None
 
     # ---------------------------------------------------------------- episode
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -232,11 +233,9 @@ class ClutterEnv(BaseEnv):
         for _ in range(self.config.max_scene_attempts):
             if not self._drop_pile(rng):
                 continue
-            readings = [self._measure(i) for i in range(len(self.objects))]
-            candidates = [
-                i for i, r in enumerate(readings)
-                if self.model_ids[i] not in NON_TARGET_MODEL_IDS and low <= r.visibility <= high
-            ]
+            eligible = [i for i, m in enumerate(self.model_ids) if m not in NON_TARGET_MODEL_IDS]
+            readings = self._measure(eligible)
+            candidates = [i for i, r in zip(eligible, readings) if low <= r.visibility <= high]
             if candidates:
                 self.target_index = int(candidates[rng.randint(len(candidates))])
                 break
@@ -324,13 +323,13 @@ class ClutterEnv(BaseEnv):
         """The target object."""
         return self.objects[self.target_index]
 
-    def _measure(self, i: int) -> VisibilityReading:
-        """Visibility of object ``i`` in the top view (renders two small pictures)."""
+    def _measure(self, indices: list[int]) -> list[VisibilityReading]:
+        """Visibility of objects ``indices`` in the top view (a few segmentation pictures for all of them)."""
         self.scene.update_render(update_sensors=False, update_human_render_cameras=False)
-        others = [o._objs[0] for j, o in enumerate(self.objects) if j != i]
+        hideable = [o._objs[0] for o in self.objects]
         if self.agent is not None:
-            others += [link._objs[0].entity for link in self.agent.robot.links]
-        return self._visibility_camera.measure(self.objects[i]._objs[0], self._world_corners(i), others)
+            hideable += [link._objs[0].entity for link in self.agent.robot.links]
+        return self._visibility_camera.measure([self.objects[i]._objs[0] for i in indices], [self._world_corners(i) for i in indices], hideable)
 
     def _world_corners(self, i: int) -> np.ndarray:
         lo, hi = self._bbox[i]
@@ -340,8 +339,19 @@ class ClutterEnv(BaseEnv):
         return corners @ rot.T + pose.p[0].numpy()
 
     def target_visibility(self) -> VisibilityReading:
-        """The target's visibility now."""
-        return self._measure(self.target_index)
+        """The target's visibility now; measured once per scene state (``evaluate`` and the perception
+        both ask for it after each motion)."""
+        key = self._render_state_key()
+        if self._visibility_cache is None or self._visibility_cache[0] != key:
+            self._visibility_cache = key, self._measure([self.target_index])[0]
+        return self._visibility_cache[1]
+
+    def _render_state_key(self) -> bytes:
+        """Bytes that change whenever the picture could: the target, every object pose, the robot's joints."""
+        parts = [np.array([self.target_index], np.float32)] + [o.pose.raw_pose[0].numpy() for o in self.objects]
+        if self.agent is not None:
+            parts += [self.agent.robot.get_qpos()[0].numpy(), self.agent.robot.pose.raw_pose[0].numpy()]
+        return np.concatenate(parts).tobytes()
 
     def goal_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """(3,) position, metres, and (4,) wxyz quaternion of the target resting upright at the goal."""

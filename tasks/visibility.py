@@ -1,9 +1,10 @@
 """Target visibility: visible target pixels in the top-down view / target pixels when seen alone.
 
-Both counts come from one small SAPIEN camera that shares the top camera's pose and focal length, with
-its principal point shifted so its pixel grid is exactly a window of the top camera's image around the
-target (counts equal a full-resolution render, at a fraction of the cost). "Alone" hides every other
-body's render component for one picture and restores it: physics is never touched.
+Both counts come from a segmentation-only SAPIEN camera (ManiSkill's "minimal" shader) with the top
+camera's pose, intrinsics and pixel grid, counted inside the target's projected bounding box. "Alone" hides
+every other body's render component for one picture and restores it: physics is never touched. On
+lavapipe a 640 x 480 picture costs about 2.6x a 256 x 256 one: one target is measured with pictures of its
+window only, many (the target draw at reset) with a few pictures of the whole view.
 """
 
 from __future__ import annotations
@@ -51,40 +52,50 @@ class VisibilityReading:
 
 
 class VisibilityCamera:
-    """A small camera over the target's region of the top camera's image (see module docstring)."""
+    """Segmentation-only cameras on the top camera's pixel grid (see module docstring)."""
 
-    def __init__(self, sub_scene: sapien.Scene, top: PinholeCamera, cam_pose: sapien.Pose, size: int = 256):
-        """``cam_pose``: the top camera's SAPIEN pose (x forward, z up); ``size``: tile side, pixels."""
-        self.top, self.size = top, size
+    def __init__(self, sub_scene: sapien.Scene, top: PinholeCamera, cam_pose: sapien.Pose, tile: int = 256):
+        """``cam_pose``: the top camera's SAPIEN pose (x forward, z up); ``tile``: side of the window camera, pixels."""
+        self.top, self.tile = top, tile
         # ManiSkill's "minimal" shader: one int16 texture with position (mm) and the per-scene actor id.
         sapien.render.set_camera_shader_dir("minimal")
         sapien.render.set_picture_format("PositionSegmentation", "r16g16b16a16sint")
         self._entity = sapien.Entity()
         self._entity.name = "visibility_camera"
-        self._camera = sapien.render.RenderCameraComponent(size, size)
-        self._entity.add_component(self._camera)
+        self._tile_camera = sapien.render.RenderCameraComponent(tile, tile)
+        self._view_camera = sapien.render.RenderCameraComponent(top.width, top.height)
+        self._view_camera.set_perspective_parameters(0.01, 10.0, top.fx, top.fy, top.cx, top.cy, 0.0)
+        self._entity.add_component(self._tile_camera)
+        self._entity.add_component(self._view_camera)
         self._entity.set_pose(cam_pose)
         sub_scene.add_entity(self._entity)
 
-    def measure(self, target: sapien.Entity, target_corners: np.ndarray, others: list[sapien.Entity]) -> VisibilityReading:
-        """Count the target's pixels with and without ``others``; ``target_corners``: (8, 3) world bbox.
+    def measure(self, targets: list[sapien.Entity], corners: list[np.ndarray], hideable: list[sapien.Entity]) -> list[VisibilityReading]:
+        """Visibility of each of ``targets`` (with ``corners``: its (8, 3) world bounding box); ``hideable``:
+        every body that may hide a target (the other objects, the robot), shown again afterwards.
 
-        The caller must have synced render poses (``scene.update_render()``).
+        One target: pictures of its window only, in ``tile`` x ``tile`` pieces (cheapest). Several: one
+        picture of the whole view gives every visible count; for the alone counts, targets whose windows do
+        not overlap share a picture (no pixel of one can fall in the other's window), and a target with no
+        visible pixel needs none (its visibility is 0 either way). The caller must have synced render
+        poses (``scene.update_render()``).
         """
-        window = self._window(target_corners)
-        if window is None:
-            return VisibilityReading(0.0, 0, 0)
-        target_id = target.per_scene_id
-        visible = self._count(target_id, window)
-        hidden = [(body, body.visibility) for e in others for body in _render_bodies(e)]
-        for body, _ in hidden:
-            body.visibility = 0.0
-        try:
-            alone = self._count(target_id, window)
-        finally:
-            for body, shown in hidden:
-                body.visibility = shown
-        return VisibilityReading(visible / alone if alone else 0.0, visible, alone)
+        windows = [self._window(c) for c in corners]
+        if len(targets) == 1:
+            region = windows[0]
+            if region is None:
+                return [VisibilityReading(0.0, 0, 0)]
+        else:
+            region = (0, 0, self.top.width, self.top.height)
+        seg = self._segmentation(region)
+        visible = [_count(seg, region, t.per_scene_id, w) if w else 0 for t, w in zip(targets, windows)]
+        alone = [0] * len(targets)
+        for group in _disjoint_groups([i for i, v in enumerate(visible) if v > 0], windows):
+            shown = {id(targets[i]) for i in group}
+            seg = self._segmentation(region, hidden=[e for e in hideable if id(e) not in shown])
+            for i in group:
+                alone[i] = _count(seg, region, targets[i].per_scene_id, windows[i])
+        return [VisibilityReading(v / a if a else 0.0, v, a) for v, a in zip(visible, alone)]
 
     def _window(self, corners: np.ndarray) -> tuple[int, int, int, int] | None:
         """Integer pixel window (u0, v0, u1, v1) of the top image covering the projected corners."""
@@ -95,20 +106,54 @@ class VisibilityCamera:
         u1, v1 = min(u1, self.top.width), min(v1, self.top.height)
         return None if u1 <= u0 or v1 <= v0 else (u0, v0, u1, v1)
 
-    def _count(self, target_id: int, window: tuple[int, int, int, int]) -> int:
-        """Target pixels inside ``window``, rendered in ``size`` x ``size`` tiles of the top camera's grid."""
-        u0, v0, u1, v1 = window
-        total = 0
-        for tv in range(v0, v1, self.size):
-            for tu in range(u0, u1, self.size):
-                self._camera.set_perspective_parameters(
-                    0.01, 10.0, self.top.fx, self.top.fy, self.top.cx - tu, self.top.cy - tv, 0.0
-                )
-                self._camera.take_picture()
-                seg = self._camera.get_picture("PositionSegmentation")[..., 3]
-                tile = seg[: min(self.size, v1 - tv), : min(self.size, u1 - tu)]
-                total += int(np.count_nonzero(tile == target_id))
-        return total
+    def _segmentation(self, region: tuple[int, int, int, int], hidden: list[sapien.Entity] = ()) -> np.ndarray:
+        """(v1 - v0, u1 - u0) int16 per-scene actor ids over ``region`` (u0, v0, u1, v1) of the top image,
+        with the render bodies of ``hidden`` off: the whole-view camera for the whole view, else tiles."""
+        bodies = [(body, body.visibility) for e in hidden for body in _render_bodies(e)]
+        for body, _ in bodies:
+            body.visibility = 0.0
+        try:
+            if region == (0, 0, self.top.width, self.top.height):
+                self._view_camera.take_picture()
+                return self._view_camera.get_picture("PositionSegmentation")[..., 3]
+            return self._tiled(region)
+        finally:
+            for body, shown in bodies:
+                body.visibility = shown
+
+    def _tiled(self, region: tuple[int, int, int, int]) -> np.ndarray:
+        u0, v0, u1, v1 = region
+        out = np.empty((v1 - v0, u1 - u0), np.int16)
+        for tv in range(v0, v1, self.tile):
+            for tu in range(u0, u1, self.tile):
+                self._tile_camera.set_perspective_parameters(0.01, 10.0, self.top.fx, self.top.fy, self.top.cx - tu, self.top.cy - tv, 0.0)
+                self._tile_camera.take_picture()
+                h, w = min(self.tile, v1 - tv), min(self.tile, u1 - tu)
+                out[tv - v0 : tv - v0 + h, tu - u0 : tu - u0 + w] = self._tile_camera.get_picture("PositionSegmentation")[:h, :w, 3]
+        return out
+
+
+def _count(seg: np.ndarray, region: tuple[int, int, int, int], actor_id: int, window: tuple[int, int, int, int]) -> int:
+    """Pixels of ``actor_id`` inside ``window`` of a segmentation picture over ``region`` (both (u0, v0, u1, v1))."""
+    u0, v0, u1, v1 = window
+    return int(np.count_nonzero(seg[v0 - region[1] : v1 - region[1], u0 - region[0] : u1 - region[0]] == actor_id))
+
+
+def _disjoint_groups(indices: list[int], windows: list) -> list[list[int]]:
+    """``indices`` split greedily into groups whose pixel windows do not overlap."""
+    groups: list[list[int]] = []
+    for i in indices:
+        for group in groups:
+            if all(_apart(windows[i], windows[j]) for j in group):
+                group.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
+def _apart(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    return a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1]
 
 
 def _render_bodies(entity: sapien.Entity) -> list:

@@ -134,6 +134,29 @@ def test_half_covered_target_is_half_visible(env):
     assert float(info["target_visibility"]) == pytest.approx(0.5, abs=0.1)
 
 
+def test_batched_measurement_of_a_pile_matches_measuring_each_object_alone(env):
+    env.reset(seed=7)
+    task = env.unwrapped
+    every = list(range(len(task.objects)))
+    together = task._measure(every)
+    one_by_one = [task._measure([i])[0] for i in every]
+    assert sum(r.visible_pixels > 0 for r in together) >= 4, "the check needs several visible objects"
+    for a, b in zip(together, one_by_one):
+        # other viewports round a few edge pixels differently; nothing else may differ
+        assert abs(a.visible_pixels - b.visible_pixels) <= 5
+        assert a.visibility == pytest.approx(b.visibility, abs=0.002)
+
+
+def test_target_visibility_is_measured_again_when_the_scene_changes(env):
+    target = ("004_sugar_box", [0.5, 0.0, 0.0226, *FLAT])
+    cover = ("003_cracker_box", [0.5, 0.4, 0.0452 + 0.0359 + 0.005, *FLAT])
+    env.reset(options={"scene": scene([target, cover])})
+    task = env.unwrapped
+    assert task.target_visibility().visibility == pytest.approx(1.0, abs=0.01)
+    task.objects[1].set_pose(Pose.create_from_pq(p=[0.5, 0.0, 0.0452 + 0.0359 + 0.005], q=FLAT))
+    assert task.target_visibility().visibility == pytest.approx(0.0, abs=0.01)
+
+
 def test_success_at_the_goal_pose_modulo_box_symmetry(env):
     env.reset(options={"scene": scene([("003_cracker_box", [0.5, 0.0, 0.0359, *FLAT])], goal_yaw=0.3)})
     task = env.unwrapped
