@@ -1,10 +1,10 @@
-# DQN training of the push FCN (fields: aer/train.py:TrainConfig). About 3 h on 2 CPU cores.
+# DQN training of the push FCN (fields: aer/train.py:TrainConfig). About 3 h on one CPU core (resumable: --resume RUN_DIR).
 name: train
 seed: 0
 first_scene_seed: 200000
 total_transitions: 2500
 learning_starts: 64
-updates_per_transition: 1
+updates_per_transition: 2
 batch_size: 8
 lr: 1.0e-4
 gamma: 0.5
