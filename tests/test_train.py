@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from aer.curves import moving_average, plot_training_curves, read_scalar
 from aer.fcn import FCNConfig, PushFCN, rotate_maps, rotate_transition
 from aer.geometry import NUM_DIRECTIONS, ROI, decode_action, encode_action
 
@@ -66,6 +67,11 @@ def updates(run_dir: Path) -> list[dict]:
 
 @pytest.mark.slow
 @pytest.mark.render
+def test_moving_average_is_the_trailing_mean():
+    assert moving_average([1, 2, 3, 4, 5], 2).tolist() == [1.0, 1.5, 2.5, 3.5, 4.5]
+    assert moving_average([2, 4], 10).tolist() == [2.0, 3.0]
+
+
 def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     """Train one episode, checkpoint, resume to the end == train to the end in one go: same losses, same
     sampled indices, same transition counts. The uninterrupted run also shows what a run writes."""
@@ -79,6 +85,10 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     assert log and all(math.isfinite(u["loss"]) and len(u["indices"]) == 2 for u in log)
     net = load_model(whole)
     assert net(torch.zeros(1, ROI, ROI), torch.zeros(1, ROI, ROI)).shape == (NUM_DIRECTIONS * ROI * ROI,)
+    steps, losses = read_scalar(whole, "train/loss")
+    assert [u["loss"] for u in log] == pytest.approx(losses.tolist()) and steps.tolist() == [u["transition"] for u in log]
+    plot_training_curves(whole, tmp_path / "curve.png")
+    assert (tmp_path / "curve.png").stat().st_size > 10_000
 
     part = run_train("--runs-root", str(tmp_path / "part"), "--total-transitions", "5", "--stop-after-episodes", "1")
     first = len(updates(part))

@@ -1,0 +1,68 @@
+"""Training curves of a DQN run, from its folder's CSV metrics (TorchRL's ``CSVLogger`` layout:
+``<run>/metrics/scalars/<group>/<name>.csv``, one ``step,value`` line per logged value; the step is the
+transition count).
+
+- :func:`read_scalar`: one metric as (steps, values) arrays;
+- :func:`moving_average`: the trailing mean used to smooth per-episode values;
+- :func:`plot_training_curves`: the PNG committed beside a trained model (``scripts/plot_training.py``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def read_scalar(run_dir: Path, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(steps (N,) int64, values (N,) float64) of metric ``name`` (e.g. ``'episode/return'``); empty if never logged."""
+    path = Path(run_dir) / "metrics" / "scalars" / f"{name}.csv"
+    if not path.is_file() or path.stat().st_size == 0:
+        return np.zeros(0, np.int64), np.zeros(0)
+    data = np.loadtxt(path, delimiter=",", ndmin=2)
+    return data[:, 0].astype(np.int64), data[:, 1].astype(np.float64)
+
+
+def moving_average(values: np.ndarray, window: int) -> np.ndarray:
+    """(N,) trailing mean over the last ``window`` values (fewer at the start)."""
+    values = np.asarray(values, np.float64)
+    sums = np.cumsum(np.concatenate([[0.0], values]))
+    ends = np.arange(1, len(values) + 1)
+    starts = np.maximum(ends - window, 0)
+    return (sums[ends] - sums[starts]) / (ends - starts)
+
+
+def plot_training_curves(run_dir: Path, path: Path, window: int = 50) -> None:
+    """Three panels against transitions: visibility gain per push (episodes, smoothed over ``window``
+    episodes, and the greedy validation rounds), return and grasp rate per episode (smoothed), and the
+    TD loss (smoothed over ``window`` updates) with epsilon."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    steps, gain = read_scalar(run_dir, "episode/visibility_gain_per_push")
+    val_steps, val_gain = read_scalar(run_dir, "validation/visibility_gain_per_push")
+    axes[0].plot(steps, 100 * moving_average(gain, window), label=f"training episodes ({window}-episode mean)")
+    axes[0].plot(val_steps, 100 * val_gain, "o-", label="validation (greedy, 6 fixed scenes)")
+    axes[0].set(title="target visibility gain per push", xlabel="transitions (pushes)", ylabel="points per push")
+    axes[0].legend(fontsize=8)
+    for name, label in (("episode/return", "return"), ("episode/grasped", "grasped after pushing")):
+        s, v = read_scalar(run_dir, name)
+        axes[1].plot(s, moving_average(v, window), label=f"{label} ({window}-episode mean)")
+    val_steps, val_grasp = read_scalar(run_dir, "validation/grasp_success")
+    axes[1].plot(val_steps, val_grasp, "o-", label="validation grasp success")
+    axes[1].set(title="episodes", xlabel="transitions (pushes)")
+    axes[1].legend(fontsize=8)
+    s, loss = read_scalar(run_dir, "train/loss")
+    axes[2].plot(s, moving_average(loss, window), label=f"Huber TD loss ({window}-update mean)")
+    s, eps = read_scalar(run_dir, "train/epsilon")
+    axes[2].plot(s, eps, label="epsilon")
+    axes[2].set(title="learning", xlabel="transitions (pushes)", yscale="log")
+    axes[2].legend(fontsize=8)
+    fig.suptitle(Path(run_dir).name)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

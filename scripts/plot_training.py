@@ -1,0 +1,33 @@
+"""Training curves of a run folder as a PNG.
+
+    python scripts/plot_training.py --run_dir runs/train__0__20261214-232042 --out results/learned/training_curve.png
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from aer.config import check, parse_cli
+from aer.curves import plot_training_curves
+
+
+@dataclass(frozen=True)
+class PlotConfig:
+    run_dir: Path | None = None
+    """A folder written by scripts/train.py (it holds metrics/scalars/); required."""
+    out: Path = Path("results/learned/training_curve.png")
+    """The PNG to write."""
+    window: int = 50
+    """Episodes (or updates) in the moving average."""
+
+    def __post_init__(self):
+        if self.run_dir is not None:
+            check((Path(self.run_dir) / "metrics" / "scalars").is_dir(), "run_dir", f"{self.run_dir} has no metrics/scalars/: give a folder written by scripts/train.py")
+        check(self.window >= 1, "window", "must be at least 1")
+
+
+if __name__ == "__main__":
+    config = parse_cli(PlotConfig, description=__doc__)
+    if config.run_dir is None:
+        raise SystemExit("error: --run_dir is required: a folder written by scripts/train.py, e.g. runs/train__0__<time>")
+    plot_training_curves(config.run_dir, config.out, config.window)
+    print(f"training curves -> {config.out}")
