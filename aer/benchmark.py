@@ -119,7 +119,8 @@ def perception_stages(scene_path: Path, repeats: int) -> list[StageTiming]:
     config = perceiver.config.action_mask
     stages = [
         time_stage("render + read out: top camera RGB-D + segmentation (640x480)", lambda: task.get_obs(info={}), repeats),
-        time_stage("visibility (two small renders)", lambda: task.target_visibility(), repeats),
+        time_stage("visibility of the target (window pictures, everything / target alone)", lambda: task._measure([task.target_index]), repeats),
+        time_stage("visibility of every object (reset's target draw)", lambda: task._measure(list(range(len(task.objects)))), max(3, repeats // 3)),
         time_stage("depth -> heightmaps (height, colour, id)", lambda: make_heightmaps(CameraFrame.from_observation(obs)), repeats),
         time_stage("ROI window", lambda: roi_window(maps.mask_of(target_id)), repeats),
         time_stage("action mask (16 x 224 x 224)", lambda: push_action_mask(maps.height, target_mask, window, perceiver.reach, config), repeats),
@@ -233,8 +234,125 @@ def learning_stages(repeats: int, batch_size: int = 8) -> list[StageTiming]:
     return stages
 
 
-def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: str) -> None:
-    """Write ``out_md`` (Markdown table per section) and the same numbers as JSON beside it."""
+TRANSITION_STAGES = ("render", "perceive", "visibility", "push", "grasp")
+"""The env's per-stage wall times (``EpisodeState.wall_s``) reported per transition."""
+
+
+def training_env(seed: int):
+    """The training episode env (12 YCB objects, targets under 90 % visible) from scene ``seed`` on."""
+    from aer.env import AEReorientEnv, EpisodeConfig
+
+    return AEReorientEnv(EpisodeConfig(skip_solved_scenes=True, target_visibility_range=(0.01, 0.9)), seed=seed)
+
+
+class RandomValidPush:
+    """A policy for throughput runs: a uniformly drawn valid push (TensorDict in, ``action`` set)."""
+
+    def __init__(self, seed: int = 0):
+        import torch
+
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def __call__(self, td):
+        import torch
+
+        valid = torch.nonzero(td["action_mask"].reshape(-1)).reshape(-1)
+        td["action"] = valid[torch.randint(valid.numel(), (), generator=self.generator)]
+        return td
+
+
+def transition_stages(transitions: int, first_seed: int = 900_000) -> tuple[list[StageTiming], dict]:
+    """Time ``transitions`` push transitions of the training env (heuristic pushes) and their stages.
+
+    Rows: the env step (one push: push, render, perceive, visibility, grasp attempt, and after a failed
+    grasp a second look), each stage per step, the policy-free reset (new scene) per episode, and the
+    transition cost with resets shared out. Also returns the process's resident memory, MiB."""
+    import numpy as np
+    import torch
+
+    from aer.policies import heuristic_push
+
+    env = training_env(first_seed)
+    rng = np.random.default_rng(0)
+    rss_built = _rss_mib()
+    steps, resets, stages = [], [], {name: [] for name in TRANSITION_STAGES}
+    start = time.perf_counter()
+    td = env.reset()
+    resets.append(time.perf_counter() - start)
+    while len(steps) < transitions:
+        if bool(td["done"]):
+            tick = time.perf_counter()
+            td = env.reset()
+            resets.append(time.perf_counter() - tick)
+        before = dict(env.state.wall_s)
+        td["action"] = torch.tensor(heuristic_push(td["height"], td["target_mask"], td["action_mask"], rng))
+        tick = time.perf_counter()
+        td = env.step(td)["next"]
+        steps.append(time.perf_counter() - tick)
+        for name in TRANSITION_STAGES:
+            stages[name].append(env.state.wall_s.get(name, 0.0) - before.get(name, 0.0))
+    total = time.perf_counter() - start
+    env.close()
+    ms = lambda values: [1e3 * v for v in values]  # noqa: E731
+    rows = [summarize("env step = one push transition (no reset)", ms(steps))]
+    rows += [summarize(f"  of which {name}", ms(values)) for name, values in stages.items()]
+    rows += [
+        summarize(f"reset: new scene (rebuild, pile, target draw, first render; {len(resets)} episodes)", ms(resets)),
+        StageTiming("whole transition, resets shared out (goal 1000 ms)", 1e3 * total / len(steps), 1e3 * total / len(steps),
+                    1e3 * total / len(steps), len(steps), 1000.0),
+    ]
+    memory = {"rss_after_env_build_mib": rss_built, "rss_after_transitions_mib": _rss_mib()}
+    return rows, memory
+
+
+def collection_throughput(workers: int, transitions: int, first_seed: int = 910_000) -> float:
+    """Transitions per minute of TorchRL's ``MultiAsyncCollector`` with ``workers`` env processes (random
+    valid pushes), timed after the first ``2 x workers`` transitions (process start-up and first renders excluded)."""
+    import torch.multiprocessing
+    from torchrl.collectors import MultiAsyncCollector
+
+    # the default "file_descriptor" strategy fails here to hand an empty storage to a worker ("unable to resize file")
+    torch.multiprocessing.set_sharing_strategy("file_system")
+    collector = MultiAsyncCollector(
+        [training_env] * workers, RandomValidPush(), frames_per_batch=1, total_frames=-1,
+        create_env_kwargs=[{"seed": first_seed + 10_000 * i} for i in range(workers)],
+    )
+    warmup, received, start = 2 * workers, 0, 0.0
+    try:
+        for _ in collector:
+            received += 1
+            if received == warmup:  # every worker has built its env and delivered
+                start = time.perf_counter()
+            if received >= warmup + transitions:
+                break
+        elapsed = time.perf_counter() - start
+    finally:
+        collector.shutdown()
+    return 60.0 * transitions / elapsed
+
+
+def collection_stages(workers: tuple[int, ...], transitions: int) -> list[StageTiming]:
+    """One row per worker count: milliseconds per transition (``60000 / transitions per minute``, the
+    throughput is in the name), then the speed-up of the largest count over one worker (goal >= 1.6x)."""
+    per_minute = {k: collection_throughput(k, transitions) for k in workers}
+    rows = [StageTiming(f"{k} worker(s): {tpm:.1f} transitions/min", 6e4 / tpm, 6e4 / tpm, 6e4 / tpm, transitions) for k, tpm in per_minute.items()]
+    if 1 in per_minute and max(workers) > 1:
+        ratio = per_minute[max(workers)] / per_minute[1]
+        verdict = "met" if ratio >= 1.6 else "NOT met"
+        rows.append(StageTiming(f"speed-up {max(workers)} workers / 1 (goal >= 1.6x): {ratio:.2f}x, {verdict}", ratio, ratio, ratio, 1))
+    return rows
+
+
+def _rss_mib() -> float:
+    """This process's resident memory, MiB (Linux ``/proc``)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: str, notes: dict | None = None) -> None:
+    """Write ``out_md`` (Markdown table per section, then ``notes`` as a list) and the same numbers as JSON beside it."""
     lines = [
         "# Benchmarks",
         "",
@@ -248,9 +366,12 @@ def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: 
             goal = "" if s.goal_ms is None else f"{s.goal_ms:.0f}"
             lines.append(f"| {s.name} | {s.median_ms:.1f} | {s.p25_ms:.1f}-{s.p75_ms:.1f} | {s.repeats} | {goal} | {s.verdict} |")
         lines.append("")
+    if notes:
+        lines += ["## Memory and other measures", ""] + [f"- {key}: {value:.0f}" if isinstance(value, float) else f"- {key}: {value}" for key, value in notes.items()] + [""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("\n".join(lines))
     data = {section: [s.__dict__ | {"verdict": s.verdict} for s in stages] for section, stages in sections.items()}
+    data["notes"] = notes or {}
     out_md.with_suffix(".json").write_text(json.dumps(data, indent=1))
 
 

@@ -1,13 +1,14 @@
-"""The demo: check the machine, build a clutter scene, try to pick the target and place it in its goal
-pose (the no-push baseline for now), and write a video, the camera images and a summary.
-
-Grows with the project: with the learned policy it will push before grasping.
+"""The demo: check the machine, then run one whole episode of a method (by default the trained push FCN in
+``results/learned/model.pt``) on one scene: push until the target is exposed, grasp, reorient, place.
+Writes the video (overview camera | top view with each chosen push), six frames of it, and the episode's
+record, exactly as the evaluation would record it (``aer.evaluation.run_episode``).
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,14 +22,22 @@ log = logging.getLogger("aer.demo")
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """What the demo builds and where it writes."""
+    """What the demo runs and where it writes."""
 
+    method: str = "learned"
+    """'learned' (the FCN in ``model``), 'heuristic', 'random' or 'none' (see ``aer.evaluation``)."""
+    model: Path = Path("results/learned/model.pt")
+    """The trained FCN for ``method: learned``."""
     seed: int = 5
-    """Reset seed of the scene."""
+    """Seed of the random pile (ignored with ``scene_file``)."""
+    scene_file: Path | None = None
+    """A scene file to run instead of a random pile (e.g. ``tasks/scenes/challenging/*.json``)."""
     asset_set: str = "ycb"
     """'ycb' (meshes from the YCB set) or 'proxy' (boxes and cylinders, no files needed)."""
     num_objects: int = 12
-    """Objects in the pile."""
+    """Objects in a random pile."""
+    max_pushes: int = 10
+    """Push budget."""
     video_every: int = 5
     """Render a video frame every this many control steps (20 per simulated second)."""
     runs_root: Path = Path("runs")
@@ -38,56 +47,37 @@ class DemoConfig:
         check(self.asset_set in ("ycb", "proxy"), "asset_set", f"must be 'ycb' or 'proxy', got {self.asset_set!r}")
         check(self.num_objects >= 1, "num_objects", f"must be at least 1, got {self.num_objects}")
         check(self.video_every >= 1, "video_every", "must be at least 1")
+        if self.scene_file is not None:
+            check(Path(self.scene_file).is_file(), "scene_file", f"no file {self.scene_file}: give a scene file (scripts/make_scenes.py writes them)")
+
+    def evaluation(self, out_dir: Path):
+        """The same episode as an ``aer.evaluation.EvalConfig`` (filmed) and its episode spec."""
+        from aer.evaluation import EvalConfig
+
+        scenes = "random" if self.scene_file is None else str(Path(self.scene_file).resolve().parent)
+        config = EvalConfig(
+            method=self.method, model=self.model, scenes=scenes, episodes=1, first_seed=self.seed, num_objects=self.num_objects,
+            asset_set=self.asset_set, max_pushes=self.max_pushes, out_dir=out_dir, video_episodes=(0,), video_every=self.video_every,
+        )
+        spec = {"episode": 0, "seed": self.seed} if self.scene_file is None else {"episode": 0, "scene_file": str(self.scene_file)}
+        return config, spec
 
 
 def run_demo(config: DemoConfig) -> Path:
-    """Run the demo; returns the run folder (``episode.mp4``, ``top_rgb.png``, ``overview.png``, ``summary.json``)."""
+    """Run the demo; returns the run folder (``episode.mp4``, ``frames.png``, ``summary.json``)."""
     preflight(asset_set=config.asset_set)
-    import cv2
-    import gymnasium as gym
-    import numpy as np
-
-    from aer.grasp import GraspConfig, grasp
-    from aer.heightmap import CameraFrame
-    from aer.motion import SuctionMotionPlanner
-    from aer.place import PlaceConfig, place
-    from aer.pose_estimation import PoseEstimationConfig, target_pose
-    from aer.video import FrameRecorder
-    from aer_tasks.envs import TASK_ID
+    from aer.evaluation import run_episode
+    from aer.video import frame_strip
 
     run_dir = make_run_dir("demo", config.seed, config, root=config.runs_root)
+    evaluation, spec = config.evaluation(run_dir)  # checks the method and the model before any work
     start = time.perf_counter()
-    env = gym.make(TASK_ID, asset_set=config.asset_set, num_objects=config.num_objects, render_mode="rgb_array")
-    obs, info = env.reset(seed=config.seed)
-    task = env.unwrapped
-    cv2.imwrite(str(run_dir / "top_rgb.png"), obs["sensor_data"]["top_camera"]["rgb"][0].numpy()[..., ::-1])
-    cv2.imwrite(str(run_dir / "overview.png"), env.render()[0].numpy()[..., ::-1])
-    planner = SuctionMotionPlanner(env)
-    planner.on_step = recorder = FrameRecorder(task, every=config.video_every)
-    recorder.capture()
-    frame, target_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
-    estimate = target_pose(PoseEstimationConfig(), frame, target_id, task.model_ids[task.target_index], config.asset_set)
-    picked = grasp(planner, frame=frame, target_id=target_id, target_index=task.target_index, config=GraspConfig(),
-                   rng=np.random.default_rng(config.seed), object_pose=estimate.matrix if estimate.ok else None)
-    placed = None
-    if picked.ok and picked.tcp_in_object is not None:
-        placed = place(planner, config=PlaceConfig(), grasp_in_object=picked.tcp_in_object)
-    recorder.capture()
-    recorder.write(run_dir / "episode.mp4")
-    final = task.evaluate()
-    summary = {
-        "seed": config.seed,
-        "objects": list(task.model_ids),
-        "target": task.model_ids[task.target_index],
-        "target_visibility": round(float(info["target_visibility"]), 4),
-        "grasp": picked.status,
-        "place": None if placed is None else placed.status,
-        "success": bool(final["success"]),
-        "robot_time_s": round(picked.sim_time_s + (placed.sim_time_s if placed else 0.0), 2),
-        "wall_time_s": round(time.perf_counter() - start, 2),
-    }
+    record = run_episode(evaluation, spec)
+    video = run_dir / "episode.mp4"
+    shutil.move(evaluation.video_path(0), video)
+    shutil.rmtree(run_dir / "videos", ignore_errors=True)
+    frame_strip(video, run_dir / "frames.png")
+    summary = {**record, "wall_time_s": round(time.perf_counter() - start, 2)}
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-    env.close()
     log.info("demo summary: %s", summary)
     return run_dir
-

@@ -23,6 +23,8 @@ first grasp fails; with ``skip_solved_scenes`` (training) such scenes are replac
 
 from __future__ import annotations
 
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -101,7 +103,8 @@ def visibility_reward(dv: float) -> float:
 class EpisodeState:
     """What the env remembers within an episode (plain Python: not part of the TensorDict)."""
 
-    perception: Perception
+    perception: Perception | None
+    """None only while the episode's first observation is being made."""
     visibility: float
     pushes: int = 0
     start_visibility: float = 0.0
@@ -112,6 +115,10 @@ class EpisodeState:
     sim_time_s: float = 0.0
     planning_time_s: float = 0.0
     pushes_failed: int = 0
+    wall_s: dict[str, float] = field(default_factory=dict)
+    """Wall time spent per stage so far in this episode, seconds: 'scene' (reset: rebuild, pile, target
+    draw, first render), 'render' (top camera read-outs), 'visibility', 'perceive' (heightmaps, ROI, action
+    mask), 'push' (planning + execution), 'grasp' (attempt, pose estimate, return to observe)."""
 
 
 class AEReorientEnv(EnvBase):
@@ -235,6 +242,7 @@ class AEReorientEnv(EnvBase):
 
     # ------------------------------------------------------------- episode pieces
     def _start_scene(self):
+        start = time.perf_counter()
         if self.scene_files:
             planner_seed = self._next_scene
             obs, _ = self.gym_env.reset(options={"scene": str(self.scene_files[self._next_scene % len(self.scene_files)])})
@@ -245,25 +253,43 @@ class AEReorientEnv(EnvBase):
             self._next_seed += 1
         self.planner = SuctionMotionPlanner(self.gym_env, self.config.motion, seed=planner_seed)
         self.planner.on_step = self.on_robot_step
-        perception, visibility = self._perceive(obs)
-        self.state = EpisodeState(perception=perception, visibility=visibility, start_visibility=visibility)
+        self.state = EpisodeState(perception=None, visibility=0.0)
+        self.state.wall_s["scene"] = time.perf_counter() - start
+        self.state.perception, self.state.visibility = self._perceive(obs)
+        self.state.start_visibility = self.state.visibility
 
     def _observe(self) -> tuple[Perception, float]:
-        return self._perceive(self.task.get_obs())
+        with self._timed("render"):
+            obs = self.task.get_obs(info={})  # the info (task.evaluate()) is not needed here
+        return self._perceive(obs)
 
     def _perceive(self, obs: dict) -> tuple[Perception, float]:
         self._frame = CameraFrame.from_observation(obs)
         self._target_id = int(obs["extra"]["target_seg_id"])
-        return self.perceiver.perceive(self._frame, self._target_id), float(self.task.target_visibility().visibility)
+        with self._timed("perceive"):
+            perception = self.perceiver.perceive(self._frame, self._target_id)
+        with self._timed("visibility"):
+            visibility = float(self.task.target_visibility().visibility)
+        return perception, visibility
+
+    @contextmanager
+    def _timed(self, stage: str):
+        """Add the wall time of the ``with`` body to ``state.wall_s[stage]``."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.state.wall_s[stage] = self.state.wall_s.get(stage, 0.0) + time.perf_counter() - start
 
     def _push(self, action: int) -> None:
         state = self.state
         direction, row, col = geometry.decode_action(action)
         start_xy = state.perception.window.cell_to_world(np.array([row, col]))
-        outcome = push(
-            self.planner, start_xy=start_xy, direction=int(direction), config=self.config.perception.action_mask.push,
-            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, self.task.robot_seg_ids),
-        )
+        with self._timed("push"):
+            outcome = push(
+                self.planner, start_xy=start_xy, direction=int(direction), config=self.config.perception.action_mask.push,
+                observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, self.task.robot_seg_ids),
+            )
         state.last_push = outcome
         state.pushes_failed += outcome.status != "ok"
         state.sim_time_s += outcome.sim_time_s
@@ -274,6 +300,10 @@ class AEReorientEnv(EnvBase):
         return self._try_grasp()
 
     def _try_grasp(self) -> GraspOutcome:
+        with self._timed("grasp"):
+            return self._grasp_or_back()
+
+    def _grasp_or_back(self) -> GraspOutcome:
         state = self.state
         object_pose = None
         if self.config.estimate_grasp_pose:

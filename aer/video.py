@@ -63,6 +63,21 @@ class FrameRecorder:
         return path
 
 
+def frame_strip(video: str | Path, path: str | Path, count: int = 6, columns: int = 3, width: int = 480) -> Path:
+    """Write ``count`` evenly spaced frames of ``video`` as one PNG grid (``columns`` per row, each frame
+    scaled to ``width`` pixels wide): the still that READMEs show."""
+    import imageio
+
+    frames = imageio.mimread(video, memtest=False)
+    picks = [frames[round(i)] for i in np.linspace(0, len(frames) - 1, count)]
+    scaled = [cv2.resize(f, (width, round(f.shape[0] * width / f.shape[1])), interpolation=cv2.INTER_AREA) for f in picks]
+    blank = np.zeros_like(scaled[0])
+    rows = [np.concatenate((scaled[i : i + columns] + [blank] * columns)[:columns], 1) for i in range(0, count, columns)]
+    path = Path(path)
+    cv2.imwrite(str(path), np.concatenate(rows, 0)[..., ::-1])
+    return path
+
+
 def push_panel(perception: Perception, action: int | None, push_length_m: float, caption: str = "") -> np.ndarray:
     """(448, 448, 3) uint8 RGB top view of the workspace (+x up, +y right: the robot sits below the bottom
     edge) from the colour heightmap, with the ROI (yellow), the target's outline (green) and, when

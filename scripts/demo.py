@@ -1,7 +1,8 @@
-"""Build a clutter scene, pick the target and place it in its goal pose; write a video (``make demo``).
+"""One whole episode with the trained push FCN: push, grasp, reorient, place; write a video (``make demo``).
 
-    python scripts/demo.py                         # the embedded default
-    python scripts/demo.py --config configs/demo.yaml --seed 3
+    python scripts/demo.py                                        # results/learned/model.pt on pile seed 5
+    python scripts/demo.py --seed 3 --method heuristic
+    python scripts/demo.py --scene-file tasks/scenes/challenging/challenging_01_seed100002.json
 """
 
 import logging
@@ -13,4 +14,4 @@ if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     config = parse_cli(DemoConfig, description=__doc__)
     run_dir = run_demo(config)
-    print(f"demo written to {run_dir}/ (episode.mp4, top_rgb.png, overview.png, summary.json)")
+    print(f"demo written to {run_dir}/ (episode.mp4, frames.png, summary.json)")

@@ -17,13 +17,21 @@ def run(*args, timeout=300):
     return out
 
 
-def test_demo_writes_a_video_images_and_a_summary(tmp_path):
-    run("scripts/demo.py", "--asset-set", "proxy", "--num-objects", "3", "--video-every", "20", "--runs-root", str(tmp_path))
-    (run_dir,) = tmp_path.iterdir()
-    for name in ("episode.mp4", "top_rgb.png", "overview.png", "summary.json", "config.yaml", "log.txt"):
+def test_demo_runs_the_learned_policy_and_writes_a_video_frames_and_the_record(tmp_path):
+    from aer.fcn import FCNConfig, PushFCN
+    from aer.train import save_model
+
+    model = tmp_path / "model.pt"
+    save_model(PushFCN(FCNConfig(width=8, groups=4)), FCNConfig(width=8, groups=4), model)
+    runs = tmp_path / "runs"
+    run("scripts/demo.py", "--asset-set", "proxy", "--num-objects", "5", "--max-pushes", "1", "--video-every", "20",
+        "--model", str(model), "--runs-root", str(runs))
+    (run_dir,) = runs.iterdir()
+    for name in ("episode.mp4", "frames.png", "summary.json", "config.yaml", "log.txt"):
         assert (run_dir / name).stat().st_size > 0, name
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["grasp"] and isinstance(summary["success"], bool) and len(summary["objects"]) == 3
+    assert summary["method"] == "learned" and summary["model"] == str(model) and summary["num_objects"] == 5
+    assert isinstance(summary["success"], bool) and summary["pushes"] <= 1 and summary["end_reason"]
 
 
 def test_make_scenes_writes_loadable_scene_files(tmp_path):
