@@ -119,8 +119,18 @@ def table1_rows(records: list[dict]) -> list[dict]:
                 "execution_time_s": mean_interval(r["sim_time_s"] for r in ran if r["success"]),
                 "pushes": mean_interval(r["pushes"] for r in ran),
                 "gain_per_push": mean_interval(gain_per_push(r) for r in pushed),
+                "commits": _commit_counts(group),
             })
     return rows
+
+
+def _commit_counts(records: list[dict]) -> dict[str, int]:
+    """Episodes per code version (the record's ``commit``; 'not recorded' for records older than that field)."""
+    counts: dict[str, int] = {}
+    for record in records:
+        key = record.get("commit", "not recorded")
+        counts[key] = counts.get(key, 0) + 1
+    return counts
 
 
 def _method_rank(method: str) -> int:
@@ -150,6 +160,9 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str) 
             f"| {row['pushes'].text(digits=2)} "
             f"| {row['gain_per_push'].text(100, ' pts', 2)} (n={row['gain_per_push'].count}) |"
         )
+    lines += ["", "## Code versions behind the records", "", "| Setting | Method | Episodes per commit |", "|---|---|---|"]
+    for row in rows:
+        lines.append(f"| {row['setting']} | {row['method']} | " + ", ".join(f"{c}: {n}" for c, n in sorted(row["commits"].items())) + " |")
     lines += ["", "## The paper's reported numbers (for reference; not our runs)", "", PAPER_REFERENCE]
     md_path.write_text("\n".join(lines))
     estimates = ("success", "grasp_success", "visibility_final_grasp", "execution_time_s", "pushes", "gain_per_push")

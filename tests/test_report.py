@@ -28,7 +28,7 @@ def test_mean_interval_is_student_t():
 
 
 def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
-    records = [record("random", True, pushes=2, v0=0.2, v1=0.6, t=30.0), record("random", False, pushes=4, v0=0.1, v1=0.3),
+    records = [record("random", True, pushes=2, v0=0.2, v1=0.6, t=30.0, commit="abc1234"), record("random", False, pushes=4, v0=0.1, v1=0.3),
                record("none", True, t=10.0), record("none", False), record("none", False),
                record("heuristic", True, scenes="challenging", n=10, scene_file="c0.json"),
                record("none", False, scenes="random", n=6)]
@@ -46,6 +46,8 @@ def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     assert "| random, 12 objects | none | 3 | 0 | 33.3 %" in text and "(1/3)" in text and "`cmd`" in text
     table = list(csv.DictReader((tmp_path / "t.csv").open()))
     assert len(table) == 4 and float(table[1]["success_mean"]) == 0.5
+    assert random["commits"] == {"abc1234": 1, "not recorded": 1}
+    assert "| random, 12 objects | random | abc1234: 1, not recorded: 1 |" in text
 
 
 def test_figures_are_written(tmp_path):

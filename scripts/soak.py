@@ -1,0 +1,149 @@
+"""Soak run: consecutive training transitions, then evaluation episodes, with resident memory sampled.
+
+    python scripts/soak.py                                  # 200 transitions + 50 episodes (~35 min on 2 cores)
+    python scripts/soak.py --transitions 10 --episodes 2    # a quick look
+
+Each part runs the real entry point in a child process (``scripts/train.py``, ``scripts/evaluate.py``), as
+a user runs it; this script samples the child's memory from ``/proc`` every ``sample_s`` seconds and writes
+``<out_dir>/report.md``, ``memory.csv`` and ``memory.png``. Growth is measured from the end of the warm-up
+(the first ``warmup_transitions`` transitions: first render, buffer files, optimizer state) to the end.
+"""
+
+import csv
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from aer.config import check, parse_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class SoakConfig:
+    transitions: int = 200
+    """Consecutive training transitions (the training preset, fresh run, no validation rounds)."""
+    episodes: int = 50
+    """Evaluation episodes (heuristic pushes, random 12-object piles from seed 500000)."""
+    workers: int = 2
+    """Evaluation worker processes."""
+    warmup_transitions: int = 20
+    """Transitions before the memory baseline is taken."""
+    sample_s: float = 5.0
+    """Seconds between memory samples."""
+    out_dir: Path = Path("results/soak")
+    """Where the report goes (the training run and the records go to <out_dir>/work/, not committed)."""
+
+    def __post_init__(self):
+        check(self.transitions > self.warmup_transitions >= 1, "warmup_transitions", "need 1 <= warmup_transitions < transitions")
+        check(self.episodes >= 1 and self.workers >= 1, "episodes", "episodes and workers must be at least 1")
+        check(self.sample_s > 0, "sample_s", "must be > 0")
+
+
+def memory_mib(pid: int) -> dict[str, float]:
+    """Resident memory of ``pid``, MiB: total, anonymous (heap: where leaks show) and file-backed (mapped
+    files, e.g. the replay buffer's memory-mapped storage); empty once the process is gone."""
+    try:
+        lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+    except OSError:
+        return {}
+    fields = {line.split(":")[0]: line.split()[1] for line in lines if line.startswith(("VmRSS", "RssAnon", "RssFile"))}
+    return {"rss": int(fields.get("VmRSS", 0)) / 1024, "anon": int(fields.get("RssAnon", 0)) / 1024, "file": int(fields.get("RssFile", 0)) / 1024}
+
+
+def run_sampled(command: list[str], sample_s: float, progress) -> tuple[int, list[dict], float]:
+    """Run ``command``; every ``sample_s`` record {time_s, progress(), rss, anon, file}. Returns (exit code, samples, wall s)."""
+    start = time.perf_counter()
+    child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    samples = []
+    while child.poll() is None:
+        memory = memory_mib(child.pid)
+        if memory:
+            samples.append({"time_s": round(time.perf_counter() - start, 1), "progress": progress(), **memory})
+        time.sleep(sample_s)
+    stderr = child.stderr.read()
+    if child.returncode != 0:
+        print(stderr[-3000:], file=sys.stderr)
+    return child.returncode, samples, time.perf_counter() - start
+
+
+def count_lines(folder: Path, pattern: str) -> int:
+    """Lines in the files of ``folder`` matching the glob ``pattern`` (records or transitions so far)."""
+    return sum(len(p.read_text().splitlines()) for p in folder.glob(pattern))
+
+
+def training_part(config: SoakConfig, work: Path) -> dict:
+    runs = work / "runs"
+    command = [sys.executable, "scripts/train.py", "--config", "configs/train.yaml", "--total-transitions", str(config.transitions),
+               "--validate-every", "0", "--no-wandb", "--runs-root", str(runs)]
+    code, samples, wall = run_sampled(command, config.sample_s, lambda: count_lines(runs, "*/transitions.jsonl"))
+    done = count_lines(runs, "*/transitions.jsonl")
+    return {"name": "training", "command": " ".join(command[1:]), "exit_code": code, "units": done, "unit": "transitions",
+            "wall_s": wall, "samples": samples, "warmup": config.warmup_transitions}
+
+
+def evaluation_part(config: SoakConfig, work: Path) -> dict:
+    out = work / "eval"
+    command = [sys.executable, "scripts/evaluate.py", "--method", "heuristic", "--scenes", "random", "--episodes", str(config.episodes),
+               "--first-seed", "500000", "--workers", str(config.workers), "--out-dir", str(out)]
+    code, samples, wall = run_sampled(command, config.sample_s, lambda: count_lines(out, "*.jsonl"))
+    records = [json.loads(line) for line in (out / "heuristic__random-12obj.jsonl").read_text().splitlines()] if code == 0 else []
+    errors = [r for r in records if r.get("error")]
+    return {"name": "evaluation (parent process; each episode runs in a fresh child)", "command": " ".join(command[1:]), "exit_code": code,
+            "units": len(records), "unit": "episodes", "errors": len(errors), "wall_s": wall, "samples": samples, "warmup": 1}
+
+
+def growth(part: dict) -> dict:
+    """Memory at the end of the warm-up and at the end, and the relative growth, per kind."""
+    after = [s for s in part["samples"] if s["progress"] >= part["warmup"]]
+    if len(after) < 2:
+        return {}
+    first, last = after[0], after[-1]
+    return {kind: (first[kind], last[kind], (last[kind] - first[kind]) / first[kind] if first[kind] else float("nan")) for kind in ("rss", "anon", "file")}
+
+
+def write_report(config: SoakConfig, parts: list[dict], command: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = config.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "memory.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["part", "time_s", "progress", "rss_mib", "anon_mib", "file_mib"])
+        for part in parts:
+            for s in part["samples"]:
+                writer.writerow([part["unit"], s["time_s"], s["progress"], round(s["rss"], 1), round(s["anon"], 1), round(s["file"], 1)])
+    fig, axes = plt.subplots(1, len(parts), figsize=(6 * len(parts), 4), squeeze=False)
+    lines = ["# Soak run", "", f"Made by `{command}`. Memory is resident memory of the child process, MiB: total, anonymous (heap) and",
+             "file-backed (memory-mapped files such as the replay buffer's storage). Growth: from the first sample after the",
+             "warm-up to the last. Goal: under 10 %.", ""]
+    for ax, part in zip(axes[0], parts):
+        x = [s["progress"] for s in part["samples"]]
+        for kind in ("rss", "anon", "file"):
+            ax.plot(x, [s[kind] for s in part["samples"]], label=kind)
+        ax.set(title=part["name"], xlabel=part["unit"], ylabel="MiB")
+        ax.legend()
+        lines += [f"## {part['name']}", "", f"- command: `{part['command']}`",
+                  f"- exit code {part['exit_code']}; {part['units']} {part['unit']} in {part['wall_s'] / 60:.1f} min"
+                  + (f"; {part['errors']} errored episodes" if "errors" in part else "")]
+        for kind, (start, end, rel) in growth(part).items():
+            verdict = "met" if rel < 0.10 else "NOT met"
+            lines.append(f"- {kind}: {start:.0f} -> {end:.0f} MiB after warm-up ({part['warmup']} {part['unit']}): {100 * rel:+.1f} % ({verdict})")
+        lines.append("")
+    fig.tight_layout()
+    fig.savefig(out / "memory.png", dpi=100)
+    (out / "report.md").write_text("\n".join(lines))
+
+
+if __name__ == "__main__":
+    config = parse_cli(SoakConfig, description=__doc__)
+    work = config.out_dir / "work"
+    parts = [training_part(config, work), evaluation_part(config, work)]
+    write_report(config, parts, "python scripts/soak.py " + " ".join(sys.argv[1:]))
+    print((config.out_dir / "report.md").read_text())
