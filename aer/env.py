@@ -345,7 +345,9 @@ class AEReorientEnv(EnvBase):
             return True, "no_valid_push"
         return False, ""
 
-    def _observation(self, done: bool = False, reason: str = "", truncated: bool = False) -> TensorDict:
+    def observation(self) -> TensorDict:
+        """The current observation: ``height``, ``target_mask``, ``action_mask``, ``visibility`` (as in the
+        module docstring; zeros when the target is out of sight). Changes nothing (e.g. for Q-map images)."""
         state = self.state
         perception = state.perception
         if perception.target_seen:
@@ -356,23 +358,28 @@ class AEReorientEnv(EnvBase):
             height = np.zeros((ROI, ROI), np.float32)
             target = np.zeros((ROI, ROI), np.float32)
             mask = np.zeros(NUM_ACTIONS, bool)
-        if done and not truncated:
-            state.end_reason = reason
-        self._episode_done = done
-        if mask.any():  # random actions from the spec (e.g. env.rand_action) stay valid
-            self.action_spec.update_mask(torch.from_numpy(mask.copy()))
         return TensorDict(
             {
                 "height": torch.from_numpy(np.ascontiguousarray(height))[None],
                 "target_mask": torch.from_numpy(np.ascontiguousarray(target))[None],
                 "action_mask": torch.from_numpy(np.ascontiguousarray(mask)),
                 "visibility": torch.tensor([state.visibility], dtype=torch.float32),
-                "done": torch.tensor([done]),
-                "terminated": torch.tensor([done and not truncated]),
-                "truncated": torch.tensor([truncated]),
             },
             batch_size=[],
         )
+
+    def _observation(self, done: bool = False, reason: str = "", truncated: bool = False) -> TensorDict:
+        """The observation with the done flags; records the end reason and keeps the spec's mask current."""
+        if done and not truncated:
+            self.state.end_reason = reason
+        self._episode_done = done
+        out = self.observation()
+        if out["action_mask"].any():  # random actions from the spec (e.g. env.rand_action) stay valid
+            self.action_spec.update_mask(out["action_mask"].clone())
+        out["done"] = torch.tensor([done])
+        out["terminated"] = torch.tensor([done and not truncated])
+        out["truncated"] = torch.tensor([truncated])
+        return out
 
     def close(self, *, raise_if_closed: bool = True):
         self.gym_env.close()

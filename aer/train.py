@@ -437,7 +437,7 @@ def _write_qmap(trainer: Trainer) -> None:
     state = trainer.env.state
     if state is None or not state.perception.target_seen:
         return
-    td = trainer.env._observation()
+    td = trainer.env.observation()
     with torch.no_grad():
         q = _network(trainer).q_maps(td["height"], td["target_mask"])[0]
     best = q.max(0).values.numpy()

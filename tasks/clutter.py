@@ -90,11 +90,26 @@ class ClutterConfig:
             "must hold at least one class that can be a target (not only wood blocks)",
         )
         check(0.0 < self.pile_half_size <= layout.WORKSPACE_SIZE_M / 2, "pile_half_size", "must be in (0, 0.448] m")
+        cx, cy = layout.PILE_CENTER_XY
+        farthest = float(np.hypot(cx + self.pile_half_size, abs(cy) + self.pile_half_size))
+        check(
+            farthest <= layout.CUP_DOWN_REACH_M, "pile_half_size",
+            f"{self.pile_half_size} m drops objects up to {farthest:.2f} m from the robot base, beyond the "
+            f"{layout.CUP_DOWN_REACH_M} m a vertical cup reaches: use at most {_max_pile_half_size():.3f} m",
+        )
         low, high = self.target_visibility_range
         check(0.0 <= low <= high <= 1.0, "target_visibility_range", f"must satisfy 0 <= low <= high <= 1, got {low, high}")
         check(self.max_scene_attempts >= 1, "max_scene_attempts", "must be at least 1")
         check(self.success_distance > 0 and self.success_angle_deg > 0, "success_distance", "tolerances must be > 0")
         check(self.camera_width >= 32 and self.camera_height >= 32, "camera_width", "camera must be at least 32 x 32")
+
+
+def _max_pile_half_size() -> float:
+    """The largest drop square (half side, metres) whose far corners a vertical cup still reaches."""
+    cx, cy = layout.PILE_CENTER_XY
+    # (cx + h)^2 + (|cy| + h)^2 = R^2, solved for h >= 0
+    b, c = cx + abs(cy), cx * cx + cy * cy - layout.CUP_DOWN_REACH_M**2
+    return float((-b + np.sqrt(b * b - 2 * c)) / 2)
 
 
 class SceneGenerationError(RuntimeError):

@@ -47,6 +47,8 @@ CAMERA_FOVY_RAD = float(np.deg2rad(50.0))
 
 PILE_CENTER_XY = (0.45, 0.0)
 """Centre of the area objects are dropped over, metres."""
+CUP_DOWN_REACH_M = 0.75
+"""How far from the base (horizontally) a vertical cup reaches the table top, metres (the planner's IK)."""
 GOAL_PAD_XY = (0.30, -0.56)
 """Default goal spot (a marked pad beside the pile, reachable with a vertical cup), metres."""
 

@@ -204,6 +204,8 @@ def test_bad_task_config_names_the_key():
         gym.make(TASK_ID, num_objects=0)
     with pytest.raises(ConfigError, match="unknown model id 'banana'"):
         gym.make(TASK_ID, model_ids=("banana",))
+    with pytest.raises(ConfigError, match=r"key 'pile_half_size'.*0\.81 m from the robot base.*use at most 0\.255"):
+        gym.make(TASK_ID, pile_half_size=0.3)
 
 
 def test_proxy_object_set_builds_primitives_of_the_catalogue_sizes():

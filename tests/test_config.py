@@ -78,3 +78,16 @@ def test_shipped_presets_load():
     from aer.demo import DemoConfig
 
     assert load_config(DemoConfig, Path(__file__).parents[1] / "configs" / "demo.yaml") == DemoConfig()
+
+
+def test_out_of_range_values_of_the_training_preset_name_the_key(tmp_path):
+    from aer.train import TrainConfig
+
+    preset = Path(__file__).parents[1] / "configs" / "train.yaml"
+    text = preset.read_text()
+    with pytest.raises(ConfigError, match=r"key 'episode\.perception\.action_mask\.push\.length_m' must be in \(0, 0\.4\] m, got -0\.1"):
+        load_config(TrainConfig, write(tmp_path, text + "episode:\n  perception:\n    action_mask:\n      push:\n        length_m: -0.1\n"))
+    with pytest.raises(ConfigError, match=r"key 'network\.directions' must be one of 'rotate', 'channels', got 0"):
+        load_config(TrainConfig, write(tmp_path, text.replace("directions: channels", "directions: 0")))
+    with pytest.raises(ConfigError, match=r"key 'gamma' must be in \[0, 1\), got 1\.5"):
+        load_config(TrainConfig, write(tmp_path, text.replace("gamma: 0.5", "gamma: 1.5")))
