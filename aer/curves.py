@@ -23,6 +23,18 @@ def read_scalar(run_dir: Path, name: str) -> tuple[np.ndarray, np.ndarray]:
     return data[:, 0].astype(np.int64), data[:, 1].astype(np.float64)
 
 
+def episode_grasps(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(transition (N,), grasped (N,) 0/1) per finished episode, from ``transitions.jsonl``: an episode
+    ended by a successful grasp is one whose last push earned the +1 grasp term (reward >= 1; the
+    visibility and change terms add at most 0.7)."""
+    import json
+
+    path = Path(run_dir) / "transitions.jsonl"
+    ends = [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+    ends = [t for t in ends if t["done"]]
+    return np.array([t["transition"] for t in ends], np.int64), np.array([float(t["reward"] >= 1.0) for t in ends])
+
+
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:
     """(N,) trailing mean over the last ``window`` values (fewer at the start)."""
     values = np.asarray(values, np.float64)
@@ -48,9 +60,10 @@ def plot_training_curves(run_dir: Path, path: Path, window: int = 50) -> None:
     axes[0].plot(val_steps, 100 * val_gain, "o-", label="validation (greedy, 6 fixed scenes)")
     axes[0].set(title="target visibility gain per push", xlabel="transitions (pushes)", ylabel="points per push")
     axes[0].legend(fontsize=8)
-    for name, label in (("episode/return", "return"), ("episode/grasped", "grasped after pushing")):
-        s, v = read_scalar(run_dir, name)
-        axes[1].plot(s, moving_average(v, window), label=f"{label} ({window}-episode mean)")
+    s, v = read_scalar(run_dir, "episode/return")
+    axes[1].plot(s, moving_average(v, window), label=f"return ({window}-episode mean)")
+    s, v = episode_grasps(run_dir)
+    axes[1].plot(s, moving_average(v, window), label=f"grasped after a push ({window}-episode mean)")
     val_steps, val_grasp = read_scalar(run_dir, "validation/grasp_success")
     axes[1].plot(val_steps, val_grasp, "o-", label="validation grasp success")
     axes[1].set(title="episodes", xlabel="transitions (pushes)")

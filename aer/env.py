@@ -147,6 +147,9 @@ class AEReorientEnv(EnvBase):
         self._next_seed, self._next_scene = seed, 0
         self._rng = np.random.default_rng(seed)
         self.state: EpisodeState | None = None
+        self.last_finished: EpisodeState | None = None
+        """The state of the episode that ended last (a collector resets the env right after the done step,
+        so ``state`` already belongs to the next episode when the done transition reaches the caller)."""
         self._episode_done = True
         self._cursor_at_reset = self._cursor()
         self.on_robot_step = None
@@ -372,6 +375,8 @@ class AEReorientEnv(EnvBase):
         """The observation with the done flags; records the end reason and keeps the spec's mask current."""
         if done and not truncated:
             self.state.end_reason = reason
+        if done:
+            self.last_finished = self.state
         self._episode_done = done
         out = self.observation()
         if out["action_mask"].any():  # random actions from the spec (e.g. env.rand_action) stay valid

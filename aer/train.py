@@ -366,7 +366,7 @@ def _update(trainer: Trainer) -> None:
 
 
 def _end_episode(trainer: Trainer, batch: TensorDict) -> None:
-    state = trainer.env.state
+    state = trainer.env.last_finished  # the collector has already reset the env: env.state is the next episode
     trainer.episodes += 1
     gain = float(batch["next", "visibility"]) - (trainer.episode_start_visibility or 0.0)
     _log(trainer, {

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from aer.curves import moving_average, plot_training_curves, read_scalar
+from aer.curves import episode_grasps, moving_average, plot_training_curves, read_scalar
 from aer.fcn import FCNConfig, PushFCN, rotate_maps, rotate_transition
 from aer.geometry import NUM_DIRECTIONS, ROI, decode_action, encode_action
 
@@ -87,6 +87,8 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     assert net(torch.zeros(1, ROI, ROI), torch.zeros(1, ROI, ROI)).shape == (NUM_DIRECTIONS * ROI * ROI,)
     steps, losses = read_scalar(whole, "train/loss")
     assert [u["loss"] for u in log] == pytest.approx(losses.tolist()) and steps.tolist() == [u["transition"] for u in log]
+    _, logged_grasps = read_scalar(whole, "episode/grasped")
+    assert len(logged_grasps) >= 1 and logged_grasps.tolist() == episode_grasps(whole)[1].tolist()  # the episode that ended, not the next
     plot_training_curves(whole, tmp_path / "curve.png")
     assert (tmp_path / "curve.png").stat().st_size > 10_000
 
