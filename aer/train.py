@@ -335,11 +335,16 @@ def _store(trainer: Trainer, batch: TensorDict) -> None:
         trainer.episode_start_visibility = float(batch["visibility"])
     trainer.buffer.extend(compact(batch[None]))
     now = time.perf_counter()
+    done = bool(batch["next", "done"])
+    state = trainer.env.last_finished if done else trainer.env.state  # after a done step the env has been reset
     with (trainer.run_dir / "transitions.jsonl").open("a") as out:
         out.write(json.dumps({
             "transition": trainer.transitions, "episode": trainer.episodes + 1, "action": int(batch["action"]),
             "reward": round(float(batch["next", "reward"]), 4), "visibility": round(float(batch["visibility"]), 4),
-            "next_visibility": round(float(batch["next", "visibility"]), 4), "done": bool(batch["next", "done"]),
+            "next_visibility": round(float(batch["next", "visibility"]), 4), "done": done,
+            "push_status": state.last_push.status if state.last_push else None,  # planner failures, ...
+            "grasp_status": state.last_grasp.status if state.last_grasp else None,  # ... suction misses, drops
+            "end_reason": state.end_reason if done else "",
             "wall_s": round(now - trainer.last_store_time, 2),  # since the previous transition: push, grasp, resets, updates
         }) + "\n")
     trainer.last_store_time = now

@@ -87,6 +87,8 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     assert net(torch.zeros(1, ROI, ROI), torch.zeros(1, ROI, ROI)).shape == (NUM_DIRECTIONS * ROI * ROI,)
     steps, losses = read_scalar(whole, "train/loss")
     assert [u["loss"] for u in log] == pytest.approx(losses.tolist()) and steps.tolist() == [u["transition"] for u in log]
+    pushes = [json.loads(line) for line in (whole / "transitions.jsonl").read_text().splitlines()]
+    assert all(t["push_status"] and (t["end_reason"] != "") == t["done"] for t in pushes)  # world failures are logged per push
     _, logged_grasps = read_scalar(whole, "episode/grasped")
     assert len(logged_grasps) >= 1 and logged_grasps.tolist() == episode_grasps(whole)[1].tolist()  # the episode that ended, not the next
     plot_training_curves(whole, tmp_path / "curve.png")
