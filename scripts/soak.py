@@ -6,7 +6,7 @@
 Each part runs the real entry point in a child process (``scripts/train.py``, ``scripts/evaluate.py``), as
 a user runs it; this script samples the child's memory from ``/proc`` every ``sample_s`` seconds and writes
 ``<out_dir>/report.md``, ``memory.csv`` and ``memory.png``. Growth is measured from the end of the warm-up
-(the first ``warmup_transitions`` transitions: first render, buffer files, optimizer state) to the end.
+(the first ``warmup_transitions`` transitions: first render, optimizer state, buffer files) to the end.
 """
 
 import csv
@@ -30,8 +30,9 @@ class SoakConfig:
     """Evaluation episodes (heuristic pushes, random 12-object piles from seed 500000)."""
     workers: int = 2
     """Evaluation worker processes."""
-    warmup_transitions: int = 20
-    """Transitions before the memory baseline is taken."""
+    warmup_transitions: int = 80
+    """Transitions before the memory baseline is taken: past the first update (``learning_starts`` = 64:
+    gradients and optimizer state appear) and the first checkpoint (the replay storage files get mapped)."""
     sample_s: float = 5.0
     """Seconds between memory samples."""
     out_dir: Path = Path("results/soak")
@@ -96,13 +97,19 @@ def evaluation_part(config: SoakConfig, work: Path) -> dict:
             "units": len(records), "unit": "episodes", "errors": len(errors), "wall_s": wall, "samples": samples, "warmup": 1}
 
 
-def growth(part: dict) -> dict:
-    """Memory at the end of the warm-up and at the end, and the relative growth, per kind."""
+def growth(part: dict, window: int = 5) -> dict:
+    """Per kind: the median of the first ``window`` samples after the warm-up, of the last ``window``, and
+    the relative growth (medians, so that one sample taken while a checkpoint copies the buffer does not decide)."""
+    import statistics
+
     after = [s for s in part["samples"] if s["progress"] >= part["warmup"]]
-    if len(after) < 2:
+    if len(after) < 2 * window:
         return {}
-    first, last = after[0], after[-1]
-    return {kind: (first[kind], last[kind], (last[kind] - first[kind]) / first[kind] if first[kind] else float("nan")) for kind in ("rss", "anon", "file")}
+    out = {}
+    for kind in ("rss", "anon", "file"):
+        first, last = statistics.median(s[kind] for s in after[:window]), statistics.median(s[kind] for s in after[-window:])
+        out[kind] = (first, last, (last - first) / first if first else float("nan"))
+    return out
 
 
 def write_report(config: SoakConfig, parts: list[dict], command: str) -> None:
@@ -121,8 +128,8 @@ def write_report(config: SoakConfig, parts: list[dict], command: str) -> None:
                 writer.writerow([part["unit"], s["time_s"], s["progress"], round(s["rss"], 1), round(s["anon"], 1), round(s["file"], 1)])
     fig, axes = plt.subplots(1, len(parts), figsize=(6 * len(parts), 4), squeeze=False)
     lines = ["# Soak run", "", f"Made by `{command}`. Memory is resident memory of the child process, MiB: total, anonymous (heap) and",
-             "file-backed (memory-mapped files such as the replay buffer's storage). Growth: from the first sample after the",
-             "warm-up to the last. Goal: under 10 %.", ""]
+             "file-backed (memory-mapped files such as the replay buffer's storage). Growth: median of the first 5 samples after",
+             "the warm-up to the median of the last 5. Goal: under 10 %.", ""]
     for ax, part in zip(axes[0], parts):
         x = [s["progress"] for s in part["samples"]]
         for kind in ("rss", "anon", "file"):
