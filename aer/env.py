@@ -198,16 +198,21 @@ class AEReorientEnv(EnvBase):
             self._start_scene()
             state = self.state
             state.scenes_skipped = skipped
-            if not state.perception.target_seen:
+            if not state.perception.target_seen or not state.perception.any_valid_push:
                 if self.config.skip_solved_scenes:  # nothing to explore: training takes the next scene
                     skipped += 1
                     continue
-                return self._observation(done=True, reason="target_out_of_sight")
+                reason = "no_valid_push" if state.perception.target_seen else "target_out_of_sight"
+                return self._observation(done=True, reason=reason)
             if state.visibility < self.config.explore_below_visibility:
                 return self._observation()
             first = self._try_grasp()
             if not first.ok:  # the attempt may have moved things: look again before exploring
                 state.perception, state.visibility = self._observe()
+                if not state.perception.target_seen:
+                    return self._observation(done=True, reason="target_out_of_sight")
+                if not state.perception.any_valid_push:
+                    return self._observation(done=True, reason="no_valid_push")
                 return self._observation()
             if not self.config.skip_solved_scenes:
                 return self._observation(done=True, reason="grasped_without_pushing")

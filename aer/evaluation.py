@@ -222,8 +222,8 @@ def _explore(env, td, config: EvalConfig, rng, recorder) -> None:
 
         net = load_model(config.model)
     _show_decision(env, recorder, None, f"start: visibility {state.visibility:.0%}")
-    if not td["done"] and method == "none" and state.last_grasp is None:
-        env.grasp_now()  # no pushes: the one grasp attempt, if the reset did not make it already
+    if method == "none" and state.last_grasp is None and state.perception.target_seen:
+        env.grasp_now()  # no pushes: the one grasp attempt, if the reset did not make it (also when no push is valid)
     while not td["done"] and method != "none":
         if method == "random":
             action = random_push(td["action_mask"], rng)
