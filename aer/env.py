@@ -12,7 +12,8 @@ The action is one flat index over 16 directions x ROI cells (``aer.geometry.enco
 Reward, exactly the paper's, with the visibility gain ``dv`` of the push:
 ``dv < 0 -> -0.1``; ``0 < dv < 0.1 -> +0.1``; ``0.1 <= dv < 0.3 -> +0.3``; ``dv >= 0.3 -> +0.5``;
 ``dv == 0 -> 0`` (the paper leaves it open: no change earns nothing); ``+0.2`` if the heightmap changed
-beyond the threshold (``aer.perception``); ``+1`` if the grasp tried after the push succeeds.
+beyond the threshold (``aer.perception``); both terms 0 when planning failed before the push segment ran
+(:func:`push_reward`); ``+1`` if the grasp tried after the push succeeds.
 
 Episode ends (``terminated``): the grasp succeeds; visibility > 90 % and the grasp still fails; the
 target is out of sight or off the table; no push is valid; the physics blew up (``physics_fault: ...``,
@@ -84,6 +85,16 @@ class EpisodeConfig:
         check(self.max_pushes >= 1, "max_pushes", "must be at least 1")
         check(0 < self.explore_below_visibility <= 1 and 0 < self.done_visibility <= 1, "done_visibility", "must be in (0, 1]")
         check(self.change_cells >= 1, "change_cells", "must be at least 1")
+
+
+def push_reward(dv: float, changed: bool, swept: bool) -> float:
+    """The visibility and change terms of one push (the grasp term is added apart): ``visibility_reward(dv)``
+    plus 0.2 if the heightmap ``changed``; 0 when the push never ``swept`` (planning failed before the push
+    segment): what moved then was not the robot's doing, and rewarding it taught the policy to pick pushes it
+    cannot execute (the paper leaves failed pushes open)."""
+    if not swept:
+        return 0.0
+    return visibility_reward(dv) + (0.2 if changed else 0.0)
 
 
 def visibility_reward(dv: float) -> float:
@@ -230,7 +241,7 @@ class AEReorientEnv(EnvBase):
         changed = self.perceiver.height_change(before, after[0]) >= self.config.change_cells
         state.perception, state.visibility = after
         state.pushes += 1
-        reward = visibility_reward(dv) + (0.2 if changed else 0.0)
+        reward = push_reward(dv, changed, state.last_push.swept)
         terminated, reason = self._ending_after_push()
         if not terminated:
             outcome = self._try_grasp()

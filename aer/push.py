@@ -69,6 +69,11 @@ class PushOutcome:
     planning_time_s: float
     """Wall time spent planning, seconds."""
 
+    @property
+    def swept(self) -> bool:
+        """Whether the push segment ran (it did unless planning failed before it)."""
+        return self.status not in ("no_plan_approach", "no_plan_descend", "no_plan_push")
+
 
 @dataclass
 class _Tally:

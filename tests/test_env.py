@@ -6,6 +6,14 @@ import torch
 from aer.env import AEReorientEnv, EpisodeConfig, visibility_reward
 
 
+def test_a_push_that_never_swept_earns_no_visibility_or_change_reward():
+    from aer.env import push_reward
+
+    assert push_reward(0.2, True, swept=True) == pytest.approx(0.5)
+    assert push_reward(-0.1, False, swept=True) == pytest.approx(-0.1)
+    assert push_reward(0.2, True, swept=False) == 0.0 and push_reward(-0.1, True, swept=False) == 0.0
+
+
 def test_reward_table_matches_the_paper():
     assert [visibility_reward(dv) for dv in (-0.2, 0.0, 0.05, 0.1, 0.2, 0.3, 0.6)] == [-0.1, 0.0, 0.1, 0.3, 0.3, 0.5, 0.5]
 
