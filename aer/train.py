@@ -472,6 +472,7 @@ def save_checkpoint(trainer: Trainer) -> Path:
         "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
         "env": trainer.env.scene_cursor(),
         "counters": {"transitions": trainer.transitions, "updates": trainer.updates, "episodes": trainer.episodes},
+        "metric_lines": {str(p.relative_to(run_dir)): _line_count(p) for p in _metric_files(run_dir)},
     }
     tmp = run_dir / (CHECKPOINT + ".tmp")
     torch.save(state, tmp)
@@ -502,6 +503,8 @@ def _load_checkpoint(trainer: Trainer, path: Path) -> dict:
     trainer.buffer.loads(path.parent / "buffer")
     _truncate_lines(path.parent / "updates.jsonl", trainer.updates)
     _truncate_lines(path.parent / "transitions.jsonl", trainer.transitions)
+    for name, lines in state.get("metric_lines", {}).items():  # the CSV metrics logged after the checkpoint are redone too
+        _truncate_lines(path.parent / name, lines)
     return state
 
 
@@ -511,6 +514,16 @@ def _set_rngs(trainer: Trainer, state: dict) -> None:
     torch.set_rng_state(state["rng"]["torch"])
     np.random.set_state(state["rng"]["numpy"])
     random.setstate(state["rng"]["python"])
+
+
+def _metric_files(run_dir: Path) -> list[Path]:
+    """The CSV logger's files (``metrics/scalars/<group>/<name>.csv``)."""
+    return sorted((run_dir / "metrics").rglob("*.csv"))
+
+
+def _line_count(path: Path) -> int:
+    with path.open("rb") as f:
+        return sum(1 for _ in f)
 
 
 def _truncate_lines(path: Path, keep: int) -> None:

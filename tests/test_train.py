@@ -100,6 +100,7 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     assert resumed == part
     assert 1 <= first < len(log)  # the resume did part of the work
     assert updates(part) == log
+    assert read_scalar(part, "train/loss")[1].tolist() == pytest.approx([u["loss"] for u in log])  # CSV metrics redone, not doubled
 
 
 @pytest.mark.slow
