@@ -246,18 +246,19 @@ def training_env(seed: int):
 
 
 class RandomValidPush:
-    """A policy for throughput runs: a uniformly drawn valid push (TensorDict in, ``action`` set)."""
+    """A policy for throughput runs: :func:`aer.policies.random_push` as a TensorDict module (``action`` set)."""
 
     def __init__(self, seed: int = 0):
-        import torch
+        import numpy as np
 
-        self.generator = torch.Generator().manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
 
     def __call__(self, td):
         import torch
 
-        valid = torch.nonzero(td["action_mask"].reshape(-1)).reshape(-1)
-        td["action"] = valid[torch.randint(valid.numel(), (), generator=self.generator)]
+        from aer.policies import random_push
+
+        td["action"] = torch.tensor(random_push(td["action_mask"].reshape(-1), self.rng))
         return td
 
 
@@ -343,12 +344,22 @@ def collection_stages(workers: tuple[int, ...], transitions: int) -> list[StageT
     return rows
 
 
+def memory_mib(pid: int) -> dict[str, float]:
+    """Resident memory of process ``pid``, MiB (Linux ``/proc``): total, anonymous (heap: where leaks show)
+    and file-backed (mapped files, e.g. the replay buffer's memory-mapped storage); empty once it is gone."""
+    try:
+        lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+    except OSError:
+        return {}
+    fields = {line.split(":")[0]: line.split()[1] for line in lines if line.startswith(("VmRSS", "RssAnon", "RssFile"))}
+    return {"rss": int(fields.get("VmRSS", 0)) / 1024, "anon": int(fields.get("RssAnon", 0)) / 1024, "file": int(fields.get("RssFile", 0)) / 1024}
+
+
 def _rss_mib() -> float:
-    """This process's resident memory, MiB (Linux ``/proc``)."""
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
+    """This process's resident memory, MiB."""
+    import os
+
+    return memory_mib(os.getpid()).get("rss", float("nan"))
 
 
 def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: str, notes: dict | None = None) -> None:

@@ -17,6 +17,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from aer.benchmark import memory_mib
 from aer.config import check, parse_cli
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,17 +43,6 @@ class SoakConfig:
         check(self.transitions > self.warmup_transitions >= 1, "warmup_transitions", "need 1 <= warmup_transitions < transitions")
         check(self.episodes >= 1 and self.workers >= 1, "episodes", "episodes and workers must be at least 1")
         check(self.sample_s > 0, "sample_s", "must be > 0")
-
-
-def memory_mib(pid: int) -> dict[str, float]:
-    """Resident memory of ``pid``, MiB: total, anonymous (heap: where leaks show) and file-backed (mapped
-    files, e.g. the replay buffer's memory-mapped storage); empty once the process is gone."""
-    try:
-        lines = Path(f"/proc/{pid}/status").read_text().splitlines()
-    except OSError:
-        return {}
-    fields = {line.split(":")[0]: line.split()[1] for line in lines if line.startswith(("VmRSS", "RssAnon", "RssFile"))}
-    return {"rss": int(fields.get("VmRSS", 0)) / 1024, "anon": int(fields.get("RssAnon", 0)) / 1024, "file": int(fields.get("RssFile", 0)) / 1024}
 
 
 def run_sampled(command: list[str], sample_s: float, progress) -> tuple[int, list[dict], float]:
