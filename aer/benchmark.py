@@ -240,9 +240,10 @@ TRANSITION_STAGES = ("render", "perceive", "visibility", "push", "grasp")
 
 def training_env(seed: int):
     """The training episode env (12 YCB objects, targets under 90 % visible) from scene ``seed`` on."""
-    from aer.env import AEReorientEnv, EpisodeConfig
+    from aer.env import AEReorientEnv
+    from aer.train import TrainConfig
 
-    return AEReorientEnv(EpisodeConfig(skip_solved_scenes=True, target_visibility_range=(0.01, 0.9)), seed=seed)
+    return AEReorientEnv(TrainConfig().episode, seed=seed)
 
 
 class RandomValidPush:

@@ -121,7 +121,7 @@ class TrainConfig:
     """The Q-network."""
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     """Exploration schedule and mix."""
-    episode: EpisodeConfig = field(default_factory=lambda: EpisodeConfig(skip_solved_scenes=True))
+    episode: EpisodeConfig = field(default_factory=lambda: EpisodeConfig(skip_solved_scenes=True, target_visibility_range=(0.01, 0.9)))
     """Scenes, perception, skills and reward of the training episodes."""
 
     def __post_init__(self):
