@@ -4,7 +4,8 @@ This is the one place that adapts the ManiSkill task to TorchRL. The policy sees
 
 - ``height``: (1, 224, 224) float32, metres above the table, the ROI of the workspace heightmap;
 - ``target_mask``: (1, 224, 224) float32, 1 where the top-most point is the target;
-- ``action_mask``: (16 * 224 * 224,) bool, the valid pushes (``aer.action_mask``);
+- ``action_mask``: (16 * 224 * 224,) bool, the valid pushes (``aer.action_mask``), less those that just
+  failed to plan (see ``EpisodeConfig.unplannable_radius_m``);
 - ``visibility``: (1,) float32, the target's visibility in [0, 1].
 
 The action is one flat index over 16 directions x ROI cells (``aer.geometry.encode_action``).
@@ -26,7 +27,7 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -69,6 +70,10 @@ class EpisodeConfig:
     skip_solved_scenes: bool = False
     """Replace scenes that need no exploration (or cannot have any: target out of sight) by the next seed
     (training) instead of ending at reset."""
+    unplannable_radius_m: float = 0.02
+    """A push whose planning failed before its push segment takes the pushes of its direction starting
+    within this distance of its start out of the action mask, until a push sweeps again: the scene is
+    unchanged, so a greedy policy would otherwise pick the same push again (0 turns this off)."""
     estimate_grasp_pose: bool = False
     """Estimate the target's pose (ICP) before each grasp, so a successful grasp is known in the object's
     frame (``GraspOutcome.tcp_in_object``, needed to place it; evaluation turns this on)."""
@@ -85,6 +90,7 @@ class EpisodeConfig:
         check(self.max_pushes >= 1, "max_pushes", "must be at least 1")
         check(0 < self.explore_below_visibility <= 1 and 0 < self.done_visibility <= 1, "done_visibility", "must be in (0, 1]")
         check(self.change_cells >= 1, "change_cells", "must be at least 1")
+        check(self.unplannable_radius_m >= 0, "unplannable_radius_m", f"must be >= 0 metres, got {self.unplannable_radius_m}")
 
 
 def push_reward(dv: float, changed: bool, swept: bool) -> float:
@@ -126,6 +132,8 @@ class EpisodeState:
     sim_time_s: float = 0.0
     planning_time_s: float = 0.0
     pushes_failed: int = 0
+    unplannable: list[tuple[int, tuple[float, float]]] = field(default_factory=list)
+    """(direction, start xy in world metres) of the pushes that failed to plan since the last swept push."""
     wall_s: dict[str, float] = field(default_factory=dict)
     """Wall time spent per stage so far in this episode, seconds: 'scene' (reset: rebuild, pile, target
     draw, first render), 'render' (top camera read-outs), 'visibility', 'perceive' (heightmaps, ROI, action
@@ -286,7 +294,7 @@ class AEReorientEnv(EnvBase):
         self._frame = CameraFrame.from_observation(obs)
         self._target_id = int(obs["extra"]["target_seg_id"])
         with self._timed("perceive"):
-            perception = self.perceiver.perceive(self._frame, self._target_id)
+            perception = self._without_unplannable(self.perceiver.perceive(self._frame, self._target_id))
         with self._timed("visibility"):
             visibility = float(self.task.target_visibility().visibility)
         return perception, visibility
@@ -311,8 +319,24 @@ class AEReorientEnv(EnvBase):
             )
         state.last_push = outcome
         state.pushes_failed += outcome.status != "ok"
+        if outcome.swept:
+            state.unplannable.clear()
+        else:
+            state.unplannable.append((outcome.direction, outcome.start_xy))
         state.sim_time_s += outcome.sim_time_s
         state.planning_time_s += outcome.planning_time_s
+
+    def _without_unplannable(self, perception: Perception) -> Perception:
+        """``perception`` with the pushes near those that failed to plan (``state.unplannable``) masked out."""
+        if not self.state.unplannable or not perception.target_seen or self.config.unplannable_radius_m == 0:
+            return perception
+        mask = perception.action_mask.copy()
+        radius = self.config.unplannable_radius_m / geometry.CELL_M
+        rows, cols = np.ogrid[:ROI, :ROI]
+        for direction, start_xy in self.state.unplannable:
+            row, col = perception.window.world_to_cell(np.array(start_xy))
+            mask[direction] &= (rows - row) ** 2 + (cols - col) ** 2 > radius**2
+        return replace(perception, action_mask=mask)
 
     def grasp_now(self) -> GraspOutcome:
         """Try to grasp the target from the current view (the no-push baseline's only action)."""

@@ -42,3 +42,37 @@ def test_env_passes_check_env_specs_and_runs_pushes():
         assert env.state.sim_time_s > 0
     finally:
         env.close()
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_push_that_failed_to_plan_leaves_the_action_mask_with_its_neighbours():
+    from aer.geometry import NUM_DIRECTIONS, ROI, decode_action
+    from aer.motion import MotionConfig
+
+    # no time for the joint-space planner: the push fails at its approach, before the push segment
+    starved = MotionConfig(rrt_time_s=1e-6)
+    config = EpisodeConfig(asset_set="proxy", num_objects=8, max_pushes=3, skip_solved_scenes=True, motion=starved)
+    env = AEReorientEnv(config, seed=11)
+    try:
+        td = env.reset()
+        before = td["action_mask"].reshape(NUM_DIRECTIONS, ROI, ROI).clone()
+        valid = torch.nonzero(td["action_mask"]).flatten()
+        action = int(valid[len(valid) // 2])
+        td["action"] = torch.tensor(action)
+        out = env.step(td)["next"]
+        assert env.state.last_push.status == "no_plan_approach" and not env.state.last_push.swept
+        assert out["reward"].item() == 0.0 and not out["done"]
+        after = out["action_mask"].reshape(NUM_DIRECTIONS, ROI, ROI)
+        direction, row, col = decode_action(action)
+        blocked = torch.nonzero(before[direction] & ~after[direction])
+        radius_cells = config.unplannable_radius_m / 0.002
+        distance = ((blocked - torch.tensor([row, col])) ** 2).sum(1).float().sqrt()
+        assert not after[direction, row, col] and len(blocked) > 50  # the push and its neighbours are out
+        assert distance.max() <= radius_cells + 1e-6  # and only those within the radius
+        others = [d for d in range(NUM_DIRECTIONS) if d != direction]
+        assert torch.equal(before[others], after[others])  # the arm never moved: nothing else changed
+        with pytest.raises(ValueError, match="not a valid push"):
+            env.step(out.set("action", torch.tensor(action)))
+    finally:
+        env.close()
