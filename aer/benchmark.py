@@ -27,12 +27,17 @@ class StageTiming:
     repeats: int
     goal_ms: float | None = None
     """The goal, if one is set; None otherwise."""
+    higher_is_better: bool = False
+    """A ratio row (speed-up, x): the goal is a floor, not a ceiling."""
+    limit: str = ""
+    """What keeps the stage from its goal, from the measured breakdown (reported when the goal is not met)."""
 
     @property
     def verdict(self) -> str:
         if self.goal_ms is None:
             return ""
-        return "met" if self.median_ms <= self.goal_ms else "NOT met"
+        met = self.median_ms >= self.goal_ms if self.higher_is_better else self.median_ms <= self.goal_ms
+        return "met" if met else "NOT met"
 
 
 def time_stage(name: str, fn: Callable[[], object], repeats: int, goal_ms: float | None = None) -> StageTiming:
@@ -182,7 +187,7 @@ def policy_stages(repeats: int) -> list[StageTiming]:
             goal = 50.0 if "default" in name else None
             stages.append(time_stage(f"decision: {name}", lambda net=net: learned_push(net, height, target, mask), runs, goal_ms=goal))
     ratio = stages[2].median_ms / stages[0].median_ms
-    stages.append(StageTiming(f"ratio DenseNet / ours (goal >= 20x): {ratio:.0f}x", ratio, ratio, ratio, 1, None))
+    stages.append(StageTiming("ratio DenseNet / ours (x, goal >= 20x)", ratio, ratio, ratio, 1, 20.0, higher_is_better=True))
     return stages
 
 
@@ -298,13 +303,28 @@ def transition_stages(transitions: int, first_seed: int = 900_000) -> tuple[list
     ms = lambda values: [1e3 * v for v in values]  # noqa: E731
     rows = [summarize("env step = one push transition (no reset)", ms(steps))]
     rows += [summarize(f"  of which {name}", ms(values)) for name, values in stages.items()]
+    per_transition_ms = 1e3 * total / len(steps)
     rows += [
         summarize(f"reset: new scene (rebuild, pile, target draw, first render; {len(resets)} episodes)", ms(resets)),
-        StageTiming("whole transition, resets shared out (goal 1000 ms)", 1e3 * total / len(steps), 1e3 * total / len(steps),
-                    1e3 * total / len(steps), len(steps), 1000.0),
+        StageTiming("whole transition, resets shared out (goal 1000 ms)", per_transition_ms, per_transition_ms, per_transition_ms,
+                    len(steps), 1000.0, limit=_transition_limit(steps, stages, resets, per_transition_ms)),
     ]
     memory = {"rss_after_env_build_mib": rss_built, "rss_after_transitions_mib": _rss_mib()}
     return rows, memory
+
+
+def _transition_limit(steps: list[float], stages: dict[str, list[float]], resets: list[float], per_transition_ms: float) -> str:
+    """Where a transition's time goes (seconds in, sentence out), for the report."""
+    step_ms = 1e3 * float(np.median(steps))
+    push_ms, grasp_ms = (1e3 * float(np.median(stages[name])) for name in ("push", "grasp"))
+    reset_share_ms = 1e3 * sum(resets) / len(steps)
+    return (
+        f"push ({push_ms:.0f} ms) and grasp attempt ({grasp_ms:.0f} ms) take {100 * (push_ms + grasp_ms) / step_ms:.0f} % of the "
+        f"median step ({step_ms:.0f} ms), and new scenes add {reset_share_ms:.0f} ms per transition. The arm's motion is "
+        "simulated at half the joint speed and acceleration limits (MotionConfig.joint_speed_scale = 0.5), the paper's "
+        "reward tries a grasp after every push, and every episode rebuilds its pile; each of these changes the episodes "
+        "behind Table 1, so none was cut."
+    )
 
 
 def collection_throughput(workers: int, transitions: int, first_seed: int = 910_000) -> float:
@@ -340,8 +360,13 @@ def collection_stages(workers: tuple[int, ...], transitions: int) -> list[StageT
     rows = [StageTiming(f"{k} worker(s): {tpm:.1f} transitions/min", 6e4 / tpm, 6e4 / tpm, 6e4 / tpm, transitions) for k, tpm in per_minute.items()]
     if 1 in per_minute and max(workers) > 1:
         ratio = per_minute[max(workers)] / per_minute[1]
-        verdict = "met" if ratio >= 1.6 else "NOT met"
-        rows.append(StageTiming(f"speed-up {max(workers)} workers / 1 (goal >= 1.6x): {ratio:.2f}x, {verdict}", ratio, ratio, ratio, 1))
+        limit = (
+            f"{max(workers)} env workers on {_cpu_count()} cores share them with the collector's own process (policy, "
+            "batches) and the renderer's threads; each count is one run of "
+            f"{transitions} transitions, so the ratio moves by a few hundredths between runs."
+        )
+        rows.append(StageTiming(f"speed-up {max(workers)} workers / 1 (x, goal >= 1.6x)", ratio, ratio, ratio, 1, 1.6,
+                                higher_is_better=True, limit=limit))
     return rows
 
 
@@ -373,11 +398,14 @@ def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: 
         "",
     ]
     for section, stages in sections.items():
-        lines += [f"## {section}", "", "| stage | median ms | p25-p75 ms | runs | goal ms | goal |", "|---|---:|---:|---:|---:|---|"]
+        lines += [f"## {section}", "", "| stage | median ms (x for ratios) | p25-p75 | runs | goal | verdict |", "|---|---:|---:|---:|---:|---|"]
         for s in stages:
             goal = "" if s.goal_ms is None else f"{s.goal_ms:.0f}"
             lines.append(f"| {s.name} | {s.median_ms:.1f} | {s.p25_ms:.1f}-{s.p75_ms:.1f} | {s.repeats} | {goal} | {s.verdict} |")
         lines.append("")
+    unmet = [s for stages in sections.values() for s in stages if s.verdict == "NOT met"]
+    if unmet:
+        lines += ["## Goals not met, and what limits them", ""] + [f"- **{s.name}**: {s.limit or 'no breakdown measured.'}" for s in unmet] + [""]
     if notes:
         lines += ["## Memory and other measures", ""] + [f"- {key}: {value:.0f}" if isinstance(value, float) else f"- {key}: {value}" for key, value in notes.items()] + [""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
