@@ -18,8 +18,8 @@ validate, checkpoint.
   loss and sampled indices also go to ``updates.jsonl`` (what the resume test compares).
 
 Checkpoints and resume: the whole state (model, target, optimizer, buffer, exploration, RNGs, counters, the
-env's next scene seed and RNG) is written at episode ends, file then rename, so a half-written checkpoint
-never replaces a good one. SIGINT/SIGTERM finish the running episode (at most ``max_pushes`` pushes),
+env's next scene seed and RNG) is written at episode ends: the buffer to a new folder, the rest to a file
+renamed over ``checkpoint.pt``, which names the folder; a half-written checkpoint never replaces a good one. SIGINT/SIGTERM finish the running episode (at most ``max_pushes`` pushes),
 write a checkpoint and exit; ``resume`` continues the run in its folder exactly where it stopped.
 """
 
@@ -222,6 +222,8 @@ class Trainer:
     episode_return: float = 0.0
     episode_pushes: int = 0
     episode_start_visibility: float | None = None
+    buffer_dir: str | None = None
+    """The run folder's buffer folder named by the current checkpoint (None before the first)."""
     last_store_time: float = field(default_factory=time.perf_counter)
 
 
@@ -456,12 +458,12 @@ def _write_qmap(trainer: Trainer) -> None:
 
 # --------------------------------------------------------------------------- checkpoints
 def save_checkpoint(trainer: Trainer) -> Path:
-    """Write the whole training state to ``checkpoint.pt`` (and the buffer beside it), then rename, so a
-    kill while writing leaves the previous checkpoint intact. Also writes ``model.pt`` (network only)."""
+    """Write the whole training state to ``checkpoint.pt`` and the buffer to a folder it names, so a kill
+    while writing leaves the previous pair intact (:func:`_commit_checkpoint`). Also writes ``model.pt``."""
     run_dir = trainer.run_dir
-    buffer_tmp, buffer_dir = run_dir / "buffer.tmp", run_dir / "buffer"
-    shutil.rmtree(buffer_tmp, ignore_errors=True)
-    trainer.buffer.dumps(buffer_tmp)
+    buffer_name = "buffer-b" if trainer.buffer_dir == "buffer-a" else "buffer-a"  # never the one in use
+    shutil.rmtree(run_dir / buffer_name, ignore_errors=True)
+    trainer.buffer.dumps(run_dir / buffer_name)
     state = {
         "model": trainer.actor.state_dict(),
         "loss": trainer.loss.state_dict(),
@@ -473,19 +475,25 @@ def save_checkpoint(trainer: Trainer) -> Path:
         "env": trainer.env.scene_cursor(),
         "counters": {"transitions": trainer.transitions, "updates": trainer.updates, "episodes": trainer.episodes},
         "metric_lines": {str(p.relative_to(run_dir)): _line_count(p) for p in _metric_files(run_dir)},
+        "buffer": buffer_name,
     }
-    tmp = run_dir / (CHECKPOINT + ".tmp")
-    torch.save(state, tmp)
-    old_buffer = run_dir / "buffer.old"
-    shutil.rmtree(old_buffer, ignore_errors=True)
-    if buffer_dir.exists():
-        buffer_dir.rename(old_buffer)
-    buffer_tmp.rename(buffer_dir)
-    tmp.replace(run_dir / CHECKPOINT)
-    shutil.rmtree(old_buffer, ignore_errors=True)
+    _commit_checkpoint(state, run_dir)
+    trainer.buffer_dir = buffer_name
     save_model(_network(trainer), trainer.config.network, run_dir / "model.pt")
     log.info("checkpoint at %d transitions, %d updates", trainer.transitions, trainer.updates)
     return run_dir / CHECKPOINT
+
+
+def _commit_checkpoint(state: dict, run_dir: Path) -> None:
+    """Write ``state`` beside ``checkpoint.pt`` and rename it over it: the rename is the one moment the new
+    checkpoint (and the buffer folder it names) replaces the old one. Then drop the buffer folders it does
+    not name: the previous one, and those of checkpoints written before the folders were named (``buffer``,
+    ``buffer.tmp``, ``buffer.old``); never the replay storage itself (``buffer_storage``)."""
+    tmp = run_dir / (CHECKPOINT + ".tmp")
+    torch.save(state, tmp)
+    tmp.replace(run_dir / CHECKPOINT)
+    for name in {"buffer-a", "buffer-b", "buffer", "buffer.tmp", "buffer.old"} - {state["buffer"]}:
+        shutil.rmtree(run_dir / name, ignore_errors=True)
 
 
 def _load_checkpoint(trainer: Trainer, path: Path) -> dict:
@@ -500,7 +508,8 @@ def _load_checkpoint(trainer: Trainer, path: Path) -> dict:
     trainer.env.set_scene_cursor(state["env"])
     counters = state["counters"]
     trainer.transitions, trainer.updates, trainer.episodes = counters["transitions"], counters["updates"], counters["episodes"]
-    trainer.buffer.loads(path.parent / "buffer")
+    trainer.buffer_dir = state.get("buffer", "buffer")  # 'buffer': checkpoints written before folders were named
+    trainer.buffer.loads(path.parent / trainer.buffer_dir)
     _truncate_lines(path.parent / "updates.jsonl", trainer.updates)
     _truncate_lines(path.parent / "transitions.jsonl", trainer.transitions)
     for name, lines in state.get("metric_lines", {}).items():  # the CSV metrics logged after the checkpoint are redone too

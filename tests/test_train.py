@@ -139,7 +139,60 @@ def test_sigterm_finishes_the_episode_writes_a_checkpoint_and_exits_cleanly(tmp_
     state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
     transitions = [json.loads(line) for line in (run_dir / "transitions.jsonl").read_text().splitlines()]
     assert state["counters"]["transitions"] == len(transitions) < 1000 and transitions[-1]["done"]
-    assert not list(run_dir.glob("*.tmp")) and os.path.isdir(run_dir / "buffer")
+    assert not list(run_dir.glob("*.tmp")) and os.path.isdir(run_dir / state["buffer"])
+    assert sorted(p.name for p in run_dir.glob("buffer-*")) == [state["buffer"]]  # the previous buffer folder is gone
+
+
+@pytest.mark.slow
+@pytest.mark.render
+@pytest.mark.parametrize("cut", ["while_writing", "at_the_rename"])
+def test_a_checkpoint_cut_off_while_written_leaves_the_previous_one_whole(tmp_path, monkeypatch, cut):
+    """A checkpoint whose writing stops (disk full, kill) before its rename leaves the previous checkpoint
+    and the buffer folder it names as they were, and the run resumes from them."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from aer.config import load_config
+    from aer.train import CHECKPOINT, TrainConfig, _load_checkpoint, build, save_checkpoint
+
+    run_dir = run_train("--runs-root", str(tmp_path), "--total-transitions", "5", "--stop-after-episodes", "1")
+    good = torch.load(run_dir / CHECKPOINT, weights_only=False)
+    trainer = build(replace(load_config(TrainConfig, run_dir / "config.yaml"), resume=run_dir), run_dir)
+    try:
+        _load_checkpoint(trainer, run_dir / CHECKPOINT)
+        stored = len(trainer.buffer)
+        trainer.buffer.extend(trainer.buffer.storage[:2].clone())
+        trainer.transitions += 2
+        real_save, real_replace = torch.save, Path.replace
+
+        def half_written(obj, path, *args, **kwargs):
+            Path(path).write_bytes(b"\x80\x02half")
+            raise OSError("No space left on device")
+
+        def failing_rename(self, target):
+            if Path(target).name == CHECKPOINT:
+                raise OSError("killed")
+            return real_replace(self, target)
+
+        if cut == "while_writing":
+            monkeypatch.setattr(torch, "save", half_written)
+        else:
+            monkeypatch.setattr(Path, "replace", failing_rename)
+        with pytest.raises(OSError):
+            save_checkpoint(trainer)
+        monkeypatch.setattr(torch, "save", real_save)
+        monkeypatch.setattr(Path, "replace", real_replace)
+
+    finally:
+        trainer.env.close()
+    kept = torch.load(run_dir / CHECKPOINT, weights_only=False)
+    assert kept["counters"] == good["counters"] and kept["buffer"] == good["buffer"]
+    resumed = build(replace(load_config(TrainConfig, run_dir / "config.yaml"), resume=run_dir), run_dir)
+    try:
+        _load_checkpoint(resumed, run_dir / CHECKPOINT)
+        assert resumed.transitions == good["counters"]["transitions"] and len(resumed.buffer) == stored
+    finally:
+        resumed.env.close()
 
 
 def test_model_file_of_another_architecture_is_rejected_with_the_fix(tmp_path):
