@@ -64,3 +64,16 @@ def test_an_episode_that_overruns_is_recorded_as_an_error_and_the_run_goes_on(tm
     assert sorted(r["episode"] for r in records) == [0, 1]
     assert all(not r["success"] and r["error"].startswith("timeout") for r in records)
     assert "timeout" in (tmp_path / "errors.log").read_text()
+
+
+def test_the_same_seed_gives_the_same_record_in_fresh_processes(tmp_path):
+    """Each episode runs in a fresh worker process, so a rerun of a seed repeats its record (wall times aside)."""
+    config = dict(SHORT, episodes=1, workers=1, num_objects=8, max_pushes=2, first_seed=3)
+    records = []
+    for run in ("first", "again"):
+        path = evaluate(EvalConfig(method="random", out_dir=tmp_path / run, **config), progress=False)
+        [record] = [json.loads(line) for line in path.read_text().splitlines()]
+        record.pop("planning_time_s")  # wall time
+        records.append(record)
+    assert records[0] == records[1]
+    assert records[0]["pushes"] >= 1 and records[0]["sim_time_s"] > 0, records[0]  # pushes, RNG and planner included
