@@ -125,10 +125,13 @@ def table1_rows(records: list[dict]) -> list[dict]:
 
 
 def _commit_counts(records: list[dict]) -> dict[str, int]:
-    """Episodes per code version (the record's ``commit``; 'not recorded' for records older than that field)."""
+    """Episodes per code version (the record's ``commit``; 'not recorded' for records older than that field),
+    with the unplannable-push radius where one was used (records older than that rule used none)."""
     counts: dict[str, int] = {}
     for record in records:
         key = record.get("commit", "not recorded")
+        if record.get("unplannable_radius_m"):
+            key += f" (pushes within {100 * record['unplannable_radius_m']:g} cm of one that failed to plan masked out)"
         counts[key] = counts.get(key, 0) + 1
     return counts
 

@@ -29,7 +29,7 @@ def test_mean_interval_is_student_t():
 
 def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     records = [record("random", True, pushes=2, v0=0.2, v1=0.6, t=30.0, commit="abc1234"), record("random", False, pushes=4, v0=0.1, v1=0.3),
-               record("none", True, t=10.0), record("none", False), record("none", False),
+               record("none", True, t=10.0), record("none", False), record("none", False, commit="def5678", unplannable_radius_m=0.02),
                record("heuristic", True, scenes="challenging", n=10, scene_file="c0.json"),
                record("none", False, scenes="random", n=6)]
     rows = table1_rows(records)
@@ -48,6 +48,7 @@ def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     assert len(table) == 4 and float(table[1]["success_mean"]) == 0.5
     assert random["commits"] == {"abc1234": 1, "not recorded": 1}
     assert "| random, 12 objects | random | abc1234: 1, not recorded: 1 |" in text
+    assert none["commits"] == {"not recorded": 2, "def5678 (pushes within 2 cm of one that failed to plan masked out)": 1}
 
 
 def test_figures_are_written(tmp_path):
