@@ -2,6 +2,7 @@
 
     python scripts/soak.py                                  # 200 transitions + 50 episodes (~35 min on 2 cores)
     python scripts/soak.py --transitions 10 --episodes 2    # a quick look
+    python scripts/soak.py --report-only                    # the report again from results/soak/parts.json
 
 Each part runs the real entry point in a child process (``scripts/train.py``, ``scripts/evaluate.py``), as
 a user runs it; this script samples the child's memory from ``/proc`` every ``sample_s`` seconds and writes
@@ -38,6 +39,8 @@ class SoakConfig:
     """Seconds between memory samples."""
     out_dir: Path = Path("results/soak")
     """Where the report goes (the training run and the records go to <out_dir>/work/, not committed)."""
+    report_only: bool = False
+    """Rewrite the report from ``<out_dir>/parts.json`` (the samples of the last run) without running anything."""
 
     def __post_init__(self):
         check(self.transitions > self.warmup_transitions >= 1, "warmup_transitions", "need 1 <= warmup_transitions < transitions")
@@ -88,11 +91,13 @@ def evaluation_part(config: SoakConfig, work: Path) -> dict:
 
 
 def growth(part: dict, window: int = 5) -> dict:
-    """Per kind: the median of the first ``window`` samples after the warm-up, of the last ``window``, and
-    the relative growth (medians, so that one sample taken while a checkpoint copies the buffer does not decide)."""
+    """Per kind: the median of the first ``window`` samples after the warm-up, of the last ``window`` before
+    the last unit of work (training's closing checkpoint copies the buffer then), and the relative growth
+    (medians, so that a sample taken while a periodic checkpoint copies the buffer does not decide)."""
     import statistics
 
-    after = [s for s in part["samples"] if s["progress"] >= part["warmup"]]
+    final = max((s["progress"] for s in part["samples"]), default=0)
+    after = [s for s in part["samples"] if part["warmup"] <= s["progress"] < final]  # not the closing checkpoint's copy
     if len(after) < 2 * window:
         return {}
     out = {}
@@ -110,6 +115,7 @@ def write_report(config: SoakConfig, parts: list[dict], command: str) -> None:
 
     out = config.out_dir
     out.mkdir(parents=True, exist_ok=True)
+    (out / "parts.json").write_text(json.dumps({"command": command, "parts": parts}))
     with (out / "memory.csv").open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["part", "time_s", "progress", "rss_mib", "anon_mib", "file_mib"])
@@ -119,7 +125,7 @@ def write_report(config: SoakConfig, parts: list[dict], command: str) -> None:
     fig, axes = plt.subplots(1, len(parts), figsize=(6 * len(parts), 4), squeeze=False)
     lines = ["# Soak run", "", f"Made by `{command}`. Memory is resident memory of the child process, MiB: total, anonymous (heap) and",
              "file-backed (memory-mapped files such as the replay buffer's storage). Growth: median of the first 5 samples after",
-             "the warm-up to the median of the last 5. Goal: under 10 %.", ""]
+             "the warm-up to the median of the last 5 before the last unit of work (the closing checkpoint). Goal: under 10 %.", ""]
     for ax, part in zip(axes[0], parts):
         x = [s["progress"] for s in part["samples"]]
         for kind in ("rss", "anon", "file"):
@@ -140,7 +146,11 @@ def write_report(config: SoakConfig, parts: list[dict], command: str) -> None:
 
 if __name__ == "__main__":
     config = parse_cli(SoakConfig, description=__doc__)
-    work = config.out_dir / "work"
-    parts = [training_part(config, work), evaluation_part(config, work)]
-    write_report(config, parts, "python scripts/soak.py " + " ".join(sys.argv[1:]))
+    if config.report_only:
+        saved = json.loads((config.out_dir / "parts.json").read_text())
+        write_report(config, saved["parts"], saved["command"])
+    else:
+        work = config.out_dir / "work"
+        parts = [training_part(config, work), evaluation_part(config, work)]
+        write_report(config, parts, "python scripts/soak.py " + " ".join(sys.argv[1:]))
     print((config.out_dir / "report.md").read_text())
