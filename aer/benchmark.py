@@ -400,8 +400,9 @@ def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: 
     for section, stages in sections.items():
         lines += [f"## {section}", "", "| stage | median ms (x for ratios) | p25-p75 | runs | goal | verdict |", "|---|---:|---:|---:|---:|---|"]
         for s in stages:
-            goal = "" if s.goal_ms is None else f"{s.goal_ms:.0f}"
-            lines.append(f"| {s.name} | {s.median_ms:.1f} | {s.p25_ms:.1f}-{s.p75_ms:.1f} | {s.repeats} | {goal} | {s.verdict} |")
+            goal = "" if s.goal_ms is None else f"{s.goal_ms:g}"
+            digits = 2 if s.higher_is_better else 1  # ratios: 1.59x is not 1.6x
+            lines.append(f"| {s.name} | {s.median_ms:.{digits}f} | {s.p25_ms:.{digits}f}-{s.p75_ms:.{digits}f} | {s.repeats} | {goal} | {s.verdict} |")
         lines.append("")
     unmet = [s for stages in sections.values() for s in stages if s.verdict == "NOT met"]
     if unmet:

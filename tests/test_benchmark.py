@@ -20,5 +20,6 @@ def test_report_lists_unmet_goals_with_their_limits(tmp_path):
     assert "**transition**: push and grasp take 80 %" in unmet and "**speed-up 2 workers / 1**: cores shared" in unmet
     assert "perceive" not in unmet and "ratio DenseNet" not in unmet
     assert "- rss_mib: 1224" in text
+    assert "| speed-up 2 workers / 1 | 1.59 | 1.59-1.59 | 1 | 1.6 | NOT met |" in text  # a ratio keeps its hundredths
     data = json.loads(out.with_suffix(".json").read_text())
     assert [row["verdict"] for row in data["B"]] == ["NOT met", "met"] and data["A"][1]["limit"] == "push and grasp take 80 %"
