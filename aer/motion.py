@@ -107,12 +107,28 @@ def cup_down_pose(position_world: np.ndarray, yaw: float = 0.0) -> np.ndarray:
 
 
 def seed_planner_rng(seed: int) -> None:
-    """Seed the C library's ``rand()``, from which mplib's IK (pinocchio's random configurations) draws
-    its restarts. Unseeded, a process's plans depend on everything it planned before, so an episode run
-    after others differed from the same episode in a fresh process; seeded per episode, they match."""
+    """Seed the planner's two random sources: the C library's ``rand()``, from which mplib's IK
+    (pinocchio's random configurations) draws its restarts, and OMPL's seed generator, from which each
+    RRT-Connect query's sampler takes its seed (OMPL seeds it from the clock otherwise). Unseeded, the same
+    scene gave other plans, and so other episodes, from one run to the next."""
     import ctypes
 
     ctypes.CDLL(None).srand(ctypes.c_uint(seed % 2**32))
+    _ompl_library().ompl_set_seed(ctypes.c_ulong(seed % 2**32 or 1))  # OMPL refuses 0
+
+
+def _ompl_library():
+    """mplib's bundled OMPL, with ``ompl::RNG::setSeed(std::uint_fast32_t)`` bound as ``ompl_set_seed``."""
+    import ctypes
+    from pathlib import Path
+
+    import mplib
+
+    [path] = (Path(mplib.__file__).parent.parent / "mplib.libs").glob("libompl-*.so*")
+    library = ctypes.CDLL(str(path))
+    library.ompl_set_seed = library._ZN4ompl3RNG7setSeedEm
+    library.ompl_set_seed.argtypes, library.ompl_set_seed.restype = [ctypes.c_ulong], None
+    return library
 
 
 class SuctionMotionPlanner(BaseMotionPlanningSolver):
