@@ -307,13 +307,13 @@ def transition_stages(transitions: int, first_seed: int = 900_000) -> tuple[list
     rows += [
         summarize(f"reset: new scene (rebuild, pile, target draw, first render; {len(resets)} episodes)", ms(resets)),
         StageTiming("whole transition, resets shared out (goal 1000 ms)", per_transition_ms, per_transition_ms, per_transition_ms,
-                    len(steps), 1000.0, limit=_transition_limit(steps, stages, resets, per_transition_ms)),
+                    len(steps), 1000.0, limit=_transition_limit(steps, stages, resets)),
     ]
     memory = {"rss_after_env_build_mib": rss_built, "rss_after_transitions_mib": _rss_mib()}
     return rows, memory
 
 
-def _transition_limit(steps: list[float], stages: dict[str, list[float]], resets: list[float], per_transition_ms: float) -> str:
+def _transition_limit(steps: list[float], stages: dict[str, list[float]], resets: list[float]) -> str:
     """Where a transition's time goes (seconds in, sentence out), for the report."""
     step_ms = 1e3 * float(np.median(steps))
     push_ms, grasp_ms = (1e3 * float(np.median(stages[name])) for name in ("push", "grasp"))

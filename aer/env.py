@@ -217,22 +217,19 @@ class AEReorientEnv(EnvBase):
             self._start_scene()
             state = self.state
             state.scenes_skipped = skipped
-            if not state.perception.target_seen or not state.perception.any_valid_push:
-                if self.config.skip_solved_scenes:  # nothing to explore: training takes the next scene
+            unexplorable = _nothing_to_explore(state.perception)
+            if unexplorable:
+                if self.config.skip_solved_scenes:  # training takes the next scene
                     skipped += 1
                     continue
-                reason = "no_valid_push" if state.perception.target_seen else "target_out_of_sight"
-                return self._observation(done=True, reason=reason)
+                return self._observation(done=True, reason=unexplorable)
             if state.visibility < self.config.explore_below_visibility:
                 return self._observation()
             first = self._try_grasp()
             if not first.ok:  # the attempt may have moved things: look again before exploring
                 state.perception, state.visibility = self._observe()
-                if not state.perception.target_seen:
-                    return self._observation(done=True, reason="target_out_of_sight")
-                if not state.perception.any_valid_push:
-                    return self._observation(done=True, reason="no_valid_push")
-                return self._observation()
+                unexplorable = _nothing_to_explore(state.perception)
+                return self._observation(done=bool(unexplorable), reason=unexplorable)
             if not self.config.skip_solved_scenes:
                 return self._observation(done=True, reason="grasped_without_pushing")
             skipped += 1
@@ -429,6 +426,13 @@ class AEReorientEnv(EnvBase):
     def close(self, *, raise_if_closed: bool = True):
         self.gym_env.close()
         super().close(raise_if_closed=raise_if_closed)
+
+
+def _nothing_to_explore(perception: Perception) -> str:
+    """Why no push can be explored in ``perception`` ('target_out_of_sight', 'no_valid_push'), or ''."""
+    if not perception.target_seen:
+        return "target_out_of_sight"
+    return "" if perception.any_valid_push else "no_valid_push"
 
 
 def _freeze_long_lived_objects() -> None:

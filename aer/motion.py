@@ -14,6 +14,8 @@ crashes in its constructor, so this is a small solver on ManiSkill's base class.
 
 from __future__ import annotations
 
+import functools
+
 import time
 from dataclasses import dataclass
 
@@ -117,8 +119,9 @@ def seed_planner_rng(seed: int) -> None:
     _ompl_library().ompl_set_seed(ctypes.c_ulong(seed % 2**32 or 1))  # OMPL refuses 0
 
 
+@functools.cache
 def _ompl_library():
-    """mplib's bundled OMPL, with ``ompl::RNG::setSeed(std::uint_fast32_t)`` bound as ``ompl_set_seed``."""
+    """mplib's bundled OMPL (found and loaded once per process), with ``ompl::RNG::setSeed(std::uint_fast32_t)`` bound as ``ompl_set_seed``."""
     import ctypes
     from pathlib import Path
 
