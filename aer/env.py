@@ -1,4 +1,4 @@
-"""The AE-Reorient exploration episode as a TorchRL environment: one step is one push.
+"""The AE-Reorient exploration episode as a TorchRL environment: one step is one push, executed or refused by the planner.
 
 This is the one place that adapts the ManiSkill task to TorchRL. The policy sees TensorDict keys only:
 
@@ -13,12 +13,18 @@ The action is one flat index over 16 directions x ROI cells (``aer.geometry.enco
 Reward, exactly the paper's, with the visibility gain ``dv`` of the push:
 ``dv < 0 -> -0.1``; ``0 < dv < 0.1 -> +0.1``; ``0.1 <= dv < 0.3 -> +0.3``; ``dv >= 0.3 -> +0.5``;
 ``dv == 0 -> 0`` (the paper leaves it open: no change earns nothing); ``+0.2`` if the heightmap changed
-beyond the threshold (``aer.perception``); both terms 0 when planning failed before the push segment ran
-(:func:`push_reward`); ``+1`` if the grasp tried after the push succeeds.
+beyond the threshold (``aer.perception``); ``+1`` if the grasp tried after the push succeeds.
+
+A push the planner refuses (no plan for its approach, descent or push segment; the arm never moves) is
+a step of its own: reward 0, no grasp tried, not counted against the push budget, and the refused push
+leaves the action mask (``EpisodeConfig.unplannable_radius_m``, ``max_unplannable_pushes``). Before, it
+counted as a push and the grasp retried after it could earn the +1, which taught the policy to pick pushes
+it cannot execute (the paper leaves refused pushes open).
 
 Episode ends (``terminated``): the grasp succeeds; visibility > 90 % and the grasp still fails; the
 target is out of sight or off the table; no push is valid; the physics blew up (``physics_fault: ...``,
-see ``ClutterEnv.physics_fault``: recorded as the end reason, never raised). ``truncated``: the push budget (10) is spent.
+see ``ClutterEnv.physics_fault``: recorded as the end reason, never raised). ``truncated``: the push budget
+(10) or the refused-push budget is spent.
 When to explore (the paper's rule): a scene is explored only if the target is < 90 % visible or the
 first grasp fails; with ``skip_solved_scenes`` (training) such scenes are replaced by the next seed.
 """
@@ -71,9 +77,13 @@ class EpisodeConfig:
     """Replace scenes that need no exploration (or cannot have any: target out of sight) by the next seed
     (training) instead of ending at reset."""
     unplannable_radius_m: float = 0.02
-    """A push whose planning failed before its push segment takes the pushes of its direction starting
-    within this distance of its start out of the action mask, until a push sweeps again: the scene is
-    unchanged, so a greedy policy would otherwise pick the same push again (0 turns this off)."""
+    """A push the planner refused takes the pushes starting within this distance of its start out of the
+    action mask (those of its direction if its push segment had no plan; of every direction if its
+    approach or descent had none), until a push sweeps again: the scene is unchanged, so a greedy policy
+    would otherwise pick the same push again (0 turns this off)."""
+    max_unplannable_pushes: int = 20
+    """Pushes the planner may refuse per episode. A refused push is not executed and does not count
+    against ``max_pushes``; once this many were refused the episode ends ('unplannable_budget_spent')."""
     estimate_grasp_pose: bool = False
     """Estimate the target's pose (ICP) before each grasp, so a successful grasp is known in the object's
     frame (``GraspOutcome.tcp_in_object``, needed to place it; evaluation turns this on)."""
@@ -91,15 +101,12 @@ class EpisodeConfig:
         check(0 < self.explore_below_visibility <= 1 and 0 < self.done_visibility <= 1, "done_visibility", "must be in (0, 1]")
         check(self.change_cells >= 1, "change_cells", "must be at least 1")
         check(self.unplannable_radius_m >= 0, "unplannable_radius_m", f"must be >= 0 metres, got {self.unplannable_radius_m}")
+        check(self.max_unplannable_pushes >= 1, "max_unplannable_pushes", f"must be at least 1, got {self.max_unplannable_pushes}")
 
 
-def push_reward(dv: float, changed: bool, swept: bool) -> float:
-    """The visibility and change terms of one push (the grasp term is added apart): ``visibility_reward(dv)``
-    plus 0.2 if the heightmap ``changed``; 0 when the push never ``swept`` (planning failed before the push
-    segment): what moved then was not the robot's doing, and rewarding it taught the policy to pick pushes it
-    cannot execute (the paper leaves failed pushes open)."""
-    if not swept:
-        return 0.0
+def push_reward(dv: float, changed: bool) -> float:
+    """The visibility and change terms of one executed push (the grasp term is added apart):
+    ``visibility_reward(dv)`` plus 0.2 if the heightmap ``changed``."""
     return visibility_reward(dv) + (0.2 if changed else 0.0)
 
 
@@ -123,7 +130,6 @@ class EpisodeState:
     perception: Perception | None
     """None only while the episode's first observation is being made."""
     visibility: float
-    pushes: int = 0
     start_visibility: float = 0.0
     last_push: PushOutcome | None = None
     last_grasp: GraspOutcome | None = None
@@ -131,9 +137,15 @@ class EpisodeState:
     scenes_skipped: int = 0
     sim_time_s: float = 0.0
     planning_time_s: float = 0.0
+    pushes: int = 0
+    """Pushes executed (the arm swept the push segment), the ones the push budget counts."""
     pushes_failed: int = 0
-    unplannable: list[tuple[int, tuple[float, float]]] = field(default_factory=list)
-    """(direction, start xy in world metres) of the pushes that failed to plan since the last swept push."""
+    """Executed pushes whose lift or way back to observe had no plan."""
+    unplannable_pushes: int = 0
+    """Pushes the planner refused before the arm moved (not executed, not in ``pushes``)."""
+    unplannable: list[tuple[int | None, tuple[float, float]]] = field(default_factory=list)
+    """(direction, start xy in world metres) of the pushes refused since the last swept push; direction
+    None when the approach or descent had no plan (then no push may start there, whatever its direction)."""
     wall_s: dict[str, float] = field(default_factory=dict)
     """Wall time spent per stage so far in this episode, seconds: 'scene' (reset: rebuild, pile, target
     draw, first render), 'render' (top camera read-outs), 'visibility', 'perceive' (heightmaps, ROI, action
@@ -241,12 +253,14 @@ class AEReorientEnv(EnvBase):
             raise ValueError(f"action {action} is not a valid push in this state (see the 'action_mask' key)")
         before = state.perception
         self._push(action)
+        if not state.last_push.swept:
+            return self._unplannable_step()
         after = self._observe()
         dv = after[1] - state.visibility
         changed = self.perceiver.height_change(before, after[0]) >= self.config.change_cells
         state.perception, state.visibility = after
         state.pushes += 1
-        reward = push_reward(dv, changed, state.last_push.swept)
+        reward = push_reward(dv, changed)
         terminated, reason = self._ending_after_push()
         if not terminated:
             outcome = self._try_grasp()
@@ -262,6 +276,21 @@ class AEReorientEnv(EnvBase):
         state.end_reason = reason if (terminated or truncated) else ""
         out = self._observation(done=terminated or truncated, reason=state.end_reason, truncated=truncated)
         out["reward"] = torch.tensor([reward], dtype=torch.float32)
+        return out
+
+    def _unplannable_step(self) -> TensorDict:
+        """The step of a push the planner refused: the arm never moved, so the scene and view are as they
+        were, less the refused push and its neighbours in the action mask. It earns 0, does not count
+        against the push budget and tries no grasp (nothing changed); the episode ends once
+        ``max_unplannable_pushes`` were refused, or when no valid push is left."""
+        state = self.state
+        state.unplannable_pushes += 1
+        state.perception = self._without_unplannable(state.perception)
+        truncated = state.unplannable_pushes >= self.config.max_unplannable_pushes
+        terminated = not truncated and not state.perception.any_valid_push
+        state.end_reason = "unplannable_budget_spent" if truncated else ("no_valid_push" if terminated else "")
+        out = self._observation(done=terminated or truncated, reason=state.end_reason, truncated=truncated)
+        out["reward"] = torch.tensor([0.0], dtype=torch.float32)
         return out
 
     # ------------------------------------------------------------- episode pieces
@@ -315,11 +344,11 @@ class AEReorientEnv(EnvBase):
                 observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, self.task.robot_seg_ids),
             )
         state.last_push = outcome
-        state.pushes_failed += outcome.status != "ok"
+        state.pushes_failed += outcome.swept and outcome.status != "ok"
         if outcome.swept:
             state.unplannable.clear()
-        else:
-            state.unplannable.append((outcome.direction, outcome.start_xy))
+        else:  # the approach and descent are the same for every direction: only the push segment's failure is direction's own
+            state.unplannable.append((outcome.direction if outcome.status == "no_plan_push" else None, outcome.start_xy))
         state.sim_time_s += outcome.sim_time_s
         state.planning_time_s += outcome.planning_time_s
 
@@ -332,7 +361,11 @@ class AEReorientEnv(EnvBase):
         rows, cols = np.ogrid[:ROI, :ROI]
         for direction, start_xy in self.state.unplannable:
             row, col = perception.window.world_to_cell(np.array(start_xy))
-            mask[direction] &= (rows - row) ** 2 + (cols - col) ** 2 > radius**2
+            outside = (rows - row) ** 2 + (cols - col) ** 2 > radius**2
+            if direction is None:
+                mask &= outside
+            else:
+                mask[direction] &= outside
         return replace(perception, action_mask=mask)
 
     def grasp_now(self) -> GraspOutcome:

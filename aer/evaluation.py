@@ -44,10 +44,6 @@ class EvalConfig:
     """'ycb' or 'proxy'."""
     max_pushes: int = 10
     """Push budget per episode."""
-    unplannable_radius_m: float | None = None
-    """Pushes near one that just failed to plan leave the action mask within this radius, metres (None: the
-    env's default, ``EpisodeConfig.unplannable_radius_m``; 0: they stay, the rule of the records made before
-    it). Each record says the radius used."""
     intermediate_release: bool = True
     """Allow the place's intermediate release (needs the class's settle table, built once and cached)."""
     model: Path = Path("results/learned/model.pt")
@@ -68,7 +64,6 @@ class EvalConfig:
         check(self.asset_set in ("ycb", "proxy"), "asset_set", f"must be 'ycb' or 'proxy', got {self.asset_set!r}")
         check(self.max_pushes >= 1, "max_pushes", "must be at least 1")
         check(self.video_every >= 1, "video_every", "must be at least 1")
-        check(self.unplannable_radius_m is None or self.unplannable_radius_m >= 0, "unplannable_radius_m", f"must be >= 0 metres, got {self.unplannable_radius_m}")
         if self.method == "learned":
             check(Path(self.model).is_file(), "model", f"no model file {self.model}: train one (scripts/train.py) or pass --model")
         if self.scenes not in ("random", "challenging"):
@@ -200,8 +195,6 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     from aer.video import FrameRecorder
 
     episode = EpisodeConfig(num_objects=config.num_objects, asset_set=config.asset_set, max_pushes=config.max_pushes, estimate_grasp_pose=True)
-    if config.unplannable_radius_m is not None:
-        episode = replace(episode, unplannable_radius_m=config.unplannable_radius_m)
     scene_files = [spec["scene_file"]] if "scene_file" in spec else None
     filmed = spec["episode"] in config.video_episodes
     env = AEReorientEnv(episode, seed=spec.get("seed", 0), scene_files=scene_files, render_mode="rgb_array" if filmed else None)
@@ -282,6 +275,8 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "visibility_final_grasp": round(state.visibility, 4),
         "pushes": state.pushes,
         "push_failures": state.pushes_failed,
+        "unplannable_pushes": state.unplannable_pushes,
+        "max_unplannable_pushes": env.config.max_unplannable_pushes,
         "unplannable_radius_m": env.config.unplannable_radius_m,
         "sim_time_s": round(state.sim_time_s + (placed.sim_time_s if placed else 0.0), 2),
         "planning_time_s": round(state.planning_time_s + (placed.planning_time_s if placed else 0.0), 3),

@@ -220,6 +220,12 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             )
         )
 
+    def tcp_position_world(self, qpos: np.ndarray) -> np.ndarray:
+        """(3,) world position of the TCP, metres, at arm joint positions ``qpos`` (7,) (forward kinematics)."""
+        model = self.planner.pinocchio_model
+        model.compute_forward_kinematics(self.planner.pad_qpos(np.asarray(qpos, np.float64).copy()))
+        return np.asarray(model.get_link_pose(self.planner.link_name_2_idx[self.MOVE_GROUP])[:3]) + np.asarray(ROBOT_BASE_XYZ)
+
     def reachable(self, *, pose_world: np.ndarray, attempts: int = 4) -> bool:
         """Whether IK finds a collision-free arm configuration for a TCP world pose."""
         status, _ = self.planner.IK(_base_pose(pose_world), self.current_qpos(), n_init_qpos=attempts)

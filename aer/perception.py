@@ -18,7 +18,7 @@ from aer.action_mask import ActionMaskConfig, push_action_mask
 from aer.config import check
 from aer.geometry import CELL_M, RoiWindow, roi_window
 from aer.heightmap import CameraFrame, HeightMaps, height_change, make_heightmaps
-from aer.reachability import reachability_map
+from aer.reachability import push_reach_map
 
 
 @dataclass(frozen=True)
@@ -74,8 +74,8 @@ class Perceiver:
     def __init__(self, config: PerceptionConfig = PerceptionConfig()):
         self.config = config
         mask_config = config.action_mask
-        self.reach = reachability_map(mask_config.push.height_m, mask_config.reach_stride)
-        """(448, 448) bool: the cup reaches each cell at push height."""
+        self.reach = push_reach_map(mask_config.push, mask_config.reach_stride)
+        """(448, 448) bool: a push may start or end at each cell (``aer.reachability.push_reach_map``)."""
 
     def perceive(self, frame: CameraFrame, target_id: int) -> Perception:
         """Heightmaps, target mask, ROI and action mask of ``frame``; ``target_id``: the target's segmentation id."""

@@ -2,8 +2,11 @@
 
 Sequence: plan around the obstacles to a pre-push pose above the start -> descend to push height ->
 straight 20 cm along the direction (contact with the pile is the point: no obstacle avoidance here) ->
-lift -> back to the observe pose. Never raises for a failure of the world: a step without a plan ends
-the push with that step's status, after which the arm is sent back to observe if it moved.
+lift -> back to the observe pose. The approach, the descent and the push segment are all planned before
+the arm moves (each from the planned end of the one before), so a push that cannot be planned leaves the
+arm and the scene as they were. The lift is planned from where the push really ended (contact may
+deflect the arm). Never raises for a failure of the world: a step without a plan ends the push with that
+step's status, after which the arm is sent back to observe if it moved.
 """
 
 from __future__ import annotations
@@ -21,6 +24,11 @@ if TYPE_CHECKING:
 
 PUSH_LENGTH_M = 0.20
 """The paper's push: 20 cm parallel to the table."""
+STRAIGHT_GOAL_TOLERANCE_M = 0.03
+"""A planned descent or push segment whose last waypoint puts the TCP farther than this from its goal is
+refused, metres: mplib 0.1.1's screw plan reports success for paths that stop short near the reach limit
+(a 20 cm push from 0.70 m planned 'ok' and swept 10.6 cm). Good plans end 0.4-1.1 cm from their goal
+(40 random valid pushes of a training scene), hence 3 cm."""
 
 
 @dataclass(frozen=True)
@@ -71,7 +79,8 @@ class PushOutcome:
 
     @property
     def swept(self) -> bool:
-        """Whether the push segment ran (it did unless planning failed before it)."""
+        """Whether the push segment ran. It did unless the approach, descent or push segment had no plan,
+        in which case the arm never moved (all three are planned before it does)."""
         return self.status not in ("no_plan_approach", "no_plan_descend", "no_plan_push")
 
 
@@ -103,25 +112,19 @@ def push(
     quat = cup_down_quat(0.0)
     above = start + [0.0, 0.0, config.approach_clearance_m]
     tally = _Tally()
-    steps = (
-        ("no_plan_approach", lambda: planner.plan_to_pose(pose_world=np.concatenate([above, quat]), avoid_obstacles=True)),
-        ("no_plan_descend", lambda: planner.plan_straight(pose_world=np.concatenate([start, quat]))),
-        ("no_plan_push", lambda: planner.plan_straight(pose_world=np.concatenate([end, quat]))),
-        ("no_plan_lift", lambda: planner.plan_straight(pose_world=np.concatenate([end + [0, 0, config.lift_m], quat]))),
-    )
-    status, reason = "ok", ""
-    for name, make_plan in steps:
-        plan = make_plan()
-        tally.planning_time_s += plan.planning_time_s
-        if not plan.ok:
-            status, reason = name, plan.reason
-            break
-        if name == "no_plan_push":
-            tally.push_start = _tcp_xy(task)
-        tally.sim_time_s += planner.execute(plan).sim_time_s
-        if name == "no_plan_push":
-            tally.push_end = _tcp_xy(task)
-    if status != "no_plan_approach":  # the arm left the observe pose: bring it back
+    status, reason, plans = _plan_until_contact(planner, above=above, start=start, end=end, quat=quat, tally=tally)
+    if status == "ok":
+        for name, plan in plans:
+            if name == "push":
+                tally.push_start = _tcp_xy(task)
+            tally.sim_time_s += planner.execute(plan).sim_time_s
+        tally.push_end = _tcp_xy(task)
+        lift = planner.plan_straight(pose_world=np.concatenate([end + [0, 0, config.lift_m], quat]))
+        tally.planning_time_s += lift.planning_time_s
+        if lift.ok:
+            tally.sim_time_s += planner.execute(lift).sim_time_s
+        else:
+            status, reason = "no_plan_lift", lift.reason
         back = planner.plan_to_qpos(qpos=observe_qpos, avoid_obstacles=False)
         tally.planning_time_s += back.planning_time_s
         if back.ok:
@@ -129,6 +132,29 @@ def push(
         elif status == "ok":
             status, reason = "no_plan_return", back.reason
     return _outcome(status, reason, direction, start_xy, unit, tally, before, _object_positions(task), config)
+
+
+def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, quat, tally: _Tally):
+    """Plan the approach (around obstacles), the descent and the push segment, each from the planned end
+    of the one before, executing nothing. Returns (status, reason, [(name, plan), ...]): 'ok' with the
+    three plans, or the first step without a plan ('no_plan_approach', ...) and no plans."""
+    approach = planner.plan_to_pose(pose_world=np.concatenate([above, quat]), avoid_obstacles=True)
+    plans = [("approach", approach)]
+    tally.planning_time_s += approach.planning_time_s
+    if approach.ok:
+        for name, goal in (("descend", start), ("push", end)):
+            plan = planner.plan_straight(pose_world=np.concatenate([goal, quat]), start_qpos=plans[-1][1].trajectory[-1])
+            tally.planning_time_s += plan.planning_time_s
+            plans.append((name, plan))
+            if not plan.ok:
+                break
+            miss = float(np.linalg.norm(planner.tcp_position_world(plan.trajectory[-1]) - goal))
+            if miss > STRAIGHT_GOAL_TOLERANCE_M:  # mplib's screw plan drifts off the line near the reach limit
+                return f"no_plan_{name}", f"the straight plan ends {100 * miss:.1f} cm from its goal", []
+    name, last = plans[-1]
+    if not last.ok:
+        return f"no_plan_{name}", last.reason, []
+    return "ok", "", plans
 
 
 def _outcome(status, reason, direction, start_xy, unit, tally: _Tally, before, after, config: PushConfig) -> PushOutcome:

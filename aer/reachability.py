@@ -1,5 +1,6 @@
-"""Where a vertical cup reaches the table: a (448, 448) bool map over the workspace grid, from the
-planner's IK, computed once per robot description and push height and cached on disk.
+"""Where a vertical cup reaches: (448, 448) bool maps over the workspace grid at a given height, from the
+planner's IK, computed once per robot description and height and cached on disk; and the map of cells a
+push may start or end at (reached at push height and at the heights above it the push passes through).
 """
 
 from __future__ import annotations
@@ -13,11 +14,21 @@ from tqdm import tqdm
 
 from aer import geometry
 from aer.motion import cup_down_pose, make_planner
+from aer.push import PushConfig
 from aer_tasks.agent import PandaSuction, cache_dir, resolved_urdf_path
 from aer_tasks.layout import ROBOT_BASE_XYZ
 
 YAWS = (0.0, np.pi / 2)
 """Cup yaws tried per cell (the cup is round: any one that works will do), radians."""
+
+
+def push_reach_map(push: PushConfig, stride: int = 8) -> np.ndarray:
+    """(448, 448) bool: the vertical cup reaches each cell at push height and at the pre-push and lift
+    heights above it, so a push may start or end there (the approach comes down from above the start, the
+    lift goes up from the end). With the push height alone, pushes starting near the base passed the mask
+    and then had no IK for their approach pose."""
+    heights = sorted({push.height_m, push.height_m + push.approach_clearance_m, push.height_m + push.lift_m})
+    return np.logical_and.reduce([reachability_map(height, stride) for height in heights])
 
 
 def reachability_map(push_height_m: float, stride: int = 8, use_cache: bool = True) -> np.ndarray:

@@ -126,11 +126,14 @@ def table1_rows(records: list[dict]) -> list[dict]:
 
 def _commit_counts(records: list[dict]) -> dict[str, int]:
     """Episodes per code version (the record's ``commit``; 'not recorded' for records older than that field),
-    with the unplannable-push radius where one was used (records older than that rule used none)."""
+    with the rule for pushes that failed to plan where the record names one (older records name none)."""
     counts: dict[str, int] = {}
     for record in records:
         key = record.get("commit", "not recorded")
-        if record.get("unplannable_radius_m"):
+        if "unplannable_pushes" in record:
+            key += (f" (pushes the planner refused: not executed, not counted as pushes, masked out within "
+                    f"{100 * record['unplannable_radius_m']:g} cm, at most {record['max_unplannable_pushes']} per episode)")
+        elif record.get("unplannable_radius_m"):
             key += f" (pushes within {100 * record['unplannable_radius_m']:g} cm of one that failed to plan masked out)"
         counts[key] = counts.get(key, 0) + 1
     return counts

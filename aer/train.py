@@ -220,7 +220,6 @@ class Trainer:
     updates: int = 0
     episodes: int = 0
     episode_return: float = 0.0
-    episode_pushes: int = 0
     episode_start_visibility: float | None = None
     buffer_dir: str | None = None
     """The run folder's buffer folder named by the current checkpoint (None before the first)."""
@@ -332,7 +331,6 @@ def _store(trainer: Trainer, batch: TensorDict) -> None:
     trainer.transitions += 1
     trainer.exploration.step()
     trainer.episode_return += float(batch["next", "reward"])
-    trainer.episode_pushes += 1
     if trainer.episode_start_visibility is None:
         trainer.episode_start_visibility = float(batch["visibility"])
     trainer.buffer.extend(compact(batch[None]))
@@ -377,12 +375,13 @@ def _end_episode(trainer: Trainer, batch: TensorDict) -> None:
     trainer.episodes += 1
     gain = float(batch["next", "visibility"]) - (trainer.episode_start_visibility or 0.0)
     _log(trainer, {
-        "episode/return": trainer.episode_return, "episode/pushes": trainer.episode_pushes,
-        "episode/visibility_gain_per_push": gain / max(trainer.episode_pushes, 1),
+        "episode/return": trainer.episode_return, "episode/pushes": state.pushes,
+        "episode/visibility_gain_per_push": gain / max(state.pushes, 1),
         "episode/grasped": float(state.end_reason == "grasped"), "episode/push_failures": state.pushes_failed,
+        "episode/unplannable_pushes": state.unplannable_pushes,
     }, trainer.transitions)
-    log.info("episode %d: %d pushes, return %.2f, %s", trainer.episodes, trainer.episode_pushes, trainer.episode_return, state.end_reason)
-    trainer.episode_return, trainer.episode_pushes, trainer.episode_start_visibility = 0.0, 0, None
+    log.info("episode %d: %d pushes (%d refused by the planner), return %.2f, %s", trainer.episodes, state.pushes, state.unplannable_pushes, trainer.episode_return, state.end_reason)
+    trainer.episode_return, trainer.episode_start_visibility = 0.0, None
 
 
 def _periodic(trainer: Trainer) -> None:
@@ -420,12 +419,11 @@ def validate(trainer: Trainer) -> dict:
         for seed in trainer.config.validation_seeds:
             env.set_seed(seed)
             td = env.reset()
-            start, pushes = float(td["visibility"]), 0
+            start = float(td["visibility"])
             while not bool(td["done"]):
                 td["action"] = torch.tensor(learned_push(net, td["height"], td["target_mask"], td["action_mask"]))
                 td = env.step(td)["next"]
-                pushes += 1
-            gains.append((float(td["visibility"]) - start) / max(pushes, 1))
+            gains.append((float(td["visibility"]) - start) / max(env.state.pushes, 1))
             grasped.append(float(env.state.end_reason in ("grasped", "grasped_without_pushing")))
     finally:
         env.close()

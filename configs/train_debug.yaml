@@ -20,4 +20,5 @@ episode:
   num_objects: 5
   asset_set: proxy
   max_pushes: 2
+  max_unplannable_pushes: 2
   skip_solved_scenes: true

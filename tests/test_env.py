@@ -6,12 +6,11 @@ import torch
 from aer.env import AEReorientEnv, EpisodeConfig, visibility_reward
 
 
-def test_a_push_that_never_swept_earns_no_visibility_or_change_reward():
+def test_push_reward_adds_the_change_term_to_the_visibility_term():
     from aer.env import push_reward
 
-    assert push_reward(0.2, True, swept=True) == pytest.approx(0.5)
-    assert push_reward(-0.1, False, swept=True) == pytest.approx(-0.1)
-    assert push_reward(0.2, True, swept=False) == 0.0 and push_reward(-0.1, True, swept=False) == 0.0
+    assert push_reward(0.2, True) == pytest.approx(0.5) and push_reward(0.2, False) == pytest.approx(0.3)
+    assert push_reward(-0.1, False) == pytest.approx(-0.1) and push_reward(0.0, True) == pytest.approx(0.2)
 
 
 def test_reward_table_matches_the_paper():
@@ -36,7 +35,7 @@ def test_env_passes_check_env_specs_and_runs_pushes():
             steps += 1
             allowed = [r + extra for r in (-0.1, 0.0, 0.1, 0.3, 0.5) for extra in (0.0, 0.2, 1.0, 1.2)]
             assert min(abs(td["reward"].item() - a) for a in allowed) < 1e-6, td["reward"]
-        assert steps >= 1 and env.state.pushes == steps
+        assert steps >= 1 and env.state.pushes + env.state.unplannable_pushes == steps  # executed or refused
         if td["done"]:
             assert env.state.end_reason
         assert env.state.sim_time_s > 0
@@ -46,16 +45,23 @@ def test_env_passes_check_env_specs_and_runs_pushes():
 
 @pytest.mark.render
 @pytest.mark.slow
-def test_a_push_that_failed_to_plan_leaves_the_action_mask_with_its_neighbours():
+def distance_map(row, col):
+    """(1, 224, 224) distance of each ROI cell from (row, col), cells."""
+    rows, cols = torch.meshgrid(torch.arange(224), torch.arange(224), indexing="ij")
+    return (((rows - row) ** 2 + (cols - col) ** 2).float().sqrt())[None]
+
+
+def test_a_refused_push_is_not_executed_not_counted_and_leaves_the_action_mask_with_its_neighbours():
     from aer.geometry import NUM_DIRECTIONS, ROI, decode_action
     from aer.motion import MotionConfig
 
-    # no time for the joint-space planner: the push fails at its approach, before the push segment
+    # no time for the joint-space planner: every push is refused at its approach, before the arm moves
     starved = MotionConfig(rrt_time_s=1e-6)
-    config = EpisodeConfig(asset_set="proxy", num_objects=8, max_pushes=3, skip_solved_scenes=True, motion=starved)
+    config = EpisodeConfig(asset_set="proxy", num_objects=8, max_pushes=3, max_unplannable_pushes=2, skip_solved_scenes=True, motion=starved)
     env = AEReorientEnv(config, seed=11)
     try:
         td = env.reset()
+        grasp_before, time_before = env.state.last_grasp, env.state.sim_time_s
         before = td["action_mask"].reshape(NUM_DIRECTIONS, ROI, ROI).clone()
         valid = torch.nonzero(td["action_mask"]).flatten()
         action = int(valid[len(valid) // 2])
@@ -63,16 +69,23 @@ def test_a_push_that_failed_to_plan_leaves_the_action_mask_with_its_neighbours()
         out = env.step(td)["next"]
         assert env.state.last_push.status == "no_plan_approach" and not env.state.last_push.swept
         assert out["reward"].item() == 0.0 and not out["done"]
+        assert env.state.pushes == 0 and env.state.unplannable_pushes == 1  # not a push of the budget
+        assert env.state.last_grasp is grasp_before and env.state.sim_time_s == time_before  # no grasp, no motion
+        assert torch.equal(out["height"], td["height"])  # the scene is as it was
         after = out["action_mask"].reshape(NUM_DIRECTIONS, ROI, ROI)
         direction, row, col = decode_action(action)
-        blocked = torch.nonzero(before[direction] & ~after[direction])
+        blocked = torch.nonzero(before & ~after)  # (direction, row, col) of the pushes taken out
         radius_cells = config.unplannable_radius_m / 0.002
-        distance = ((blocked - torch.tensor([row, col])) ** 2).sum(1).float().sqrt()
-        assert not after[direction, row, col] and len(blocked) > 50  # the push and its neighbours are out
-        assert distance.max() <= radius_cells + 1e-6  # and only those within the radius
-        others = [d for d in range(NUM_DIRECTIONS) if d != direction]
-        assert torch.equal(before[others], after[others])  # the arm never moved: nothing else changed
+        distance = ((blocked[:, 1:] - torch.tensor([row, col])) ** 2).sum(1).float().sqrt()
+        assert not after[direction, row, col] and (blocked[:, 0] == direction).sum() > 50  # the push and its neighbours are out
+        assert len(set(blocked[:, 0].tolist())) > 1  # the approach failed: other directions from there too
+        assert distance.max() <= radius_cells + 1e-6  # and only pushes starting within the radius
+        assert torch.equal(before & ~after, before & (distance_map(row, col) <= radius_cells))  # the arm never moved: nothing else changed
         with pytest.raises(ValueError, match="not a valid push"):
             env.step(out.set("action", torch.tensor(action)))
+        second = int(torch.nonzero(out["action_mask"]).flatten()[0])
+        last = env.step(out.set("action", torch.tensor(second)))["next"]  # the second refusal spends the budget
+        assert last["done"] and last["truncated"] and env.state.end_reason == "unplannable_budget_spent"
+        assert env.state.pushes == 0 and env.state.unplannable_pushes == 2
     finally:
         env.close()

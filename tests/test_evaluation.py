@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 FIELDS = {
     "episode", "seed", "scenes", "num_objects", "method", "success", "grasp_success", "visibility_start", "visibility_final_grasp", "pushes",
-    "push_failures", "unplannable_radius_m", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "failure_reason", "commit",
+    "push_failures", "unplannable_pushes", "max_unplannable_pushes", "unplannable_radius_m", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "failure_reason", "commit",
 }
 SHORT = dict(scenes="random", episodes=2, num_objects=4, asset_set="proxy", max_pushes=1, intermediate_release=False, workers=2)
 

@@ -30,25 +30,27 @@ def test_mean_interval_is_student_t():
 def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     records = [record("random", True, pushes=2, v0=0.2, v1=0.6, t=30.0, commit="abc1234"), record("random", False, pushes=4, v0=0.1, v1=0.3),
                record("none", True, t=10.0), record("none", False), record("none", False, commit="def5678", unplannable_radius_m=0.02),
+               record("none", False, commit="fed8765", unplannable_radius_m=0.02, unplannable_pushes=0, max_unplannable_pushes=20),
                record("heuristic", True, scenes="challenging", n=10, scene_file="c0.json"),
                record("none", False, scenes="random", n=6)]
     rows = table1_rows(records)
     assert [(r["setting"], r["method"]) for r in rows] == [
         ("random, 12 objects", "none"), ("random, 12 objects", "random"), ("challenging", "heuristic"), ("random, 6 objects", "none")]
     none, random = rows[0], rows[1]
-    assert none["episodes"] == 3 and none["success"].value == pytest.approx(1 / 3)
+    assert none["episodes"] == 4 and none["success"].value == pytest.approx(1 / 4)
     assert none["execution_time_s"].value == 10.0 and none["execution_time_s"].count == 1  # successes only
     assert random["gain_per_push"].value == pytest.approx(np.mean([0.4 / 2, 0.2 / 4]))
     assert none["gain_per_push"].count == 0
     assert gain_per_push(records[0]) == pytest.approx(0.2)
     write_table1(rows, tmp_path / "t.md", tmp_path / "t.csv", "cmd")
     text = (tmp_path / "t.md").read_text()
-    assert "| random, 12 objects | none | 3 | 0 | 33.3 %" in text and "(1/3)" in text and "`cmd`" in text
+    assert "| random, 12 objects | none | 4 | 0 | 25.0 %" in text and "(1/4)" in text and "`cmd`" in text
     table = list(csv.DictReader((tmp_path / "t.csv").open()))
     assert len(table) == 4 and float(table[1]["success_mean"]) == 0.5
     assert random["commits"] == {"abc1234": 1, "not recorded": 1}
     assert "| random, 12 objects | random | abc1234: 1, not recorded: 1 |" in text
-    assert none["commits"] == {"not recorded": 2, "def5678 (pushes within 2 cm of one that failed to plan masked out)": 1}
+    assert none["commits"] == {"not recorded": 2, "def5678 (pushes within 2 cm of one that failed to plan masked out)": 1,
+                               "fed8765 (pushes the planner refused: not executed, not counted as pushes, masked out within 2 cm, at most 20 per episode)": 1}
 
 
 def test_figures_are_written(tmp_path):

@@ -69,6 +69,19 @@ def test_push_out_of_reach_is_an_outcome_not_an_exception(env):
     assert outcome.moved == () and outcome.sim_time_s == 0.0
 
 
+def test_push_whose_segment_leaves_the_reach_is_refused_before_the_arm_moves(env):
+    """The approach and the descent at 0.70 m from the base plan; the push segment to 0.90 m does not
+    reach its goal (a vertical cup reaches the table only to about 0.78 m; mplib's screw plan stops short
+    and says 'Success'). All three are planned first: the arm stays."""
+    obs, task, planner = start(env, [("004_sugar_box", [0.45, 0.25, 0.0226, *FLAT])])
+    arm_before = task.agent.robot.get_qpos()[0].numpy().copy()
+    outcome = push(planner, start_xy=np.array([0.70, 0.0]), direction=0, config=PushConfig(),
+                   observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacles(obs, task))
+    assert outcome.status == "no_plan_push" and not outcome.swept and "from its goal" in outcome.reason
+    assert outcome.sim_time_s == 0.0 and outcome.planning_time_s > 0 and outcome.executed_length_m == 0.0
+    np.testing.assert_array_equal(task.agent.robot.get_qpos()[0].numpy(), arm_before)
+
+
 @pytest.mark.parametrize("ordering", ["ranked", "random"])
 def test_lone_cracker_box_is_grasped_and_lifted(env, ordering):
     obs, task, planner = start(env, [("003_cracker_box", [0.45, 0.05, 0.0359, *FLAT])])
