@@ -163,13 +163,15 @@ def _error_record(config: EvalConfig, spec: dict, error: str, detail: str) -> di
 
 
 def _code_version() -> str:
-    """The git commit of the code that runs (``unknown`` outside a checkout); '+' marks uncommitted changes."""
+    """The git commit of the code that runs (``unknown`` outside a checkout); '+' marks uncommitted changes
+    outside ``results/``."""
     import subprocess
 
     root = Path(__file__).resolve().parents[1]
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True).stdout.strip()
+        # results/ is what runs write (these records among them): changes there say nothing of the code
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results"], cwd=root, capture_output=True, text=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return commit + ("+" if dirty else "")
