@@ -46,6 +46,8 @@ episode:
   - 0.01
   - 0.9
   skip_solved_scenes: true
+  unplannable_radius_m: 0.02
+  max_unplannable_pushes: 20
   estimate_grasp_pose: false
   perception:
     action_mask:
