@@ -22,35 +22,36 @@ def test_reward_table_matches_the_paper():
 def test_env_passes_check_env_specs_and_runs_pushes():
     from torchrl.envs.utils import check_env_specs
 
-    env = AEReorientEnv(EpisodeConfig(asset_set="proxy", num_objects=8, max_pushes=2, skip_solved_scenes=True), seed=11)
+    # one push, so the episode ends at its first executed push; refused draws come before it
+    env = AEReorientEnv(EpisodeConfig(asset_set="proxy", num_objects=8, max_pushes=1, skip_solved_scenes=True), seed=11)
     try:
         check_env_specs(env)
         td = env.reset()
         assert td["height"].shape == (1, 224, 224) and td["action_mask"].shape == (16 * 224 * 224,)
+        torch.manual_seed(0)  # the masked spec draws from torch's global generator
         steps = 0
-        while not td["done"] and steps < 2:
+        while not td["done"] and steps < 12:  # a random valid push is refused about a third of the time
             td["action"] = env.action_spec.rand()
             assert td["action_mask"][td["action"]]
             td = env.step(td)["next"]
             steps += 1
             allowed = [r + extra for r in (-0.1, 0.0, 0.1, 0.3, 0.5) for extra in (0.0, 0.2, 1.0, 1.2)]
             assert min(abs(td["reward"].item() - a) for a in allowed) < 1e-6, td["reward"]
-        assert steps >= 1 and env.state.pushes + env.state.unplannable_pushes == steps  # executed or refused
-        if td["done"]:
-            assert env.state.end_reason
+        assert td["done"] and env.state.end_reason
+        assert env.state.pushes == 1 and env.state.unplannable_pushes == steps - 1  # executed or refused
         assert env.state.sim_time_s > 0
     finally:
         env.close()
 
 
-@pytest.mark.render
-@pytest.mark.slow
 def distance_map(row, col):
     """(1, 224, 224) distance of each ROI cell from (row, col), cells."""
     rows, cols = torch.meshgrid(torch.arange(224), torch.arange(224), indexing="ij")
     return (((rows - row) ** 2 + (cols - col) ** 2).float().sqrt())[None]
 
 
+@pytest.mark.render
+@pytest.mark.slow
 def test_a_refused_push_is_not_executed_not_counted_and_leaves_the_action_mask_with_its_neighbours():
     from aer.geometry import NUM_DIRECTIONS, ROI, decode_action
     from aer.motion import MotionConfig
