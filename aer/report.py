@@ -7,6 +7,9 @@ in a separate, labelled reference table.
   (Wilson 95 % interval), target visibility at the final grasp (mean, t 95 % interval), robot execution
   time over successful episodes (mean, t 95 % interval), plus the mean visibility gain per push over
   episodes that pushed, and the episode counts.
+- :func:`paired_rows`: each method against a baseline on the scenes both ran (same seed or scene file):
+  success and gain-per-push differences with paired t 95 % intervals, which remove the scene-to-scene
+  spread the unpaired intervals carry.
 - :func:`plot_challenging_visibility` (the paper's Fig. 7) and :func:`plot_grasp_vs_visibility` (Fig. 1).
 
 A setting is read from each record (``scenes`` and ``num_objects``), so file names carry no meaning.
@@ -124,6 +127,49 @@ def table1_rows(records: list[dict]) -> list[dict]:
     return rows
 
 
+def scene_key(record: dict) -> str:
+    """The scene an episode ran: its scene file's stem for saved scenes, else its seed."""
+    return Path(record["scene_file"]).stem if record.get("scene_file") else f"seed {record['seed']}"
+
+
+def paired_rows(records: list[dict], baseline: str = "random") -> list[dict]:
+    """One dict per (setting, method other than ``baseline``) on the scenes that both ran without error:
+    ``scenes`` (count), ``success_difference`` (method minus baseline, as a fraction; paired t interval cut
+    to [-1, 1]),
+    ``only_method`` / ``only_baseline`` (scenes that only one of the two placed), and ``gain_difference``
+    (gain per push, method minus baseline, over the scenes both pushed; paired t interval). Settings and
+    methods in :func:`table1_rows`' order."""
+    ran: dict[tuple[str, str], dict[str, dict]] = {}
+    for record in records:
+        if "error" not in record:
+            ran.setdefault((setting_of(record), record["method"]), {})[scene_key(record)] = record
+    rows = []
+    for setting in dict.fromkeys(setting for setting, _ in ran):
+        base = ran.get((setting, baseline))
+        if base is None:
+            continue
+        for method in sorted({m for s, m in ran if s == setting and m != baseline}, key=_method_rank):
+            mine = ran[(setting, method)]
+            common = [key for key in mine if key in base]
+            pushed = [key for key in common if mine[key]["pushes"] > 0 and base[key]["pushes"] > 0]
+            rows.append({
+                "setting": setting,
+                "method": method,
+                "scenes": len(common),
+                "success_difference": _clipped(mean_interval(int(mine[k]["success"]) - int(base[k]["success"]) for k in common), -1.0, 1.0),
+                "only_method": sum(mine[k]["success"] and not base[k]["success"] for k in common),
+                "only_baseline": sum(base[k]["success"] and not mine[k]["success"] for k in common),
+                "gain_difference": mean_interval(gain_per_push(mine[k]) - gain_per_push(base[k]) for k in pushed),
+            })
+    return rows
+
+
+def _clipped(estimate: Estimate, low: float, high: float) -> Estimate:
+    """``estimate`` with its interval cut to [low, high] (a t interval on a few paired 0/1 differences
+    can pass the +-1 a difference of rates cannot)."""
+    return Estimate(estimate.value, max(low, estimate.low), min(high, estimate.high), estimate.count)
+
+
 def _commit_counts(records: list[dict]) -> dict[str, int]:
     """Episodes per code version (the record's ``commit``; 'not recorded' for records older than that field),
     with the rule for pushes that failed to plan where the record names one (older records name none)."""
@@ -143,8 +189,9 @@ def _method_rank(method: str) -> int:
     return METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
 
 
-def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str) -> None:
-    """Write the table as Markdown (with the command that made it) and as CSV (values and bounds)."""
+def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, paired: list[dict] = ()) -> None:
+    """Write the table as Markdown (with the command that made it, and the ``paired`` rows of
+    :func:`paired_rows` in a section of their own) and as CSV (values and bounds)."""
     lines = [
         "# Table 1: pick-and-place in clutter",
         "",
@@ -166,6 +213,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str) 
             f"| {row['pushes'].text(digits=2)} "
             f"| {row['gain_per_push'].text(100, ' pts', 2)} (n={row['gain_per_push'].count}) |"
         )
+    lines += _paired_lines(paired)
     lines += ["", "## Code versions behind the records", "", "| Setting | Method | Episodes per commit |", "|---|---|---|"]
     for row in rows:
         lines.append(f"| {row['setting']} | {row['method']} | " + ", ".join(f"{c}: {n}" for c, n in sorted(row["commits"].items())) + " |")
@@ -181,6 +229,29 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str) 
                 e = row[key]
                 values += [f"{e.value:.4f}", f"{e.low:.4f}", f"{e.high:.4f}", e.count]
             writer.writerow([row["setting"], row["method"], row["episodes"], row["errors"]] + values)
+
+
+def _paired_lines(paired: list[dict]) -> list[str]:
+    if not paired:
+        return []
+    lines = [
+        "",
+        "## Paired against random, on the same scenes",
+        "",
+        "Each method minus `random` on the scenes both ran (same seed or scene file), with paired Student-t 95 %",
+        "intervals; gain per push over the scenes where both pushed. The table above gives each row's own",
+        "(unpaired) intervals.",
+        "",
+        "| Setting | Method | Scenes | Success difference | Placed only by this method / only by random | Gain per push difference |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in paired:
+        lines.append(
+            f"| {row['setting']} | {row['method']} | {row['scenes']} "
+            f"| {row['success_difference'].text(100, ' pts')} | {row['only_method']} / {row['only_baseline']} "
+            f"| {row['gain_difference'].text(100, ' pts', 2)} (n={row['gain_difference'].count}) |"
+        )
+    return lines
 
 
 def plot_challenging_visibility(records: list[dict], path: Path) -> None:

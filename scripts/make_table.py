@@ -3,15 +3,16 @@
     python scripts/make_table.py                       # reads results/eval/*.jsonl, writes into results/
 
 Writes ``table1.md`` and ``table1.csv`` (Setting x Method: success, final grasp visibility, execution time,
-with 95 % intervals and episode counts), ``fig7_challenging_visibility.png`` (visibility per challenging
-scene and method) and ``fig1_grasp_vs_visibility.png`` (grasp success against visibility, 6 and 12 objects).
+with 95 % intervals and episode counts; the Markdown also pairs each method with random on the same
+scenes), ``fig7_challenging_visibility.png`` (visibility per challenging scene and method) and
+``fig1_grasp_vs_visibility.png`` (grasp success against visibility, 6 and 12 objects).
 """
 
 from dataclasses import dataclass
 from pathlib import Path
 
 from aer.config import check, parse_cli
-from aer.report import load_records, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, write_table1
+from aer.report import load_records, paired_rows, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, write_table1
 
 
 @dataclass(frozen=True)
@@ -30,7 +31,8 @@ if __name__ == "__main__":
     records = load_records(config.eval_dir)
     check(len(records) > 0, "eval_dir", f"no records in {config.eval_dir}/*.jsonl: run scripts/evaluate.py first")
     config.out_dir.mkdir(parents=True, exist_ok=True)
-    write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", "python scripts/make_table.py")
+    write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", "python scripts/make_table.py",
+                 paired_rows(records))
     plot_challenging_visibility(records, config.out_dir / "fig7_challenging_visibility.png")
     plot_grasp_vs_visibility(records, config.out_dir / "fig1_grasp_vs_visibility.png")
     print(f"{len(records)} records -> {config.out_dir}/table1.md, table1.csv, fig7_challenging_visibility.png, fig1_grasp_vs_visibility.png")

@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from aer.report import gain_per_push, mean_interval, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, wilson_interval, write_table1
+from aer.report import gain_per_push, mean_interval, paired_rows, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, wilson_interval, write_table1
 
 
 def record(method, success, pushes=0, v0=0.5, v1=0.5, t=20.0, scenes="random", n=12, **extra):
@@ -51,6 +51,29 @@ def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     assert "| random, 12 objects | random | abc1234: 1, not recorded: 1 |" in text
     assert none["commits"] == {"not recorded": 2, "def5678 (pushes within 2 cm of one that failed to plan masked out)": 1,
                                "fed8765 (pushes the planner refused: not executed, not counted as pushes, masked out within 2 cm, at most 20 per episode)": 1}
+
+
+def test_paired_rows_compare_each_method_with_random_on_the_scenes_both_ran(tmp_path):
+    random = [record("random", True, pushes=1, v0=0.2, v1=0.4, seed=0), record("random", False, pushes=2, v0=0.1, v1=0.3, seed=1),
+              record("random", True, seed=2), record("random", False, pushes=1, seed=3, error="boom")]
+    learned = [record("learned", True, pushes=1, v0=0.2, v1=0.7, seed=0), record("learned", True, pushes=1, v0=0.1, v1=0.5, seed=1),
+               record("learned", False, seed=2), record("learned", True, pushes=1, seed=3), record("learned", True, seed=9)]
+    challenging = [record(m, m == "heuristic", pushes=1, v0=0.1, v1=v, scenes="challenging", scene_file=f"runs/c{i}.json")
+                   for i in range(2) for m, v in (("random", 0.3), ("heuristic", 0.6))]
+    rows = paired_rows(random + learned + challenging + [record("none", False, seed=0, n=6)])
+    assert [(r["setting"], r["method"]) for r in rows] == [("random, 12 objects", "learned"), ("challenging", "heuristic")]
+    learned_row, heuristic_row = rows
+    assert learned_row["scenes"] == 3  # seed 3 errored under random, seed 9 ran only under learned
+    assert learned_row["success_difference"].value == pytest.approx(0.0) and (learned_row["only_method"], learned_row["only_baseline"]) == (1, 1)
+    gains = [0.5 - 0.2, 0.4 - 0.1]  # seeds 0 and 1, the scenes both pushed
+    assert learned_row["gain_difference"].value == pytest.approx(np.mean(gains)) and learned_row["gain_difference"].count == 2
+    assert heuristic_row["scenes"] == 2 and heuristic_row["success_difference"].value == pytest.approx(1.0)
+    few = [record("random", False, seed=i) for i in range(3)] + [record("heuristic", i < 2, seed=i) for i in range(3)]
+    assert paired_rows(few)[0]["success_difference"].high == 1.0  # the t interval alone reaches 2.1
+    assert heuristic_row["gain_difference"].value == pytest.approx(0.3) and heuristic_row["only_method"] == 2
+    write_table1(table1_rows(random + learned), tmp_path / "t.md", tmp_path / "t.csv", "cmd", rows)
+    assert "| random, 12 objects | learned | 3 | 0.0 pts [" in (tmp_path / "t.md").read_text()
+    assert "| challenging | heuristic | 2 | 100.0 pts [100.0, 100.0] | 2 / 0 | 30.00 pts [30.00, 30.00] (n=2) |" in (tmp_path / "t.md").read_text()
 
 
 def test_figures_are_written(tmp_path):
