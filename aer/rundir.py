@@ -32,13 +32,18 @@ def make_run_dir(name: str, seed: int, config: Any, root: str | Path = RUNS_ROOT
             n += 1
             run_dir = base.with_name(f"{base.name}-{n}")
     dump_config(config, run_dir / "config.yaml")
-    _attach_log_file(run_dir / "log.txt")
+    attach_log_file(run_dir)
     return run_dir
 
 
-def _attach_log_file(path: Path) -> None:
+def attach_log_file(run_dir: Path) -> None:
+    """Send the ``aer`` loggers' INFO lines to ``run_dir/log.txt`` (appended: a resumed run continues its
+    folder's log)."""
+    path = Path(run_dir) / "log.txt"
     logger = logging.getLogger("aer")
     logger.setLevel(logging.INFO)
+    if any(isinstance(h, logging.FileHandler) and Path(h.baseFilename) == path.resolve() for h in logger.handlers):
+        return  # already attached in this process
     handler = logging.FileHandler(path)
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     logger.addHandler(handler)

@@ -314,7 +314,7 @@ def train(config: TrainConfig, progress: bool = True) -> Path:
 
 def _open_run_dir(config: TrainConfig) -> Path:
     from aer.config import to_dict
-    from aer.rundir import make_run_dir
+    from aer.rundir import attach_log_file, make_run_dir
 
     if config.resume is None:
         return make_run_dir(config.name, config.seed, config, root=config.runs_root)
@@ -324,6 +324,7 @@ def _open_run_dir(config: TrainConfig) -> Path:
     mine, theirs = to_dict(replace(config, resume=None)), to_dict(replace(saved, resume=None))
     differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in ("total_transitions", "stop_after_episodes", "wandb", "runs_root"))
     check(not differ, "resume", f"the run in {run_dir} was made with other values of: {', '.join(differ)}; resume with its config.yaml")
+    attach_log_file(run_dir)
     return run_dir
 
 
