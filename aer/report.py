@@ -121,6 +121,7 @@ def table1_rows(records: list[dict]) -> list[dict]:
                 "visibility_final_grasp": mean_interval(r["visibility_final_grasp"] for r in ran),
                 "execution_time_s": mean_interval(r["sim_time_s"] for r in ran if r["success"]),
                 "pushes": mean_interval(r["pushes"] for r in ran),
+                "refused_pushes": mean_interval(r["unplannable_pushes"] for r in ran if "unplannable_pushes" in r),
                 "gain_per_push": mean_interval(gain_per_push(r) for r in pushed),
                 "commits": _commit_counts(group),
             })
@@ -198,10 +199,11 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
         f"Made by `{command}` from the JSONL records in `results/eval/`. Intervals are 95 %: Wilson for rates,",
         "Student-t for means. Execution time is simulated robot motion (planning and inference excluded), over",
         "successful episodes. Visibility gain per push is over the episodes that pushed. Episodes that raised an",
-        "error (none unless the Errors column says so) count as failures and have no other measures.",
+        "error (none unless the Errors column says so) count as failures and have no other measures. Refused",
+        "pushes are those the planner found no plan for before the arm moved (not executed, not in Pushes).",
         "",
-        "| Setting | Method | Episodes | Errors | Success | Grasp success | Final grasp visibility | Execution time (s) | Pushes | Visibility gain per push |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| Setting | Method | Episodes | Errors | Success | Grasp success | Final grasp visibility | Execution time (s) | Pushes | Refused pushes | Visibility gain per push |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         lines.append(
@@ -211,6 +213,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
             f"| {row['visibility_final_grasp'].text(100, ' %')} "
             f"| {row['execution_time_s'].text()} (n={row['execution_time_s'].count}) "
             f"| {row['pushes'].text(digits=2)} "
+            f"| {row['refused_pushes'].text(digits=2)} "
             f"| {row['gain_per_push'].text(100, ' pts', 2)} (n={row['gain_per_push'].count}) |"
         )
     lines += _paired_lines(paired)
@@ -219,7 +222,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
         lines.append(f"| {row['setting']} | {row['method']} | " + ", ".join(f"{c}: {n}" for c, n in sorted(row["commits"].items())) + " |")
     lines += ["", "## The paper's reported numbers (for reference; not our runs)", "", PAPER_REFERENCE]
     md_path.write_text("\n".join(lines))
-    estimates = ("success", "grasp_success", "visibility_final_grasp", "execution_time_s", "pushes", "gain_per_push")
+    estimates = ("success", "grasp_success", "visibility_final_grasp", "execution_time_s", "pushes", "refused_pushes", "gain_per_push")
     with csv_path.open("w", newline="") as out:
         writer = csv.writer(out)
         writer.writerow(["setting", "method", "episodes", "errors"] + [f"{k}_{p}" for k in estimates for p in ("mean", "low", "high", "n")])

@@ -41,6 +41,7 @@ def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     assert none["execution_time_s"].value == 10.0 and none["execution_time_s"].count == 1  # successes only
     assert random["gain_per_push"].value == pytest.approx(np.mean([0.4 / 2, 0.2 / 4]))
     assert none["gain_per_push"].count == 0
+    assert none["refused_pushes"].value == 0 and none["refused_pushes"].count == 1  # records before the field have none
     assert gain_per_push(records[0]) == pytest.approx(0.2)
     write_table1(rows, tmp_path / "t.md", tmp_path / "t.csv", "cmd")
     text = (tmp_path / "t.md").read_text()
