@@ -28,9 +28,10 @@ class DemoConfig:
     """'learned' (the FCN in ``model``), 'heuristic', 'random' or 'none' (see ``aer.evaluation``)."""
     model: Path = Path("results/learned/model.pt")
     """The trained FCN for ``method: learned``."""
-    seed: int = 1
-    """Seed of the random pile (ignored with ``scene_file``). Pile 1 needs pushing: its target starts 23 %
-    visible, and in Table 1 the no-push and random-push baselines fail on it while the heuristic succeeds."""
+    seed: int = 59
+    """Seed of the random pile (ignored with ``scene_file``). Pile 59 needs pushing: its target starts 6 %
+    visible, and in Table 1 the no-push and random-push baselines fail on it while the heuristic and the
+    learned pushes succeed."""
     scene_file: Path | None = None
     """A scene file to run instead of a random pile (e.g. ``tasks/scenes/challenging/*.json``)."""
     asset_set: str = "ycb"

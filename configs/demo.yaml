@@ -1,7 +1,7 @@
 # The demo's embedded default, spelled out. Fields: aer/demo.py:DemoConfig.
 method: learned
 model: results/learned/model.pt
-seed: 1
+seed: 59
 scene_file: null
 asset_set: ycb
 num_objects: 12
