@@ -18,9 +18,13 @@ validate, checkpoint.
   loss and sampled indices also go to ``updates.jsonl`` (what the resume test compares).
 
 Checkpoints and resume: the whole state (model, target, optimizer, buffer, exploration, RNGs, counters, the
-env's next scene seed and RNG) is written at episode ends: the buffer to a new folder, the rest to a file
-renamed over ``checkpoint.pt``, which names the folder; a half-written checkpoint never replaces a good one. SIGINT/SIGTERM finish the running episode (at most ``max_pushes`` pushes),
-write a checkpoint and exit; ``resume`` continues the run in its folder exactly where it stopped.
+env's next scene seed and RNG) is written at episode ends: the buffer's state to a new folder, the rest to
+a file renamed over ``checkpoint.pt``, which names the folder; a half-written checkpoint never replaces a
+good one. The buffer's state is its sampler, writer and stored count; the transitions themselves stay in
+``buffer_storage/`` while the writes before the next checkpoint cannot reach them, and are copied along
+only when they can (:func:`in_place_checkpointer`). SIGINT/SIGTERM finish the running episode (at most
+``max_pushes`` pushes), write a checkpoint and exit; ``resume`` continues the run in its folder exactly
+where it stopped.
 """
 
 from __future__ import annotations
@@ -200,6 +204,38 @@ def expand(stored: TensorDict) -> TensorDict:
     return out
 
 
+def in_place_checkpointer(max_writes_between: int):
+    """A TorchRL storage checkpointer for the run folder's ``LazyMemmapStorage`` that leaves the stored
+    transitions in the storage's own memmap files (``buffer_storage/``) and writes only their count,
+    instead of copying the whole storage at each checkpoint (5000 slots: 2.4 GB, about 20 s, a sixth of
+    training's wall time).
+
+    The writer fills slots in order, so the slots a checkpoint holds stay untouched until the next one as
+    long as ``len + max_writes_between <= max_size`` (``max_writes_between``: the most transitions between
+    two checkpoints). When that does not hold, the checkpoint copies the storage as TorchRL's does, and
+    :meth:`loads` reads either kind. The memmap files are shared mappings, so a killed process loses
+    nothing written to them.
+    """
+    from torchrl.data.replay_buffers.checkpointers import TensorStorageCheckpointer
+
+    class InPlaceCheckpointer(TensorStorageCheckpointer):
+        def dumps(self, storage, path):
+            if not storage.initialized or storage._len + max_writes_between > storage.max_size:
+                return super().dumps(storage, path)
+            Path(path).mkdir(exist_ok=True)
+            self._write_metadata(Path(path), {"in_place": True}, is_pytree=False, length=storage._len)
+
+        def loads(self, storage, path):
+            metadata = json.loads((Path(path) / "storage_metadata.json").read_text())
+            if not metadata["metadata"].get("in_place"):
+                return super().loads(storage, path)
+            storage._storage = TensorDict.load_memmap(storage.scratch_dir)
+            storage.initialized = True
+            storage._len = metadata["len"]
+
+    return InPlaceCheckpointer()
+
+
 # --------------------------------------------------------------------------- assembly
 @dataclass
 class Trainer:
@@ -247,6 +283,8 @@ def build(config: TrainConfig, run_dir: Path) -> Trainer:
         storage=LazyMemmapStorage(config.buffer_size, scratch_dir=run_dir / "buffer_storage", existsok=True),
         batch_size=config.batch_size, generator=torch.Generator().manual_seed(config.seed + 2),
     )
+    steps_per_episode = config.episode.max_pushes + config.episode.max_unplannable_pushes  # at most
+    buffer.storage.checkpointer = in_place_checkpointer(config.checkpoint_every_episodes * steps_per_episode)
     loss = DQNLoss(actor, loss_function="smooth_l1", delay_value=True, action_space=env.action_spec)
     loss.make_value_estimator(gamma=config.gamma)
     target_updater = HardUpdate(loss, value_network_update_interval=config.target_update_interval)
