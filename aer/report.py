@@ -136,10 +136,9 @@ def scene_key(record: dict) -> str:
 def paired_rows(records: list[dict], baseline: str = "random") -> list[dict]:
     """One dict per (setting, method other than ``baseline``) on the scenes that both ran without error:
     ``scenes`` (count), ``success_difference`` (method minus baseline, as a fraction; paired t interval cut
-    to [-1, 1]),
-    ``only_method`` / ``only_baseline`` (scenes that only one of the two placed), and ``gain_difference``
-    (gain per push, method minus baseline, over the scenes both pushed; paired t interval). Settings and
-    methods in :func:`table1_rows`' order."""
+    to [-1, 1]), ``only_method`` / ``only_baseline`` (scenes that only one of the two placed), and
+    ``gain_difference`` (gain per push, method minus baseline, over the scenes both pushed; paired t
+    interval). Settings and methods in :func:`table1_rows`' order."""
     ran: dict[tuple[str, str], dict[str, dict]] = {}
     for record in records:
         if "error" not in record:
