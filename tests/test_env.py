@@ -30,7 +30,7 @@ def test_env_passes_check_env_specs_and_runs_pushes():
         assert td["height"].shape == (1, 224, 224) and td["action_mask"].shape == (16 * 224 * 224,)
         torch.manual_seed(0)  # the masked spec draws from torch's global generator
         steps = 0
-        while not td["done"] and steps < 12:  # a random valid push is refused about a third of the time
+        while not td["done"]:  # ends at the executed push, or at 20 refusals (a random valid push is often refused)
             td["action"] = env.action_spec.rand()
             assert td["action_mask"][td["action"]]
             td = env.step(td)["next"]
