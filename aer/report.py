@@ -101,31 +101,35 @@ def gain_per_push(record: dict) -> float:
 
 def table1_rows(records: list[dict]) -> list[dict]:
     """One dict per (setting, method) present, settings in first-seen order, methods in :data:`METHOD_ORDER`."""
+    rows = []
+    for (setting, method), group in _grouped(records).items():
+        ran = [r for r in group if "error" not in r]  # errored episodes count as failures, have no measures
+        pushed = [r for r in ran if r["pushes"] > 0]
+        rows.append({
+            "setting": setting,
+            "method": method,
+            "episodes": len(group),
+            "success": wilson_interval(sum(r["success"] for r in group), len(group)),
+            "grasp_success": wilson_interval(sum(r["grasp_success"] for r in group), len(group)),
+            "errors": len(group) - len(ran),
+            "visibility_final_grasp": mean_interval(r["visibility_final_grasp"] for r in ran),
+            "execution_time_s": mean_interval(r["sim_time_s"] for r in ran if r["success"]),
+            "pushes": mean_interval(r["pushes"] for r in ran),
+            "refused_pushes": mean_interval(r["unplannable_pushes"] for r in ran if "unplannable_pushes" in r),
+            "gain_per_push": mean_interval(gain_per_push(r) for r in pushed),
+            "commits": _commit_counts(group),
+        })
+    return rows
+
+
+def _grouped(records: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    """The records per (setting, method), keys in table order: settings first-seen, methods in
+    :data:`METHOD_ORDER`."""
     groups: dict[tuple[str, str], list[dict]] = {}
     for record in records:
         groups.setdefault((setting_of(record), record["method"]), []).append(record)
     settings = list(dict.fromkeys(setting for setting, _ in groups))
-    rows = []
-    for setting in settings:
-        for method in sorted({m for s, m in groups if s == setting}, key=_method_rank):
-            group = groups[(setting, method)]
-            ran = [r for r in group if "error" not in r]  # errored episodes count as failures, have no measures
-            pushed = [r for r in ran if r["pushes"] > 0]
-            rows.append({
-                "setting": setting,
-                "method": method,
-                "episodes": len(group),
-                "success": wilson_interval(sum(r["success"] for r in group), len(group)),
-                "grasp_success": wilson_interval(sum(r["grasp_success"] for r in group), len(group)),
-                "errors": len(group) - len(ran),
-                "visibility_final_grasp": mean_interval(r["visibility_final_grasp"] for r in ran),
-                "execution_time_s": mean_interval(r["sim_time_s"] for r in ran if r["success"]),
-                "pushes": mean_interval(r["pushes"] for r in ran),
-                "refused_pushes": mean_interval(r["unplannable_pushes"] for r in ran if "unplannable_pushes" in r),
-                "gain_per_push": mean_interval(gain_per_push(r) for r in pushed),
-                "commits": _commit_counts(group),
-            })
-    return rows
+    return {key: groups[key] for key in sorted(groups, key=lambda k: (settings.index(k[0]), _method_rank(k[1])))}
 
 
 def scene_key(record: dict) -> str:
@@ -139,28 +143,23 @@ def paired_rows(records: list[dict], baseline: str = "random") -> list[dict]:
     to [-1, 1]), ``only_method`` / ``only_baseline`` (scenes that only one of the two placed), and
     ``gain_difference`` (gain per push, method minus baseline, over the scenes both pushed; paired t
     interval). Settings and methods in :func:`table1_rows`' order."""
-    ran: dict[tuple[str, str], dict[str, dict]] = {}
-    for record in records:
-        if "error" not in record:
-            ran.setdefault((setting_of(record), record["method"]), {})[scene_key(record)] = record
+    by_scene = {key: {scene_key(r): r for r in group} for key, group in _grouped([r for r in records if "error" not in r]).items()}
     rows = []
-    for setting in dict.fromkeys(setting for setting, _ in ran):
-        base = ran.get((setting, baseline))
-        if base is None:
+    for (setting, method), mine in by_scene.items():
+        base = by_scene.get((setting, baseline))
+        if method == baseline or base is None:
             continue
-        for method in sorted({m for s, m in ran if s == setting and m != baseline}, key=_method_rank):
-            mine = ran[(setting, method)]
-            common = [key for key in mine if key in base]
-            pushed = [key for key in common if mine[key]["pushes"] > 0 and base[key]["pushes"] > 0]
-            rows.append({
-                "setting": setting,
-                "method": method,
-                "scenes": len(common),
-                "success_difference": _clipped(mean_interval(int(mine[k]["success"]) - int(base[k]["success"]) for k in common), -1.0, 1.0),
-                "only_method": sum(mine[k]["success"] and not base[k]["success"] for k in common),
-                "only_baseline": sum(base[k]["success"] and not mine[k]["success"] for k in common),
-                "gain_difference": mean_interval(gain_per_push(mine[k]) - gain_per_push(base[k]) for k in pushed),
-            })
+        common = [key for key in mine if key in base]
+        pushed = [key for key in common if mine[key]["pushes"] > 0 and base[key]["pushes"] > 0]
+        rows.append({
+            "setting": setting,
+            "method": method,
+            "scenes": len(common),
+            "success_difference": _clipped(mean_interval(int(mine[k]["success"]) - int(base[k]["success"]) for k in common), -1.0, 1.0),
+            "only_method": sum(mine[k]["success"] and not base[k]["success"] for k in common),
+            "only_baseline": sum(base[k]["success"] and not mine[k]["success"] for k in common),
+            "gain_difference": mean_interval(gain_per_push(mine[k]) - gain_per_push(base[k]) for k in pushed),
+        })
     return rows
 
 
@@ -264,9 +263,9 @@ def plot_challenging_visibility(records: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     chosen = [r for r in records if setting_of(r) == "challenging" and "error" not in r]
-    scenes = sorted({Path(r["scene_file"]).stem for r in chosen})
+    scenes = sorted({scene_key(r) for r in chosen})
     methods = sorted({r["method"] for r in chosen}, key=_method_rank)
-    by_key = {(Path(r["scene_file"]).stem, r["method"]): r for r in chosen}
+    by_key = {(scene_key(r), r["method"]): r for r in chosen}
     width = 0.8 / (len(methods) + 1)
     fig, ax = plt.subplots(figsize=(max(6, 1.4 * len(scenes)), 3.6))
     x = np.arange(len(scenes))

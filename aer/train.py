@@ -220,10 +220,10 @@ def in_place_checkpointer(max_writes_between: int):
 
     class InPlaceCheckpointer(TensorStorageCheckpointer):
         def dumps(self, storage, path):
-            if not storage.initialized or storage._len + max_writes_between > storage.max_size:
+            if not storage.initialized or len(storage) + max_writes_between > storage.max_size:
                 return super().dumps(storage, path)
             Path(path).mkdir(exist_ok=True)
-            self._write_metadata(Path(path), {"in_place": True}, is_pytree=False, length=storage._len)
+            self._write_metadata(Path(path), {"in_place": True}, is_pytree=False, length=len(storage))
 
         def loads(self, storage, path):
             metadata = json.loads((Path(path) / "storage_metadata.json").read_text())
