@@ -100,7 +100,8 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     assert resumed == part
     assert 1 <= first < len(log)  # the resume did part of the work
     checkpoints = [line for line in (part / "log.txt").read_text().splitlines() if "checkpoint at" in line]
-    assert checkpoints[-1].endswith("checkpoint at 5 transitions, " + f"{len(log)} updates")  # the resumed part logs into the run's log
+    # the resumed part logs into the run's log; a run ends with an episode, so it may pass the 5 it was asked for
+    assert checkpoints[-1].endswith(f"checkpoint at {len(pushes)} transitions, {len(log)} updates")
     assert updates(part) == log
     assert read_scalar(part, "train/loss")[1].tolist() == pytest.approx([u["loss"] for u in log])  # CSV metrics redone, not doubled
 
