@@ -113,6 +113,19 @@ class TrainConfig:
     validation_seeds: tuple[int, ...] = (300_000, 300_001, 300_002, 300_003, 300_004, 300_005)
     """Scenes of each validation round (greedy pushes, exploration only, fresh process not needed: resets
     are reproducible in a long-lived process)."""
+    replay_from: Path | None = None
+    """A finished run folder whose stored transitions (those its ``checkpoint.pt`` holds) fill this run's
+    replay buffer at its start, with its ``transitions.jsonl``; the counters start at its transitions and
+    episodes. ``None``: the buffer starts empty."""
+    init_model: Path | None = None
+    """A ``model.pt`` (or run folder) whose weights the online and target networks start from; ``None``:
+    fresh weights."""
+    offline_updates: int = 0
+    """Updates on the replay buffer before any collection (offline DQN on ``replay_from``'s transitions).
+    Collection follows only while fewer than ``total_transitions`` are stored."""
+    offline_checkpoint_every: int = 500
+    """Offline updates between checkpoints; each is followed by a validation round when ``validate_every``
+    is not 0 (logged as ``offline/*`` against the update count)."""
     stop_after_episodes: int = 0
     """Stop (with a checkpoint) after this many episodes of this invocation; 0: no limit (tests, sessions)."""
     resume: Path | None = None
@@ -135,6 +148,12 @@ class TrainConfig:
         check(0 <= self.gamma < 1, "gamma", f"must be in [0, 1), got {self.gamma}")
         check(self.buffer_size >= self.batch_size, "buffer_size", "must hold at least one batch")
         check(self.target_update_interval >= 1 and self.checkpoint_every_episodes >= 1, "target_update_interval", "must be >= 1")
+        check(self.offline_updates >= 0 and self.offline_checkpoint_every >= 1, "offline_updates", "offline_updates >= 0, offline_checkpoint_every >= 1")
+        check(self.offline_updates == 0 or self.replay_from is not None, "replay_from", "offline_updates need a run folder to learn from")
+        check(self.replay_from is None or (Path(self.replay_from) / CHECKPOINT).is_file(), "replay_from",
+              f"{self.replay_from} has no {CHECKPOINT}: give a run folder written by scripts/train.py")
+        check(self.init_model is None or Path(self.init_model).exists(), "init_model",
+              f"{self.init_model} does not exist: give a model.pt or a run folder written by scripts/train.py")
         check(self.episode.skip_solved_scenes, "episode.skip_solved_scenes", "training needs scenes that need exploration: set it true")
 
 
@@ -312,18 +331,34 @@ def _make_loggers(config: TrainConfig, run_dir: Path) -> list:
 
 # --------------------------------------------------------------------------- the loop
 def train(config: TrainConfig, progress: bool = True) -> Path:
-    """Run (or resume) training; returns the run folder (``checkpoint.pt``, ``model.pt``, metrics, Q maps)."""
+    """Run (or resume) training: offline updates on the buffer (``offline_updates``), then collection up
+    to ``total_transitions``. Returns the run folder (``checkpoint.pt``, ``model.pt``, metrics, Q maps)."""
+    run_dir = _open_run_dir(config)
+    trainer = build(config, run_dir)
+    if config.resume is not None:
+        _load_checkpoint(trainer, run_dir / CHECKPOINT)
+    else:
+        _start_from(trainer)
+    stop = _StopFlag()
+    _train_offline(trainer, stop, progress)
+    if trainer.transitions < config.total_transitions and not stop.requested:
+        _collect_and_train(trainer, stop, progress)
+    save_checkpoint(trainer)
+    trainer.env.close()
+    stop.restore()
+    return run_dir
+
+
+def _collect_and_train(trainer: Trainer, stop: _StopFlag, progress: bool) -> None:
+    """Collect a transition, store it, update, log; at episode ends checkpoint or stop."""
     from torchrl.collectors import Collector
     from tqdm import tqdm
 
-    run_dir = _open_run_dir(config)
-    trainer = build(config, run_dir)
-    saved = _load_checkpoint(trainer, run_dir / CHECKPOINT) if config.resume is not None else None
-    stop = _StopFlag()
+    config = trainer.config
     policy = TensorDictSequential(trainer.actor, trainer.exploration)
+    rngs = _rng_state(trainer)
     collector = Collector(trainer.env, policy, frames_per_batch=1, total_frames=-1)
-    if saved is not None:  # the collector runs the policy once when built: draw from the saved state again
-        _set_rngs(trainer, saved)
+    _set_rngs(trainer, rngs)  # the collector runs the policy once when built: that call draws nothing
     bar = tqdm(total=config.total_transitions, initial=trainer.transitions, desc="transitions", unit="push", disable=not progress)
     episodes_here = 0
     try:
@@ -344,10 +379,57 @@ def train(config: TrainConfig, progress: bool = True) -> Path:
     finally:
         collector.shutdown()
         bar.close()
-    save_checkpoint(trainer)
-    trainer.env.close()
-    stop.restore()
-    return run_dir
+
+
+def _start_from(trainer: Trainer) -> None:
+    """A new run's starting point: ``init_model``'s weights in the online and target networks, and
+    ``replay_from``'s transitions in the buffer (with its ``transitions.jsonl`` and counters)."""
+    config = trainer.config
+    if config.init_model is not None:
+        source = load_model(config.init_model)
+        check(source.config == config.network, "init_model", f"{config.init_model} has network {source.config}, this run {config.network}")
+        _network(trainer).load_state_dict(source.state_dict())
+        trainer.target_updater.init_()
+    if config.replay_from is not None:
+        stored, episodes = stored_transitions(Path(config.replay_from))
+        for chunk in stored.split(250):
+            trainer.buffer.extend(chunk.clone())
+        trainer.transitions, trainer.episodes = len(stored), episodes
+        shutil.copyfile(Path(config.replay_from) / "transitions.jsonl", trainer.run_dir / "transitions.jsonl")
+        log.info("replay buffer filled with the %d transitions of %s", len(stored), config.replay_from)
+
+
+def stored_transitions(run_dir: Path) -> tuple[TensorDict, int]:
+    """The transitions a run's ``checkpoint.pt`` holds (memory-mapped, stored form: :func:`compact`) and
+    its episode count. The storage is either the checkpoint's copy or, from an in-place checkpoint
+    (:func:`in_place_checkpointer`), the run's ``buffer_storage/``."""
+    state = torch.load(run_dir / CHECKPOINT, weights_only=False, map_location="cpu")
+    storage_dir = run_dir / state.get("buffer", "buffer") / "storage"
+    metadata = json.loads((storage_dir / "storage_metadata.json").read_text())
+    if metadata["metadata"].get("in_place"):
+        storage_dir = run_dir / "buffer_storage"
+    return TensorDict.load_memmap(storage_dir)[: metadata["len"]], state["counters"]["episodes"]
+
+
+def _train_offline(trainer: Trainer, stop: _StopFlag, progress: bool) -> None:
+    """``offline_updates`` updates on the buffer as it is, no collection; validation and a checkpoint every
+    ``offline_checkpoint_every`` updates. Stops early (with the checkpoint ``train`` writes) on a signal."""
+    from tqdm import tqdm
+
+    config = trainer.config
+    if trainer.updates >= config.offline_updates:
+        return
+    bar = tqdm(total=config.offline_updates, initial=trainer.updates, desc="offline updates", unit="update", disable=not progress)
+    try:
+        while trainer.updates < config.offline_updates and not stop.requested:
+            _update(trainer)
+            bar.update(1)
+            if trainer.updates % config.offline_checkpoint_every == 0 or trainer.updates == config.offline_updates:
+                if config.validate_every:
+                    _log(trainer, {"offline/" + k.split("/", 1)[1]: v for k, v in validate(trainer).items()}, trainer.updates)
+                save_checkpoint(trainer)
+    finally:
+        bar.close()
 
 
 def _open_run_dir(config: TrainConfig) -> Path:
@@ -360,7 +442,7 @@ def _open_run_dir(config: TrainConfig) -> Path:
     check((run_dir / CHECKPOINT).is_file(), "resume", f"{run_dir} has no {CHECKPOINT}: give a run folder written by scripts/train.py")
     saved = load_config(TrainConfig, run_dir / "config.yaml")
     mine, theirs = to_dict(replace(config, resume=None)), to_dict(replace(saved, resume=None))
-    differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in ("total_transitions", "stop_after_episodes", "wandb", "runs_root"))
+    differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in ("total_transitions", "offline_updates", "stop_after_episodes", "wandb", "runs_root"))
     check(not differ, "resume", f"the run in {run_dir} was made with other values of: {', '.join(differ)}; resume with its config.yaml")
     attach_log_file(run_dir)
     return run_dir
@@ -505,10 +587,8 @@ def save_checkpoint(trainer: Trainer) -> Path:
         "model": trainer.actor.state_dict(),
         "loss": trainer.loss.state_dict(),
         "optimizer": trainer.optimizer.state_dict(),
-        "exploration": {"steps": int(trainer.exploration.steps), "generator": trainer.exploration.generator.get_state()},
+        **_rng_state(trainer),
         "target_updater_counter": trainer.target_updater.counter,
-        "augment_generator": trainer.augment_generator.get_state(),
-        "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
         "env": trainer.env.scene_cursor(),
         "counters": {"transitions": trainer.transitions, "updates": trainer.updates, "episodes": trainer.episodes},
         "metric_lines": {str(p.relative_to(run_dir)): _line_count(p) for p in _metric_files(run_dir)},
@@ -533,13 +613,12 @@ def _commit_checkpoint(state: dict, run_dir: Path) -> None:
         shutil.rmtree(run_dir / name, ignore_errors=True)
 
 
-def _load_checkpoint(trainer: Trainer, path: Path) -> dict:
-    """Restore the whole training state from ``path``; returns it (see :func:`_set_rngs`)."""
+def _load_checkpoint(trainer: Trainer, path: Path) -> None:
+    """Restore the whole training state from ``path``."""
     state = torch.load(path, weights_only=False)
     trainer.actor.load_state_dict(state["model"])
     trainer.loss.load_state_dict(state["loss"])
     trainer.optimizer.load_state_dict(state["optimizer"])
-    trainer.exploration.steps.fill_(state["exploration"]["steps"])
     trainer.target_updater.counter = state["target_updater_counter"]
     _set_rngs(trainer, state)
     trainer.env.set_scene_cursor(state["env"])
@@ -551,10 +630,20 @@ def _load_checkpoint(trainer: Trainer, path: Path) -> dict:
     _truncate_lines(path.parent / "transitions.jsonl", trainer.transitions)
     for name, lines in state.get("metric_lines", {}).items():  # the CSV metrics logged after the checkpoint are redone too
         _truncate_lines(path.parent / name, lines)
-    return state
+
+
+def _rng_state(trainer: Trainer) -> dict:
+    """The exploration schedule and every random generator but the buffer's (the buffer saves its own)."""
+    return {
+        "exploration": {"steps": int(trainer.exploration.steps), "generator": trainer.exploration.generator.get_state()},
+        "augment_generator": trainer.augment_generator.get_state(),
+        "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
+    }
 
 
 def _set_rngs(trainer: Trainer, state: dict) -> None:
+    """Inverse of :func:`_rng_state` (``state`` may be a whole checkpoint)."""
+    trainer.exploration.steps.fill_(state["exploration"]["steps"])
     trainer.exploration.generator.set_state(state["exploration"]["generator"])
     trainer.augment_generator.set_state(state["augment_generator"])
     torch.set_rng_state(state["rng"]["torch"])

@@ -106,6 +106,31 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     assert read_scalar(part, "train/loss")[1].tolist() == pytest.approx([u["loss"] for u in log])  # CSV metrics redone, not doubled
 
 
+def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
+    """A run started from another run's model and replay makes updates on those transitions without
+    collecting; stopped after 2 of its 4 offline updates and resumed, it repeats the uninterrupted run."""
+    from aer.train import stored_transitions
+
+    source = run_train("--runs-root", str(tmp_path / "source"), "--total-transitions", "3", "--stop-after-episodes", "1")
+    stored, episodes = stored_transitions(source)
+    source_lines = (source / "transitions.jsonl").read_text()
+    assert len(stored) == len(source_lines.splitlines()) >= 1 and episodes == 1
+    refit = ("--replay-from", str(source), "--init-model", str(source / "model.pt"), "--total-transitions", "1",
+             "--offline-checkpoint-every", "2", "--validate-every", "0")
+    whole = run_train("--runs-root", str(tmp_path / "whole"), *refit, "--offline-updates", "4")
+    log = updates(whole)
+    assert [u["update"] for u in log] == [1, 2, 3, 4] and all(u["transition"] == len(stored) for u in log)  # no collection
+    assert (whole / "transitions.jsonl").read_text() == source_lines
+    assert all(0 <= i < len(stored) for u in log for i in u["indices"])
+    source_weights, refit_weights = torch.load(source / "model.pt")["state_dict"], torch.load(whole / "model.pt")["state_dict"]
+    assert any(not torch.equal(source_weights[k], refit_weights[k]) for k in source_weights)  # it learned
+
+    part = run_train("--runs-root", str(tmp_path / "part"), *refit, "--offline-updates", "2")
+    assert updates(part) == log[:2]
+    run_train("--resume", str(part), *refit, "--offline-updates", "4")
+    assert updates(part) == log
+
+
 @pytest.mark.slow
 def test_resume_with_another_config_is_refused_before_training(tmp_path):
     from aer.config import ConfigError, load_config
