@@ -2,14 +2,16 @@
 # no new collection. Starts from that run's model and transitions, which the command line names:
 #   python scripts/train.py --config configs/train_refit.yaml \
 #       --replay_from runs/train__0__<time> --init_model runs/train__0__<time>/model.pt
-# Everything else is configs/train.yaml's, so the buffer, loss and network are the same; the validation
-# rounds use 30 scenes instead of 6. About 25 min on this 2-core machine.
+# Everything else is configs/train.yaml's: the same buffer, loss, network and 6 validation scenes (a round
+# after every 1000 updates). About 25 min on this 2-core machine.
 name: refit
 seed: 0
 first_scene_seed: 200000
 total_transitions: 2500
 offline_updates: 3000
 offline_checkpoint_every: 1000
+learning_starts: 64
+updates_per_transition: 2
 batch_size: 8
 lr: 1.0e-4
 gamma: 0.5
@@ -18,9 +20,6 @@ buffer_size: 5000
 checkpoint_every_episodes: 20
 qmap_every: 200
 validate_every: 500
-validation_seeds: [300000, 300001, 300002, 300003, 300004, 300005, 300006, 300007, 300008, 300009,
-                   300010, 300011, 300012, 300013, 300014, 300015, 300016, 300017, 300018, 300019,
-                   300020, 300021, 300022, 300023, 300024, 300025, 300026, 300027, 300028, 300029]
 network:
   directions: channels
   width: 16
