@@ -149,7 +149,6 @@ class TrainConfig:
         check(self.buffer_size >= self.batch_size, "buffer_size", "must hold at least one batch")
         check(self.target_update_interval >= 1 and self.checkpoint_every_episodes >= 1, "target_update_interval", "must be >= 1")
         check(self.offline_updates >= 0 and self.offline_checkpoint_every >= 1, "offline_updates", "offline_updates >= 0, offline_checkpoint_every >= 1")
-        check(self.offline_updates == 0 or self.replay_from is not None, "replay_from", "offline_updates need a run folder to learn from")
         check(self.replay_from is None or (Path(self.replay_from) / CHECKPOINT).is_file(), "replay_from",
               f"{self.replay_from} has no {CHECKPOINT}: give a run folder written by scripts/train.py")
         check(self.init_model is None or Path(self.init_model).exists(), "init_model",
@@ -333,6 +332,8 @@ def _make_loggers(config: TrainConfig, run_dir: Path) -> list:
 def train(config: TrainConfig, progress: bool = True) -> Path:
     """Run (or resume) training: offline updates on the buffer (``offline_updates``), then collection up
     to ``total_transitions``. Returns the run folder (``checkpoint.pt``, ``model.pt``, metrics, Q maps)."""
+    check(config.offline_updates == 0 or config.replay_from is not None, "replay_from",  # presets leave it to the command line
+          "offline_updates need a run folder to learn from: give --replay_from runs/<a run of scripts/train.py>")
     run_dir = _open_run_dir(config)
     trainer = build(config, run_dir)
     if config.resume is not None:
