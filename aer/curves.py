@@ -4,7 +4,8 @@ transition count).
 
 - :func:`read_scalar`: one metric as (steps, values) arrays;
 - :func:`moving_average`: the trailing mean used to smooth per-episode values;
-- :func:`plot_training_curves`: the PNG committed beside a trained model (``scripts/plot_training.py``).
+- :func:`plot_training_curves`: the PNG committed beside a trained model (``scripts/plot_training.py``);
+- :func:`plot_offline_curves`: the same for an offline refit (``TrainConfig.offline_updates``), against updates.
 """
 
 from __future__ import annotations
@@ -75,6 +76,36 @@ def plot_training_curves(run_dir: Path, path: Path, window: int = 50) -> None:
     axes[2].set(title="learning", xlabel="transitions (pushes)", yscale="log")
     axes[2].legend(fontsize=8)
     fig.suptitle(Path(run_dir).name)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_offline_curves(run_dir: Path, path: Path, window: int = 50) -> None:
+    """Two panels against offline updates: the Huber TD loss (from ``updates.jsonl``, smoothed over
+    ``window`` updates), and the greedy validation rounds' gain per push and grasp success
+    (``offline/*`` metrics, logged with the update count as their step)."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    losses = [json.loads(line)["loss"] for line in (run_dir / "updates.jsonl").read_text().splitlines()]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    axes[0].plot(np.arange(1, len(losses) + 1), moving_average(losses, window), label=f"Huber TD loss ({window}-update mean)")
+    axes[0].set(title="learning", xlabel="offline updates", yscale="log")
+    axes[0].legend(fontsize=8)
+    steps, gain = read_scalar(run_dir, "offline/visibility_gain_per_push")
+    axes[1].plot(steps, 100 * gain, "o-", label="gain per push, points")
+    steps, grasp = read_scalar(run_dir, "offline/grasp_success")
+    axes[1].plot(steps, 100 * grasp, "s--", label="grasp success, %")
+    axes[1].set(title="validation (greedy, fixed scenes)", xlabel="offline updates", ylim=(0, 100))
+    axes[1].legend(fontsize=8)
+    fig.suptitle(run_dir.name)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)

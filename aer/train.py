@@ -17,14 +17,19 @@ validate, checkpoint.
 - logger: TorchRL's ``CSVLogger`` and ``WandbLogger(offline=True)`` into ``wandb_offline/``; every update's
   loss and sampled indices also go to ``updates.jsonl`` (what the resume test compares).
 
+Offline refit: a run may start from another run's model (``init_model``) and replay buffer
+(``replay_from``) and make ``offline_updates`` updates on those transitions before it collects any
+(``configs/train_refit.yaml``); collection then continues only up to ``total_transitions``.
+
 Checkpoints and resume: the whole state (model, target, optimizer, buffer, exploration, RNGs, counters, the
-env's next scene seed and RNG) is written at episode ends: the buffer's state to a new folder, the rest to
-a file renamed over ``checkpoint.pt``, which names the folder; a half-written checkpoint never replaces a
-good one. The buffer's state is its sampler, writer and stored count; the transitions themselves stay in
-``buffer_storage/`` while the writes before the next checkpoint cannot reach them, and are copied along
-only when they can (:func:`in_place_checkpointer`). SIGINT/SIGTERM finish the running episode (at most
-``max_pushes`` pushes), write a checkpoint and exit; ``resume`` continues the run in its folder exactly
-where it stopped.
+env's next scene seed and RNG) is written at episode ends (offline: every ``offline_checkpoint_every``
+updates): the buffer's state to a new folder, the rest to a file renamed over ``checkpoint.pt``, which
+names the folder; a half-written checkpoint never replaces a good one. The buffer's state is its sampler,
+writer and stored count; the transitions themselves stay in ``buffer_storage/`` while the writes before
+the next checkpoint cannot reach them, and are copied along only when they can
+(:func:`in_place_checkpointer`). SIGINT/SIGTERM finish the running episode (at most ``max_pushes``
+pushes) or offline update, write a checkpoint and exit; ``resume`` continues the run in its folder
+exactly where it stopped.
 """
 
 from __future__ import annotations
@@ -149,10 +154,6 @@ class TrainConfig:
         check(self.buffer_size >= self.batch_size, "buffer_size", "must hold at least one batch")
         check(self.target_update_interval >= 1 and self.checkpoint_every_episodes >= 1, "target_update_interval", "must be >= 1")
         check(self.offline_updates >= 0 and self.offline_checkpoint_every >= 1, "offline_updates", "offline_updates >= 0, offline_checkpoint_every >= 1")
-        check(self.replay_from is None or (Path(self.replay_from) / CHECKPOINT).is_file(), "replay_from",
-              f"{self.replay_from} has no {CHECKPOINT}: give a run folder written by scripts/train.py")
-        check(self.init_model is None or Path(self.init_model).exists(), "init_model",
-              f"{self.init_model} does not exist: give a model.pt or a run folder written by scripts/train.py")
         check(self.episode.skip_solved_scenes, "episode.skip_solved_scenes", "training needs scenes that need exploration: set it true")
 
 
@@ -332,8 +333,7 @@ def _make_loggers(config: TrainConfig, run_dir: Path) -> list:
 def train(config: TrainConfig, progress: bool = True) -> Path:
     """Run (or resume) training: offline updates on the buffer (``offline_updates``), then collection up
     to ``total_transitions``. Returns the run folder (``checkpoint.pt``, ``model.pt``, metrics, Q maps)."""
-    check(config.offline_updates == 0 or config.replay_from is not None, "replay_from",  # presets leave it to the command line
-          "offline_updates need a run folder to learn from: give --replay_from runs/<a run of scripts/train.py>")
+    _check_sources(config)
     run_dir = _open_run_dir(config)
     trainer = build(config, run_dir)
     if config.resume is not None:
@@ -348,6 +348,17 @@ def train(config: TrainConfig, progress: bool = True) -> Path:
     trainer.env.close()
     stop.restore()
     return run_dir
+
+
+def _check_sources(config: TrainConfig) -> None:
+    """The runs and models a run starts from exist (checked here, not in the config: a run's config.yaml
+    stays loadable where its sources are gone, and presets leave them to the command line)."""
+    check(config.offline_updates == 0 or config.replay_from is not None, "replay_from",
+          "offline_updates need a run folder to learn from: give --replay_from runs/<a run of scripts/train.py>")
+    check(config.replay_from is None or (Path(config.replay_from) / CHECKPOINT).is_file(), "replay_from",
+          f"{config.replay_from} has no {CHECKPOINT}: give a run folder written by scripts/train.py")
+    check(config.init_model is None or Path(config.init_model).exists(), "init_model",
+          f"{config.init_model} does not exist: give a model.pt or a run folder written by scripts/train.py")
 
 
 def _collect_and_train(trainer: Trainer, stop: _StopFlag, progress: bool) -> None:

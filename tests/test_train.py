@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from aer.curves import episode_grasps, moving_average, plot_training_curves, read_scalar
+from aer.curves import episode_grasps, moving_average, plot_offline_curves, plot_training_curves, read_scalar
 from aer.fcn import FCNConfig, PushFCN, rotate_maps, rotate_transition
 from aer.geometry import NUM_DIRECTIONS, ROI, decode_action, encode_action
 
@@ -124,6 +124,9 @@ def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
     assert all(0 <= i < len(stored) for u in log for i in u["indices"])
     source_weights, refit_weights = torch.load(source / "model.pt")["state_dict"], torch.load(whole / "model.pt")["state_dict"]
     assert any(not torch.equal(source_weights[k], refit_weights[k]) for k in source_weights)  # it learned
+
+    plot_offline_curves(whole, tmp_path / "offline.png")
+    assert (tmp_path / "offline.png").stat().st_size > 10_000
 
     part = run_train("--runs-root", str(tmp_path / "part"), *refit, "--offline-updates", "2")
     assert updates(part) == log[:2]
