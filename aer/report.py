@@ -188,13 +188,14 @@ def _method_rank(method: str) -> int:
     return METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
 
 
-def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, paired: list[dict] = ()) -> None:
-    """Write the table as Markdown (with the command that made it, and the ``paired`` rows of
-    :func:`paired_rows` in a section of their own) and as CSV (values and bounds)."""
+def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, paired: list[dict] = (),
+                 eval_dir: Path = Path("results/eval")) -> None:
+    """Write the table as Markdown (with the command that made it from the records in ``eval_dir``, and
+    the ``paired`` rows of :func:`paired_rows` in a section of their own) and as CSV (values and bounds)."""
     lines = [
         "# Table 1: pick-and-place in clutter",
         "",
-        f"Made by `{command}` from the JSONL records in `results/eval/`. Intervals are 95 %: Wilson for rates,",
+        f"Made by `{command}` from the JSONL records in `{Path(eval_dir).as_posix()}/`. Intervals are 95 %: Wilson for rates,",
         "Student-t for means. Execution time is simulated robot motion (planning and inference excluded), over",
         "successful episodes. Visibility gain per push is over the episodes that pushed. Episodes that raised an",
         "error (none unless the Errors column says so) count as failures and have no other measures. Refused",

@@ -21,6 +21,8 @@ class TableConfig:
     """Folder of the evaluation's JSONL files."""
     out_dir: Path = Path("results")
     """Where the table and the figures are written."""
+    figures: bool = True
+    """Also draw the figures (off for record sets without challenging scenes, such as validation's)."""
 
     def __post_init__(self):
         check(Path(self.eval_dir).is_dir(), "eval_dir", f"no folder {self.eval_dir}: run scripts/evaluate.py first")
@@ -31,8 +33,13 @@ if __name__ == "__main__":
     records = load_records(config.eval_dir)
     check(len(records) > 0, "eval_dir", f"no records in {config.eval_dir}/*.jsonl: run scripts/evaluate.py first")
     config.out_dir.mkdir(parents=True, exist_ok=True)
-    write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", "python scripts/make_table.py",
-                 paired_rows(records))
-    plot_challenging_visibility(records, config.out_dir / "fig7_challenging_visibility.png")
-    plot_grasp_vs_visibility(records, config.out_dir / "fig1_grasp_vs_visibility.png")
-    print(f"{len(records)} records -> {config.out_dir}/table1.md, table1.csv, fig7_challenging_visibility.png, fig1_grasp_vs_visibility.png")
+    defaults = TableConfig()
+    flags = [f"--{name} {getattr(config, name)}" for name in ("eval_dir", "out_dir") if getattr(config, name) != getattr(defaults, name)]
+    command = " ".join(["python scripts/make_table.py", *flags] + ([] if config.figures else ["--no-figures"]))
+    write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", command, paired_rows(records), config.eval_dir)
+    written = ["table1.md", "table1.csv"]
+    if config.figures:
+        plot_challenging_visibility(records, config.out_dir / "fig7_challenging_visibility.png")
+        plot_grasp_vs_visibility(records, config.out_dir / "fig1_grasp_vs_visibility.png")
+        written += ["fig7_challenging_visibility.png", "fig1_grasp_vs_visibility.png"]
+    print(f"{len(records)} records -> {config.out_dir}/" + ", ".join(written))
