@@ -278,6 +278,8 @@ class Trainer:
     episode_start_visibility: float | None = None
     buffer_dir: str | None = None
     """The run folder's buffer folder named by the current checkpoint (None before the first)."""
+    checkpointed: tuple[int, int] | None = None
+    """(transitions, updates) of the checkpoint last written or loaded (None before the first)."""
     last_store_time: float = field(default_factory=time.perf_counter)
 
 
@@ -344,7 +346,8 @@ def train(config: TrainConfig, progress: bool = True) -> Path:
     _train_offline(trainer, stop, progress)
     if trainer.transitions < config.total_transitions and not stop.requested:
         _collect_and_train(trainer, stop, progress)
-    save_checkpoint(trainer)
+    if trainer.checkpointed != (trainer.transitions, trainer.updates):
+        save_checkpoint(trainer)
     trainer.env.close()
     stop.restore()
     return run_dir
@@ -608,6 +611,7 @@ def save_checkpoint(trainer: Trainer) -> Path:
     }
     _commit_checkpoint(state, run_dir)
     trainer.buffer_dir = buffer_name
+    trainer.checkpointed = (trainer.transitions, trainer.updates)
     save_model(_network(trainer), trainer.config.network, run_dir / "model.pt")
     log.info("checkpoint at %d transitions, %d updates", trainer.transitions, trainer.updates)
     return run_dir / CHECKPOINT
@@ -636,6 +640,7 @@ def _load_checkpoint(trainer: Trainer, path: Path) -> None:
     trainer.env.set_scene_cursor(state["env"])
     counters = state["counters"]
     trainer.transitions, trainer.updates, trainer.episodes = counters["transitions"], counters["updates"], counters["episodes"]
+    trainer.checkpointed = (trainer.transitions, trainer.updates)
     trainer.buffer_dir = state.get("buffer", "buffer")  # 'buffer': checkpoints written before folders were named
     trainer.buffer.loads(path.parent / trainer.buffer_dir)
     _truncate_lines(path.parent / "updates.jsonl", trainer.updates)

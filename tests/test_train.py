@@ -121,6 +121,8 @@ def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
     log = updates(whole)
     assert [u["update"] for u in log] == [1, 2, 3, 4] and all(u["transition"] == len(stored) for u in log)  # no collection
     assert (whole / "transitions.jsonl").read_text() == source_lines
+    checkpoints = [line.split("INFO aer.train: ")[1] for line in (whole / "log.txt").read_text().splitlines() if "checkpoint at" in line]
+    assert checkpoints == [f"checkpoint at {len(stored)} transitions, {n} updates" for n in (2, 4)]  # none written twice
     assert all(0 <= i < len(stored) for u in log for i in u["indices"])
     source_weights, refit_weights = torch.load(source / "model.pt")["state_dict"], torch.load(whole / "model.pt")["state_dict"]
     assert any(not torch.equal(source_weights[k], refit_weights[k]) for k in source_weights)  # it learned
