@@ -1,0 +1,145 @@
+"""Does the FCN rank pushes? Several pushes from the same start state, their real visibility gains, and Q.
+
+    python scripts/push_ranking.py --model results/learned/model.pt     # 30 validation piles, about 13 min
+
+For each pile (validation seeds, never Table 1's; the training episode config, so the start is a state
+that needs a push), the scene is reset again before every candidate push, so each push starts from the
+same state: the FCN's greedy push, the heuristic push and ``random_pushes`` uniformly drawn valid pushes.
+Each is executed in the real simulator (push, look, grasp attempt) and scored by its visibility gain.
+Writes ``<out>.json`` (every push: kind, action, Q, gain, reward, planner status) and ``<out>.md``:
+the mean gain per kind, how much the gain varies between pushes of one pile against between piles, and the
+rank correlation of Q with the gain within each pile.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from aer.config import check, load_config, parse_cli
+from aer.env import AEReorientEnv
+from aer.policies import heuristic_push, learned_push, random_push
+from aer.train import TrainConfig, load_model
+
+
+@dataclass(frozen=True)
+class RankingConfig:
+    model: Path = Path("results/learned/model.pt")
+    """The FCN to rank pushes with."""
+    train_config: Path = Path("configs/train.yaml")
+    """Whose episode config (objects, reward, skills) the piles use."""
+    first_seed: int = 300_000
+    """First pile seed (validation's range: Table 1 uses 0-99 and 100000+, training 200000+)."""
+    piles: int = 30
+    """Start states (piles that need a push)."""
+    random_pushes: int = 8
+    """Uniformly drawn valid pushes per pile, besides the greedy and the heuristic one."""
+    out: Path = Path("results/diagnostics/push_ranking")
+    """Report path without suffix (``.json`` and ``.md`` are written)."""
+
+    def __post_init__(self):
+        check(Path(self.model).is_file(), "model", f"no model file {self.model}: train one (scripts/train.py) or pass --model")
+        check(self.piles >= 1 and self.random_pushes >= 2, "random_pushes", "need piles >= 1 and random_pushes >= 2")
+
+
+def rank_pushes(env: AEReorientEnv, net, seed: int, random_pushes: int, rng: np.random.Generator) -> dict:
+    """One pile: the start state's visibility and, per candidate push, its Q value and real outcome."""
+    env.set_seed(seed)
+    start = env.reset()
+    with torch.no_grad():
+        q = net(start["height"], start["target_mask"]).reshape(-1)
+    candidates = [("greedy", learned_push(net, start["height"], start["target_mask"], start["action_mask"])),
+                  ("heuristic", heuristic_push(start["height"], start["target_mask"], start["action_mask"], rng))]
+    candidates += [("random", random_push(start["action_mask"], rng)) for _ in range(random_pushes)]
+    pushes = []
+    for kind, action in candidates:
+        env.set_seed(seed)
+        td = env.reset()
+        same_start = bool(torch.equal(td["height"], start["height"]) and torch.equal(td["visibility"], start["visibility"]))
+        td["action"] = torch.tensor(action)
+        out = env.step(td)["next"]
+        pushes.append({
+            "kind": kind, "action": int(action), "q": float(q[action]), "status": env.state.last_push.status,
+            "executed": bool(env.state.last_push.swept), "gain": float(out["visibility"] - start["visibility"]),
+            "reward": float(out["reward"]), "same_start": same_start,
+        })
+    return {"seed": seed, "scenes_skipped": env.state.scenes_skipped, "visibility": float(start["visibility"]), "pushes": pushes}
+
+
+def spearman(x: list[float], y: list[float]) -> float:
+    """Rank correlation of two equally long lists (average ranks for ties); nan when either is constant."""
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(x, y).statistic) if len(set(x)) > 1 and len(set(y)) > 1 else float("nan")
+
+
+def summarize(piles: list[dict]) -> dict:
+    """Mean gain per kind over executed pushes, within- vs between-pile spread of the random pushes' gains,
+    and the mean within-pile rank correlation of Q with the gain (piles with >= 3 executed pushes)."""
+    executed = [[p for p in pile["pushes"] if p["executed"]] for pile in piles]
+    by_kind = {kind: [p["gain"] for pushes in executed for p in pushes if p["kind"] == kind] for kind in ("greedy", "heuristic", "random")}
+    random_means = [np.mean([p["gain"] for p in pushes if p["kind"] == "random"]) for pushes in executed if any(p["kind"] == "random" for p in pushes)]
+    within = [np.std([p["gain"] for p in pushes if p["kind"] == "random"], ddof=1) for pushes in executed if sum(p["kind"] == "random" for p in pushes) >= 2]
+    rhos = [spearman([p["q"] for p in pushes], [p["gain"] for p in pushes]) for pushes in executed if len(pushes) >= 3]
+    rhos = [r for r in rhos if not np.isnan(r)]
+    return {
+        "piles": len(piles), "pushes": sum(len(p["pushes"]) for p in piles), "executed": sum(len(e) for e in executed),
+        "all_starts_identical": all(p["same_start"] for pile in piles for p in pile["pushes"]),
+        "mean_gain": {kind: (float(np.mean(g)) if g else None) for kind, g in by_kind.items()},
+        "executed_by_kind": {kind: len(g) for kind, g in by_kind.items()},
+        "random_gain_sd_within_pile": float(np.mean(within)) if within else None,
+        "random_gain_sd_between_piles": float(np.std(random_means, ddof=1)) if len(random_means) > 1 else None,
+        "q_gain_rank_correlation": {"mean": float(np.mean(rhos)) if rhos else None, "piles": len(rhos)},
+    }
+
+
+def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> None:
+    out = Path(config.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps({"config": {k: str(v) for k, v in vars(config).items()}, "summary": summary, "piles": piles}, indent=1))
+    pts = lambda v: "n/a" if v is None else f"{100 * v:.1f} pts"  # noqa: E731
+    lines = [
+        "# Does the FCN rank pushes?", "",
+        f"Made by `python scripts/push_ranking.py --model {config.model}` on piles from seed {config.first_seed}: "
+        f"{summary['piles']} start states, {summary['pushes']} pushes ({summary['executed']} executed; the others the planner refused). "
+        f"Every push started from the same state as the others of its pile: {summary['all_starts_identical']}.", "",
+        "| Push | Executed | Mean visibility gain |", "|---|---|---|",
+    ]
+    lines += [f"| {kind} | {summary['executed_by_kind'][kind]} | {pts(summary['mean_gain'][kind])} |" for kind in ("greedy", "heuristic", "random")]
+    rho = summary["q_gain_rank_correlation"]
+    lines += [
+        "", f"- Random pushes' gain, SD within a pile (mean over piles): {pts(summary['random_gain_sd_within_pile'])}; "
+        f"SD of the piles' mean random gain: {pts(summary['random_gain_sd_between_piles'])}.",
+        f"- Spearman correlation of Q with the gain among one pile's executed pushes, mean over {rho['piles']} piles: "
+        + ("n/a" if rho["mean"] is None else f"{rho['mean']:.2f}") + ".",
+        "", "Per pile (gain in points; g: greedy, h: heuristic, r: random; x: refused by the planner):", "",
+    ]
+    for pile in piles:
+        cells = [f"{p['kind'][0]} {100 * p['gain']:+.0f} (Q {p['q']:.2f})" if p["executed"] else f"{p['kind'][0]} x" for p in pile["pushes"]]
+        lines.append(f"- seed {pile['seed']} (+{pile['scenes_skipped']} skipped), start {100 * pile['visibility']:.0f} %: " + ", ".join(cells))
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+
+
+def main(config: RankingConfig) -> None:
+    from aer.preflight import preflight
+
+    episode = load_config(TrainConfig, config.train_config).episode
+    preflight(asset_set=episode.asset_set)
+    env, net, rng = AEReorientEnv(episode, seed=0), load_model(config.model), np.random.default_rng(0)
+    piles = []
+    try:
+        for seed in tqdm(range(config.first_seed, config.first_seed + config.piles), desc="piles", unit="pile"):
+            piles.append(rank_pushes(env, net, seed, config.random_pushes, rng))
+            write_report(config, piles, summarize(piles))  # a partial report survives an interruption
+    finally:
+        env.close()
+    print(f"report -> {config.out}.md, {config.out}.json")
+
+
+if __name__ == "__main__":
+    main(parse_cli(RankingConfig, description=__doc__))
