@@ -88,6 +88,7 @@ def summarize(piles: list[dict]) -> dict:
     rhos = [spearman([p["q"] for p in pushes], [p["gain"] for p in pushes]) for pushes in executed if len(pushes) >= 3]
     rhos = [r for r in rhos if not np.isnan(r)]
     return {
+        "paired_vs_random": {kind: _paired_vs_random(executed, kind) for kind in ("greedy", "heuristic")},
         "piles": len(piles), "pushes": sum(len(p["pushes"]) for p in piles), "executed": sum(len(e) for e in executed),
         "all_starts_identical": all(p["same_start"] for pile in piles for p in pile["pushes"]),
         "mean_gain": {kind: (float(np.mean(g)) if g else None) for kind, g in by_kind.items()},
@@ -96,6 +97,20 @@ def summarize(piles: list[dict]) -> dict:
         "random_gain_sd_between_piles": float(np.std(random_means, ddof=1)) if len(random_means) > 1 else None,
         "q_gain_rank_correlation": {"mean": float(np.mean(rhos)) if rhos else None, "piles": len(rhos)},
     }
+
+
+def _paired_vs_random(executed: list[list[dict]], kind: str) -> dict:
+    """A kind's gain minus the mean gain of the same pile's random pushes, over the piles where both were
+    executed: mean, Student-t 95 % interval and number of piles."""
+    from aer.report import mean_interval
+
+    differences = []
+    for pushes in executed:
+        mine, random = [p["gain"] for p in pushes if p["kind"] == kind], [p["gain"] for p in pushes if p["kind"] == "random"]
+        if mine and random:
+            differences.append(mine[0] - float(np.mean(random)))
+    estimate = mean_interval(differences)
+    return {"mean": estimate.value, "low": estimate.low, "high": estimate.high, "piles": estimate.count}
 
 
 def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> None:
@@ -112,8 +127,13 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
     ]
     lines += [f"| {kind} | {summary['executed_by_kind'][kind]} | {pts(summary['mean_gain'][kind])} |" for kind in ("greedy", "heuristic", "random")]
     rho = summary["q_gain_rank_correlation"]
+    lines.append("")
+    for kind, paired in summary["paired_vs_random"].items():
+        if paired["piles"]:
+            lines.append(f"- {kind} minus the mean of the same pile's random pushes, paired over {paired['piles']} piles: "
+                         f"{pts(paired['mean'])} [{100 * paired['low']:.1f}, {100 * paired['high']:.1f}] (95 %, Student t).")
     lines += [
-        "", f"- Random pushes' gain, SD within a pile (mean over piles): {pts(summary['random_gain_sd_within_pile'])}; "
+        f"- Random pushes' gain, SD within a pile (mean over piles): {pts(summary['random_gain_sd_within_pile'])}; "
         f"SD of the piles' mean random gain: {pts(summary['random_gain_sd_between_piles'])}.",
         f"- Spearman correlation of Q with the gain among one pile's executed pushes, mean over {rho['piles']} piles: "
         + ("n/a" if rho["mean"] is None else f"{rho['mean']:.2f}") + ".",

@@ -1,0 +1,59 @@
+"""scripts/push_ranking.py: several real pushes from one reset state, and the summary of their gains."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from push_ranking import summarize  # noqa: E402
+
+
+def push(kind, q, gain, executed=True):
+    return {"kind": kind, "action": 0, "q": q, "gain": gain, "reward": 0.0, "executed": executed, "status": "ok", "same_start": True}
+
+
+def test_summary_separates_kinds_spreads_and_ranking():
+    piles = [
+        {"seed": 1, "visibility": 0.2, "pushes": [push("greedy", 3.0, 0.30), push("heuristic", 2.0, 0.20), push("random", 1.0, 0.10),
+                                                   push("random", 0.5, 0.00), push("random", 0.0, 0.0, executed=False)]},
+        {"seed": 2, "visibility": 0.5, "pushes": [push("greedy", 3.0, 0.10), push("heuristic", 2.0, 0.30), push("random", 1.0, 0.50),
+                                                   push("random", 0.0, 0.70)]},
+    ]
+    summary = summarize(piles)
+    assert summary["pushes"] == 9 and summary["executed"] == 8 and summary["all_starts_identical"]
+    assert summary["mean_gain"]["greedy"] == pytest.approx(0.20) and summary["mean_gain"]["random"] == pytest.approx(0.325)
+    assert summary["executed_by_kind"] == {"greedy": 2, "heuristic": 2, "random": 4}
+    assert summary["random_gain_sd_within_pile"] == pytest.approx((0.0707 + 0.1414) / 2, abs=1e-4)  # gains 0.1 and 0.2 apart
+    assert summary["random_gain_sd_between_piles"] == pytest.approx(0.3889, abs=1e-4)  # pile means 0.05 and 0.60
+    assert summary["q_gain_rank_correlation"] == {"mean": pytest.approx(0.0), "piles": 2}  # +1 in pile 1, -1 in pile 2
+    greedy = summary["paired_vs_random"]["greedy"]  # 0.30 - 0.05 and 0.10 - 0.60
+    assert greedy["piles"] == 2 and greedy["mean"] == pytest.approx(-0.125) and greedy["low"] < -0.5 < 0.25 < greedy["high"]
+
+
+@pytest.mark.render
+def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
+    import torch
+
+    from aer.fcn import FCNConfig, PushFCN
+    from aer.train import save_model
+
+    torch.manual_seed(0)
+    network = FCNConfig(width=8, groups=4)
+    save_model(PushFCN(network), network, tmp_path / "model.pt")
+    cmd = [sys.executable, "scripts/push_ranking.py", "--model", str(tmp_path / "model.pt"), "--train-config", "configs/train_debug.yaml",
+           "--first-seed", "300000", "--piles", "1", "--random-pushes", "2", "--out", str(tmp_path / "report")]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads((tmp_path / "report.json").read_text())
+    pushes = report["piles"][0]["pushes"]
+    assert [p["kind"] for p in pushes] == ["greedy", "heuristic", "random", "random"]
+    assert all(p["same_start"] for p in pushes)  # the reset replays the pile exactly, push after push
+    greedy_q = pushes[0]["q"]
+    assert all(p["q"] <= greedy_q + 1e-6 for p in pushes)  # the greedy push has the highest Q of the valid ones
+    assert all(-1 <= p["gain"] <= 1 for p in pushes) and report["summary"]["pushes"] == 4
+    assert "| greedy |" in (tmp_path / "report.md").read_text()
