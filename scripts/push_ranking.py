@@ -113,11 +113,15 @@ def _paired_vs_random(executed: list[list[dict]], kind: str) -> dict:
     return {"mean": estimate.value, "low": estimate.low, "high": estimate.high, "piles": estimate.count}
 
 
+def _points(value: float | None) -> str:
+    """A visibility fraction as points ('n/a' for None)."""
+    return "n/a" if value is None else f"{100 * value:.1f} pts"
+
+
 def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> None:
     out = Path(config.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps({"config": {k: str(v) for k, v in vars(config).items()}, "summary": summary, "piles": piles}, indent=1))
-    pts = lambda v: "n/a" if v is None else f"{100 * v:.1f} pts"  # noqa: E731
     lines = [
         "# Does the FCN rank pushes?", "",
         f"Made by `python scripts/push_ranking.py --model {config.model}` on piles from seed {config.first_seed}: "
@@ -125,16 +129,16 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
         f"Every push started from the same state as the others of its pile: {summary['all_starts_identical']}.", "",
         "| Push | Executed | Mean visibility gain |", "|---|---|---|",
     ]
-    lines += [f"| {kind} | {summary['executed_by_kind'][kind]} | {pts(summary['mean_gain'][kind])} |" for kind in ("greedy", "heuristic", "random")]
+    lines += [f"| {kind} | {summary['executed_by_kind'][kind]} | {_points(summary['mean_gain'][kind])} |" for kind in ("greedy", "heuristic", "random")]
     rho = summary["q_gain_rank_correlation"]
     lines.append("")
     for kind, paired in summary["paired_vs_random"].items():
         if paired["piles"]:
             lines.append(f"- {kind} minus the mean of the same pile's random pushes, paired over {paired['piles']} piles: "
-                         f"{pts(paired['mean'])} [{100 * paired['low']:.1f}, {100 * paired['high']:.1f}] (95 %, Student t).")
+                         f"{_points(paired['mean'])} [{100 * paired['low']:.1f}, {100 * paired['high']:.1f}] (95 %, Student t).")
     lines += [
-        f"- Random pushes' gain, SD within a pile (mean over piles): {pts(summary['random_gain_sd_within_pile'])}; "
-        f"SD of the piles' mean random gain: {pts(summary['random_gain_sd_between_piles'])}.",
+        f"- Random pushes' gain, SD within a pile (mean over piles): {_points(summary['random_gain_sd_within_pile'])}; "
+        f"SD of the piles' mean random gain: {_points(summary['random_gain_sd_between_piles'])}.",
         f"- Spearman correlation of Q with the gain among one pile's executed pushes, mean over {rho['piles']} piles: "
         + ("n/a" if rho["mean"] is None else f"{rho['mean']:.2f}") + ".",
         "", "Per pile (gain in points; g: greedy, h: heuristic, r: random; x: refused by the planner):", "",
