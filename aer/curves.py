@@ -49,12 +49,7 @@ def plot_training_curves(run_dir: Path, path: Path, window: int = 50) -> None:
     """Three panels against transitions: visibility gain per push (episodes, smoothed over ``window``
     episodes, and the greedy validation rounds), return and grasp rate per episode (smoothed), and the
     TD loss (smoothed over ``window`` updates) with epsilon."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    fig, axes = _panels(3, (15, 4))
     steps, gain = read_scalar(run_dir, "episode/visibility_gain_per_push")
     val_steps, val_gain = read_scalar(run_dir, "validation/visibility_gain_per_push")
     axes[0].plot(steps, 100 * moving_average(gain, window), label=f"training episodes ({window}-episode mean)")
@@ -75,11 +70,7 @@ def plot_training_curves(run_dir: Path, path: Path, window: int = 50) -> None:
     axes[2].plot(s, eps, label="epsilon")
     axes[2].set(title="learning", xlabel="transitions (pushes)", yscale="log")
     axes[2].legend(fontsize=8)
-    fig.suptitle(Path(run_dir).name)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, run_dir, path)
 
 
 def plot_offline_curves(run_dir: Path, path: Path, window: int = 50) -> None:
@@ -88,14 +79,8 @@ def plot_offline_curves(run_dir: Path, path: Path, window: int = 50) -> None:
     (``offline/*`` metrics, logged with the update count as their step)."""
     import json
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    run_dir = Path(run_dir)
-    losses = [json.loads(line)["loss"] for line in (run_dir / "updates.jsonl").read_text().splitlines()]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    losses = [json.loads(line)["loss"] for line in (Path(run_dir) / "updates.jsonl").read_text().splitlines()]
+    fig, axes = _panels(2, (11, 4))
     axes[0].plot(np.arange(1, len(losses) + 1), moving_average(losses, window), label=f"Huber TD loss ({window}-update mean)")
     axes[0].set(title="learning", xlabel="offline updates", yscale="log")
     axes[0].legend(fontsize=8)
@@ -105,7 +90,24 @@ def plot_offline_curves(run_dir: Path, path: Path, window: int = 50) -> None:
     axes[1].plot(steps, 100 * grasp, "s--", label="grasp success, %")
     axes[1].set(title="validation (greedy, fixed scenes)", xlabel="offline updates", ylim=(0, 100))
     axes[1].legend(fontsize=8)
-    fig.suptitle(run_dir.name)
+    _save(fig, run_dir, path)
+
+
+def _panels(count: int, size: tuple[float, float]):
+    """A figure with ``count`` panels in a row (headless backend), and its axes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(1, count, figsize=size)
+
+
+def _save(fig, run_dir: Path, path: Path) -> None:
+    """Title the figure with the run folder's name, write it to ``path`` (PNG) and free it."""
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(Path(run_dir).name)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)

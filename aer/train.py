@@ -245,14 +245,21 @@ def in_place_checkpointer(max_writes_between: int):
             self._write_metadata(Path(path), {"in_place": True}, is_pytree=False, length=len(storage))
 
         def loads(self, storage, path):
-            metadata = json.loads((Path(path) / "storage_metadata.json").read_text())
-            if not metadata["metadata"].get("in_place"):
+            length, in_place = _stored_length(Path(path))
+            if not in_place:
                 return super().loads(storage, path)
             storage._storage = TensorDict.load_memmap(storage.scratch_dir)
             storage.initialized = True
-            storage._len = metadata["len"]
+            storage._len = length
 
     return InPlaceCheckpointer()
+
+
+def _stored_length(storage_checkpoint: Path) -> tuple[int, bool]:
+    """(transitions stored, whether they stayed in place in ``buffer_storage/``) of a buffer checkpoint's
+    ``storage/`` folder, from its metadata (:func:`in_place_checkpointer`)."""
+    metadata = json.loads((storage_checkpoint / "storage_metadata.json").read_text())
+    return metadata["len"], bool(metadata["metadata"].get("in_place"))
 
 
 # --------------------------------------------------------------------------- assembly
@@ -420,10 +427,8 @@ def stored_transitions(run_dir: Path) -> tuple[TensorDict, int]:
     (:func:`in_place_checkpointer`), the run's ``buffer_storage/``."""
     state = torch.load(run_dir / CHECKPOINT, weights_only=False, map_location="cpu")
     storage_dir = run_dir / state.get("buffer", "buffer") / "storage"
-    metadata = json.loads((storage_dir / "storage_metadata.json").read_text())
-    if metadata["metadata"].get("in_place"):
-        storage_dir = run_dir / "buffer_storage"
-    return TensorDict.load_memmap(storage_dir)[: metadata["len"]], state["counters"]["episodes"]
+    length, in_place = _stored_length(storage_dir)
+    return TensorDict.load_memmap(run_dir / "buffer_storage" if in_place else storage_dir)[:length], state["counters"]["episodes"]
 
 
 def _train_offline(trainer: Trainer, stop: _StopFlag, progress: bool) -> None:

@@ -8,6 +8,8 @@ scenes), ``fig7_challenging_visibility.png`` (visibility per challenging scene a
 ``fig1_grasp_vs_visibility.png`` (grasp success against visibility, 6 and 12 objects).
 """
 
+import shlex
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,9 +35,7 @@ if __name__ == "__main__":
     records = load_records(config.eval_dir)
     check(len(records) > 0, "eval_dir", f"no records in {config.eval_dir}/*.jsonl: run scripts/evaluate.py first")
     config.out_dir.mkdir(parents=True, exist_ok=True)
-    defaults = TableConfig()
-    flags = [f"--{name} {getattr(config, name)}" for name in ("eval_dir", "out_dir") if getattr(config, name) != getattr(defaults, name)]
-    command = " ".join(["python scripts/make_table.py", *flags] + ([] if config.figures else ["--no-figures"]))
+    command = shlex.join(["python", "scripts/make_table.py", *sys.argv[1:]])  # as typed
     write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", command, paired_rows(records), config.eval_dir)
     written = ["table1.md", "table1.csv"]
     if config.figures:

@@ -57,9 +57,12 @@ def rank_pushes(env: AEReorientEnv, net, seed: int, random_pushes: int, rng: np.
                   ("heuristic", heuristic_push(start["height"], start["target_mask"], start["action_mask"], rng))]
     candidates += [("random", random_push(start["action_mask"], rng)) for _ in range(random_pushes)]
     pushes = []
-    for kind, action in candidates:
-        env.set_seed(seed)
-        td = env.reset()
+    for index, (kind, action) in enumerate(candidates):
+        if index == 0:  # the reset that chose the candidates is the first push's start
+            td = start.clone()
+        else:
+            env.set_seed(seed)
+            td = env.reset()
         same_start = bool(torch.equal(td["height"], start["height"]) and torch.equal(td["visibility"], start["visibility"]))
         td["action"] = torch.tensor(action)
         out = env.step(td)["next"]
