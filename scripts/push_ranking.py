@@ -7,8 +7,14 @@ that needs a push), the scene is reset again before every candidate push, so eac
 same state: the FCN's greedy push, the heuristic push and ``random_pushes`` uniformly drawn valid pushes.
 Each is executed in the real simulator (push, look, grasp attempt) and scored by its visibility gain.
 Writes ``<out>.json`` (every push: kind, action, Q, gain, reward, planner status) and ``<out>.md``:
-the mean gain per kind, how much the gain varies between pushes of one pile against between piles, and the
-rank correlation of Q with the gain within each pile.
+the mean gain per kind, how much the gain varies between pushes of one pile against between piles, the
+rank correlation of Q with the gain within each pile, and what picking the executed push of highest Q
+gains against the pile's mean and best executed push.
+
+    python scripts/push_ranking.py --model OTHER.pt --rescore results/diagnostics/push_ranking_refit.json --out ...
+
+ranks a report's executed pushes again with another model, without pushing: each pile is reset (about 2 s)
+and every push's Q is that model's at the start state (kinds keep saying how the push was first chosen).
 """
 
 from __future__ import annotations
@@ -41,10 +47,14 @@ class RankingConfig:
     """Uniformly drawn valid pushes per pile, besides the greedy and the heuristic one."""
     out: Path = Path("results/diagnostics/push_ranking")
     """Report path without suffix (``.json`` and ``.md`` are written)."""
+    rescore: Path | None = None
+    """A ``.json`` report of this script whose executed pushes ``model`` ranks again (no pushes; its piles,
+    episode config and gains are reused, ``first_seed``/``piles``/``random_pushes`` ignored)."""
 
     def __post_init__(self):
         check(Path(self.model).is_file(), "model", f"no model file {self.model}: train one (scripts/train.py) or pass --model")
         check(self.piles >= 1 and self.random_pushes >= 2, "random_pushes", "need piles >= 1 and random_pushes >= 2")
+        check(self.rescore is None or Path(self.rescore).is_file(), "rescore", f"no report {self.rescore}: give a .json written by this script")
 
 
 def rank_pushes(env: AEReorientEnv, net, seed: int, random_pushes: int, rng: np.random.Generator) -> dict:
@@ -74,6 +84,18 @@ def rank_pushes(env: AEReorientEnv, net, seed: int, random_pushes: int, rng: np.
     return {"seed": seed, "scenes_skipped": env.state.scenes_skipped, "visibility": float(start["visibility"]), "pushes": pushes}
 
 
+def rescore_pile(env: AEReorientEnv, net, pile: dict) -> dict:
+    """A report's pile with every push's Q taken from ``net`` at the pile's start state (reset, not pushed)."""
+    env.set_seed(pile["seed"])
+    start = env.reset()
+    if abs(float(start["visibility"]) - pile["visibility"]) > 1e-6:
+        raise RuntimeError(f"seed {pile['seed']}: the reset shows visibility {float(start['visibility']):.4f}, the report "
+                           f"{pile['visibility']:.4f}; rescore with the code and episode config that made the report")
+    with torch.no_grad():
+        q = net(start["height"], start["target_mask"]).reshape(-1)
+    return {**pile, "pushes": [{**p, "q": float(q[p["action"]])} for p in pile["pushes"]]}
+
+
 def spearman(x: list[float], y: list[float]) -> float:
     """Rank correlation of two equally long lists (average ranks for ties); nan when either is constant."""
     from scipy.stats import spearmanr
@@ -99,7 +121,26 @@ def summarize(piles: list[dict]) -> dict:
         "random_gain_sd_within_pile": float(np.mean(within)) if within else None,
         "random_gain_sd_between_piles": float(np.std(random_means, ddof=1)) if len(random_means) > 1 else None,
         "q_gain_rank_correlation": {"mean": float(np.mean(rhos)) if rhos else None, "piles": len(rhos)},
+        "highest_q": _highest_q(executed),
     }
+
+
+def _highest_q(executed: list[list[dict]]) -> dict:
+    """Over piles with >= 2 executed pushes: the mean gain of each pile's executed push of highest Q, of its
+    mean and of its best executed push, and highest-Q minus mean (Student-t 95 % interval)."""
+    from aer.report import mean_interval
+
+    piles = [pushes for pushes in executed if len(pushes) >= 2]
+    top = [max(pushes, key=lambda p: p["q"])["gain"] for pushes in piles]
+    means = [float(np.mean([p["gain"] for p in pushes])) for pushes in piles]
+    best = [max(p["gain"] for p in pushes) for pushes in piles]
+    lift = mean_interval(t - m for t, m in zip(top, means))
+    return {"piles": len(piles), "gain": _mean(top), "pile_mean_gain": _mean(means), "pile_best_gain": _mean(best),
+            "minus_pile_mean": {"mean": lift.value, "low": lift.low, "high": lift.high}}
+
+
+def _mean(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None
 
 
 def _paired_vs_random(executed: list[list[dict]], kind: str) -> dict:
@@ -121,13 +162,24 @@ def _points(value: float | None) -> str:
     return "n/a" if value is None else f"{100 * value:.1f} pts"
 
 
+def _highest_q_line(top: dict) -> str:
+    if not top["piles"]:
+        return "- No pile has two executed pushes to choose between."
+    lift = top["minus_pile_mean"]
+    return (f"- Each pile's executed push of highest Q ({top['piles']} piles with >= 2 executed): {_points(top['gain'])}; "
+            f"the pile's mean executed push {_points(top['pile_mean_gain'])}, its best {_points(top['pile_best_gain'])}; "
+            f"highest Q minus mean, paired: {_points(lift['mean'])} [{100 * lift['low']:.1f}, {100 * lift['high']:.1f}].")
+
+
 def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> None:
     out = Path(config.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps({"config": {k: str(v) for k, v in vars(config).items()}, "summary": summary, "piles": piles}, indent=1))
     lines = [
         "# Does the FCN rank pushes?", "",
-        f"Made by `python scripts/push_ranking.py --model {config.model}` on piles from seed {config.first_seed}: "
+        f"Made by `python scripts/push_ranking.py --model {config.model}"
+        + (f" --rescore {config.rescore}` (Q values from this model, pushes and gains from that report)" if config.rescore else "`")
+        + f" on piles from seed {piles[0]['seed'] if piles else config.first_seed}: "
         f"{summary['piles']} start states, {summary['pushes']} pushes ({summary['executed']} executed; the others the planner refused). "
         f"Every push started from the same state as the others of its pile: {summary['all_starts_identical']}.", "",
         "| Push | Executed | Mean visibility gain |", "|---|---|---|",
@@ -144,6 +196,7 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
         f"SD of the piles' mean random gain: {_points(summary['random_gain_sd_between_piles'])}.",
         f"- Spearman correlation of Q with the gain among one pile's executed pushes, mean over {rho['piles']} piles: "
         + ("n/a" if rho["mean"] is None else f"{rho['mean']:.2f}") + ".",
+        _highest_q_line(summary["highest_q"]),
         "", "Per pile (gain in points; g: greedy, h: heuristic, r: random; x: refused by the planner):", "",
     ]
     for pile in piles:
@@ -155,17 +208,25 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
 def main(config: RankingConfig) -> None:
     from aer.preflight import preflight
 
-    episode = load_config(TrainConfig, config.train_config).episode
+    report = json.loads(Path(config.rescore).read_text()) if config.rescore else None
+    episode = load_config(TrainConfig, report["config"]["train_config"] if report else config.train_config).episode
     preflight(asset_set=episode.asset_set)
-    env, net, rng = AEReorientEnv(episode, seed=0), load_model(config.model), np.random.default_rng(0)
-    piles = []
+    env, net = AEReorientEnv(episode, seed=0), load_model(config.model)
     try:
-        for seed in tqdm(range(config.first_seed, config.first_seed + config.piles), desc="piles", unit="pile"):
-            piles.append(rank_pushes(env, net, seed, config.random_pushes, rng))
-            write_report(config, piles, summarize(piles))  # a partial report survives an interruption
+        piles = [rescore_pile(env, net, pile) for pile in tqdm(report["piles"], desc="piles", unit="pile")] if report else _ranked_piles(env, net, config)
     finally:
         env.close()
+    write_report(config, piles, summarize(piles))
     print(f"report -> {config.out}.md, {config.out}.json")
+
+
+def _ranked_piles(env: AEReorientEnv, net, config: RankingConfig) -> list[dict]:
+    """:func:`rank_pushes` on each pile, with a partial report after each (it survives an interruption)."""
+    piles, rng = [], np.random.default_rng(0)
+    for seed in tqdm(range(config.first_seed, config.first_seed + config.piles), desc="piles", unit="pile"):
+        piles.append(rank_pushes(env, net, seed, config.random_pushes, rng))
+        write_report(config, piles, summarize(piles))
+    return piles
 
 
 if __name__ == "__main__":

@@ -33,6 +33,10 @@ def test_summary_separates_kinds_spreads_and_ranking():
     assert summary["q_gain_rank_correlation"] == {"mean": pytest.approx(0.0), "piles": 2}  # +1 in pile 1, -1 in pile 2
     greedy = summary["paired_vs_random"]["greedy"]  # 0.30 - 0.05 and 0.10 - 0.60
     assert greedy["piles"] == 2 and greedy["mean"] == pytest.approx(-0.125) and greedy["low"] < -0.5 < 0.25 < greedy["high"]
+    top = summary["highest_q"]  # the greedy push has the highest Q in both piles: gains 0.30 and 0.10
+    assert top["piles"] == 2 and top["gain"] == pytest.approx(0.20)
+    assert top["pile_mean_gain"] == pytest.approx((0.15 + 0.40) / 2) and top["pile_best_gain"] == pytest.approx((0.30 + 0.70) / 2)
+    assert top["minus_pile_mean"]["mean"] == pytest.approx((0.15 - 0.30) / 2)
 
 
 @pytest.mark.render
@@ -57,3 +61,14 @@ def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     assert all(p["q"] <= greedy_q + 1e-6 for p in pushes)  # the greedy push has the highest Q of the valid ones
     assert all(-1 <= p["gain"] <= 1 for p in pushes) and report["summary"]["pushes"] == 4
     assert "| greedy |" in (tmp_path / "report.md").read_text()
+
+    rescore = [sys.executable, "scripts/push_ranking.py", "--rescore", str(tmp_path / "report.json")]
+    done = subprocess.run(rescore + ["--model", str(tmp_path / "model.pt"), "--out", str(tmp_path / "same")], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    same = json.loads((tmp_path / "same.json").read_text())["piles"][0]["pushes"]
+    assert [p["q"] for p in same] == pytest.approx([p["q"] for p in pushes], abs=1e-6)  # the reset start state, seen again
+    save_model(PushFCN(network), network, tmp_path / "other.pt")  # fresh weights
+    done = subprocess.run(rescore + ["--model", str(tmp_path / "other.pt"), "--out", str(tmp_path / "other")], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    other = json.loads((tmp_path / "other.json").read_text())["piles"][0]["pushes"]
+    assert [p["gain"] for p in other] == [p["gain"] for p in pushes] and [p["q"] for p in other] != pytest.approx([p["q"] for p in pushes], abs=1e-6)
