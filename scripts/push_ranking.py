@@ -11,10 +11,11 @@ the mean gain per kind, how much the gain varies between pushes of one pile agai
 rank correlation of Q with the gain within each pile, and what picking the executed push of highest Q
 gains against the pile's mean and best executed push.
 
-    python scripts/push_ranking.py --model OTHER.pt --rescore results/diagnostics/push_ranking_refit.json --out ...
+    python scripts/push_ranking.py --model OTHER.pt --rescore results/diagnostics/push_ranking_refit.json [MORE.json ...] --out ...
 
-ranks a report's executed pushes again with another model, without pushing: each pile is reset (about 2 s)
-and every push's Q is that model's at the start state (kinds keep saying how the push was first chosen).
+ranks the executed pushes of one or more reports again with another model, without pushing: each pile is
+reset (about 2 s) and every push's Q is that model's at the start state (kinds keep saying how the push was
+first chosen).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from aer.config import check, load_config, parse_cli
+from aer.config import ConfigError, check, load_config, parse_cli
 from aer.env import AEReorientEnv
 from aer.policies import heuristic_push, learned_push, random_push
 from aer.train import TrainConfig, load_model
@@ -47,14 +48,15 @@ class RankingConfig:
     """Uniformly drawn valid pushes per pile, besides the greedy and the heuristic one."""
     out: Path = Path("results/diagnostics/push_ranking")
     """Report path without suffix (``.json`` and ``.md`` are written)."""
-    rescore: Path | None = None
-    """A ``.json`` report of this script whose executed pushes ``model`` ranks again (no pushes; its piles,
-    episode config and gains are reused, ``first_seed``/``piles``/``random_pushes`` ignored)."""
+    rescore: tuple[Path, ...] = ()
+    """``.json`` reports of this script whose executed pushes ``model`` ranks again (no pushes; their piles,
+    episode config and gains are reused, ``train_config``/``first_seed``/``piles``/``random_pushes`` ignored)."""
 
     def __post_init__(self):
         check(Path(self.model).is_file(), "model", f"no model file {self.model}: train one (scripts/train.py) or pass --model")
         check(self.piles >= 1 and self.random_pushes >= 2, "random_pushes", "need piles >= 1 and random_pushes >= 2")
-        check(self.rescore is None or Path(self.rescore).is_file(), "rescore", f"no report {self.rescore}: give a .json written by this script")
+        missing = [str(r) for r in self.rescore if not Path(r).is_file()]
+        check(not missing, "rescore", f"no report {', '.join(missing)}: give .json files written by this script")
 
 
 def rank_pushes(env: AEReorientEnv, net, seed: int, random_pushes: int, rng: np.random.Generator) -> dict:
@@ -171,6 +173,17 @@ def _highest_q_line(top: dict) -> str:
             f"highest Q minus mean, paired: {_points(lift['mean'])} [{100 * lift['low']:.1f}, {100 * lift['high']:.1f}].")
 
 
+def _seed_ranges(seeds: list[int]) -> str:
+    """'300000-300029, 300100' for runs of consecutive seeds."""
+    runs: list[list[int]] = []
+    for seed in seeds:
+        if runs and seed == runs[-1][1] + 1:
+            runs[-1][1] = seed
+        else:
+            runs.append([seed, seed])
+    return ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs) or "none"
+
+
 def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> None:
     out = Path(config.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -178,8 +191,8 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
     lines = [
         "# Does the FCN rank pushes?", "",
         f"Made by `python scripts/push_ranking.py --model {config.model}"
-        + (f" --rescore {config.rescore}` (Q values from this model, pushes and gains from that report)" if config.rescore else "`")
-        + f" on piles from seed {piles[0]['seed'] if piles else config.first_seed}: "
+        + (f" --rescore {' '.join(map(str, config.rescore))}` (Q values from this model, pushes and gains from those reports)" if config.rescore else "`")
+        + f" on the piles of seeds {_seed_ranges([pile['seed'] for pile in piles])}: "
         f"{summary['piles']} start states, {summary['pushes']} pushes ({summary['executed']} executed; the others the planner refused). "
         f"Every push started from the same state as the others of its pile: {summary['all_starts_identical']}.", "",
         "| Push | Executed | Mean visibility gain |", "|---|---|---|",
@@ -208,12 +221,18 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
 def main(config: RankingConfig) -> None:
     from aer.preflight import preflight
 
-    report = json.loads(Path(config.rescore).read_text()) if config.rescore else None
-    episode = load_config(TrainConfig, report["config"]["train_config"] if report else config.train_config).episode
+    reports = [json.loads(Path(path).read_text()) for path in config.rescore]
+    train_configs = {report["config"]["train_config"] for report in reports} or {str(config.train_config)}
+    if len(train_configs) > 1:
+        raise ConfigError(f"--rescore: the reports ran different episode configs ({', '.join(sorted(train_configs))}); rescore them separately")
+    episode = load_config(TrainConfig, train_configs.pop()).episode
     preflight(asset_set=episode.asset_set)
     env, net = AEReorientEnv(episode, seed=0), load_model(config.model)
     try:
-        piles = [rescore_pile(env, net, pile) for pile in tqdm(report["piles"], desc="piles", unit="pile")] if report else _ranked_piles(env, net, config)
+        if reports:
+            piles = [rescore_pile(env, net, pile) for pile in tqdm([p for r in reports for p in r["piles"]], desc="piles", unit="pile")]
+        else:
+            piles = _ranked_piles(env, net, config)
     finally:
         env.close()
     write_report(config, piles, summarize(piles))

@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from push_ranking import summarize  # noqa: E402
+from push_ranking import RankingConfig, _seed_ranges, main, summarize  # noqa: E402
 
 
 def push(kind, q, gain, executed=True):
@@ -37,6 +37,26 @@ def test_summary_separates_kinds_spreads_and_ranking():
     assert top["piles"] == 2 and top["gain"] == pytest.approx(0.20)
     assert top["pile_mean_gain"] == pytest.approx((0.15 + 0.40) / 2) and top["pile_best_gain"] == pytest.approx((0.30 + 0.70) / 2)
     assert top["minus_pile_mean"]["mean"] == pytest.approx((0.15 - 0.30) / 2)
+
+
+def test_seed_ranges_name_runs_of_consecutive_seeds():
+    assert _seed_ranges([300000, 300001, 300002, 300100, 300130, 300131]) == "300000-300002, 300100, 300130-300131"
+
+
+def test_rescoring_reports_of_different_episode_configs_is_refused_before_any_reset(tmp_path):
+    from aer.config import ConfigError
+    from aer.fcn import FCNConfig, PushFCN
+    from aer.train import save_model
+
+    network = FCNConfig(width=8, groups=4)
+    save_model(PushFCN(network), network, tmp_path / "model.pt")
+    reports = []
+    for name in ("train", "train_debug"):
+        reports.append(tmp_path / f"{name}.json")
+        reports[-1].write_text(json.dumps({"config": {"train_config": f"configs/{name}.yaml"}, "piles": []}))
+    with pytest.raises(ConfigError, match="different episode configs"):
+        main(RankingConfig(model=tmp_path / "model.pt", rescore=tuple(reports), out=tmp_path / "out"))
+    assert not (tmp_path / "out.json").exists()
 
 
 @pytest.mark.render
