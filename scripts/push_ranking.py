@@ -47,7 +47,7 @@ class RankingConfig:
     random_pushes: int = 8
     """Uniformly drawn valid pushes per pile, besides the greedy and the heuristic one."""
     out: Path = Path("results/diagnostics/push_ranking")
-    """Report path without suffix (``.json`` and ``.md`` are written)."""
+    """Report path without suffix (``<out>.json`` and ``<out>.md`` are written; dots in the name stay)."""
     rescore: tuple[Path, ...] = ()
     """``.json`` reports of this script whose executed pushes ``model`` ranks again (no pushes; their piles,
     episode config and gains are reused, ``train_config``/``first_seed``/``piles``/``random_pushes`` ignored)."""
@@ -187,7 +187,7 @@ def _seed_ranges(seeds: list[int]) -> str:
 def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> None:
     out = Path(config.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps({"config": {k: str(v) for k, v in vars(config).items()}, "summary": summary, "piles": piles}, indent=1))
+    out.parent.joinpath(out.name + ".json").write_text(json.dumps({"config": {k: str(v) for k, v in vars(config).items()}, "summary": summary, "piles": piles}, indent=1))
     lines = [
         "# Does the FCN rank pushes?", "",
         f"Made by `python scripts/push_ranking.py --model {config.model}"
@@ -215,7 +215,7 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
     for pile in piles:
         cells = [f"{p['kind'][0]} {100 * p['gain']:+.0f} (Q {p['q']:.2f})" if p["executed"] else f"{p['kind'][0]} x" for p in pile["pushes"]]
         lines.append(f"- seed {pile['seed']} (+{pile['scenes_skipped']} skipped), start {100 * pile['visibility']:.0f} %: " + ", ".join(cells))
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    out.parent.joinpath(out.name + ".md").write_text("\n".join(lines) + "\n")
 
 
 def main(config: RankingConfig) -> None:

@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from push_ranking import RankingConfig, _seed_ranges, main, summarize  # noqa: E402
+from push_ranking import RankingConfig, _seed_ranges, main, summarize, write_report  # noqa: E402
 
 
 def push(kind, q, gain, executed=True):
@@ -41,6 +41,15 @@ def test_summary_separates_kinds_spreads_and_ranking():
 
 def test_seed_ranges_name_runs_of_consecutive_seeds():
     assert _seed_ranges([300000, 300001, 300002, 300100, 300130, 300131]) == "300000-300002, 300100, 300130-300131"
+
+
+def test_a_report_name_may_hold_dots(tmp_path):
+    model = tmp_path / "model.pt"
+    model.write_bytes(b"")
+    piles = [{"seed": 7, "visibility": 0.5, "scenes_skipped": 0, "pushes": [push("greedy", 1.0, 0.1), push("random", 0.0, 0.0)]}]
+    write_report(RankingConfig(model=model, out=tmp_path / "gamma_0.5"), piles, summarize(piles))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["gamma_0.5.json", "gamma_0.5.md", "model.pt"]
+    assert "seeds 7:" in (tmp_path / "gamma_0.5.md").read_text()
 
 
 def test_rescoring_reports_of_different_episode_configs_is_refused_before_any_reset(tmp_path):
