@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tensordict import TensorDict
 from tqdm import tqdm
 
 from aer.config import ConfigError, check, load_config, parse_cli
@@ -86,16 +87,30 @@ def rank_pushes(env: AEReorientEnv, net, seed: int, random_pushes: int, rng: np.
     return {"seed": seed, "scenes_skipped": env.state.scenes_skipped, "visibility": float(start["visibility"]), "pushes": pushes}
 
 
-def rescore_pile(env: AEReorientEnv, net, pile: dict) -> dict:
-    """A report's pile with every push's Q taken from ``net`` at the pile's start state (reset, not pushed)."""
+def start_state(env: AEReorientEnv, pile: dict) -> TensorDict:
+    """A report's pile reset again: its start state (checked against the report's visibility), not pushed."""
     env.set_seed(pile["seed"])
     start = env.reset()
     if abs(float(start["visibility"]) - pile["visibility"]) > 1e-6:
         raise RuntimeError(f"seed {pile['seed']}: the reset shows visibility {float(start['visibility']):.4f}, the report "
-                           f"{pile['visibility']:.4f}; rescore with the code and episode config that made the report")
+                           f"{pile['visibility']:.4f}; use the code and episode config that made the report")
+    return start
+
+
+def with_q(pile: dict, start: TensorDict, net) -> dict:
+    """The pile with every push's Q taken from ``net`` at the pile's ``start`` state."""
     with torch.no_grad():
         q = net(start["height"], start["target_mask"]).reshape(-1)
     return {**pile, "pushes": [{**p, "q": float(q[p["action"]])} for p in pile["pushes"]]}
+
+
+def load_piles(reports: tuple[Path, ...]) -> tuple[list[dict], Path]:
+    """The piles of several reports, and the one episode config they all ran (refused if they differ)."""
+    data = [json.loads(Path(path).read_text()) for path in reports]
+    train_configs = {report["config"]["train_config"] for report in data}
+    if len(train_configs) > 1:
+        raise ConfigError(f"the reports ran different episode configs ({', '.join(sorted(train_configs))}); use them separately")
+    return [pile for report in data for pile in report["piles"]], Path(train_configs.pop())
 
 
 def spearman(x: list[float], y: list[float]) -> float:
@@ -184,10 +199,12 @@ def _seed_ranges(seeds: list[int]) -> str:
     return ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs) or "none"
 
 
-def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> None:
+def write_report(config: RankingConfig, piles: list[dict], summary: dict, fitted: dict | None = None) -> None:
+    """``<out>.json`` and ``<out>.md``; ``fitted``: how ``scripts/fit_ranking.py`` made the model, if it did."""
     out = Path(config.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.parent.joinpath(out.name + ".json").write_text(json.dumps({"config": {k: str(v) for k, v in vars(config).items()}, "summary": summary, "piles": piles}, indent=1))
+    data = {"config": {k: str(v) for k, v in vars(config).items()}, **({"fit": fitted} if fitted else {}), "summary": summary, "piles": piles}
+    out.parent.joinpath(out.name + ".json").write_text(json.dumps(data, indent=1))
     lines = [
         "# Does the FCN rank pushes?", "",
         f"Made by `python scripts/push_ranking.py --model {config.model}"
@@ -195,6 +212,9 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
         + f" on the piles of seeds {_seed_ranges([pile['seed'] for pile in piles])}: "
         f"{summary['piles']} start states, {summary['pushes']} pushes ({summary['executed']} executed; the others the planner refused). "
         f"Every push started from the same state as the others of its pile: {summary['all_starts_identical']}.", "",
+        *([f"The model was fitted by `{fitted['command']}`: {fitted['train_pushes']} training pushes from {fitted['train_states']} "
+           f"start states, {fitted['updates']} updates; Huber loss over the training pushes {fitted['train_loss_before']:.3f} before, "
+           f"{fitted['train_loss_after']:.3f} after.", ""] if fitted else []),
         "| Push | Executed | Mean visibility gain |", "|---|---|---|",
     ]
     lines += [f"| {kind} | {summary['executed_by_kind'][kind]} | {_points(summary['mean_gain'][kind])} |" for kind in ("greedy", "heuristic", "random")]
@@ -221,16 +241,13 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict) -> Non
 def main(config: RankingConfig) -> None:
     from aer.preflight import preflight
 
-    reports = [json.loads(Path(path).read_text()) for path in config.rescore]
-    train_configs = {report["config"]["train_config"] for report in reports} or {str(config.train_config)}
-    if len(train_configs) > 1:
-        raise ConfigError(f"--rescore: the reports ran different episode configs ({', '.join(sorted(train_configs))}); rescore them separately")
-    episode = load_config(TrainConfig, train_configs.pop()).episode
+    report_piles, train_config = load_piles(config.rescore) if config.rescore else ([], config.train_config)
+    episode = load_config(TrainConfig, train_config).episode
     preflight(asset_set=episode.asset_set)
     env, net = AEReorientEnv(episode, seed=0), load_model(config.model)
     try:
-        if reports:
-            piles = [rescore_pile(env, net, pile) for pile in tqdm([p for r in reports for p in r["piles"]], desc="piles", unit="pile")]
+        if config.rescore:
+            piles = [with_q(pile, start_state(env, pile), net) for pile in tqdm(report_piles, desc="piles", unit="pile")]
         else:
             piles = _ranked_piles(env, net, config)
     finally:

@@ -1,4 +1,4 @@
-"""scripts/push_ranking.py: several real pushes from one reset state, and the summary of their gains."""
+"""scripts/push_ranking.py and scripts/fit_ranking.py: several real pushes from one reset state, their gains and summary, and fitting the FCN to them."""
 
 import json
 import subprocess
@@ -68,18 +68,30 @@ def test_rescoring_reports_of_different_episode_configs_is_refused_before_any_re
     assert not (tmp_path / "out.json").exists()
 
 
+def test_fitting_on_piles_it_is_then_tested_on_is_refused(tmp_path):
+    from aer.config import ConfigError
+    from fit_ranking import FitConfig
+    from fit_ranking import main as fit_main
+
+    report = tmp_path / "report.json"
+    report.write_text(json.dumps({"config": {"train_config": "configs/train_debug.yaml"}, "piles": [{"seed": 300000, "visibility": 0.5, "pushes": []}]}))
+    with pytest.raises(ConfigError, match="share piles"):
+        fit_main(FitConfig(train_reports=(report,), test_reports=(report,), out=tmp_path / "fit"))
+    assert list(tmp_path.iterdir()) == [report]
+
+
 @pytest.mark.render
 def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     import torch
 
     from aer.fcn import FCNConfig, PushFCN
-    from aer.train import save_model
+    from aer.train import load_model, save_model
 
     torch.manual_seed(0)
     network = FCNConfig(width=8, groups=4)
     save_model(PushFCN(network), network, tmp_path / "model.pt")
     cmd = [sys.executable, "scripts/push_ranking.py", "--model", str(tmp_path / "model.pt"), "--train-config", "configs/train_debug.yaml",
-           "--first-seed", "300000", "--piles", "1", "--random-pushes", "2", "--out", str(tmp_path / "report")]
+           "--first-seed", "300000", "--piles", "2", "--random-pushes", "2", "--out", str(tmp_path / "report")]
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads((tmp_path / "report.json").read_text())
@@ -88,7 +100,7 @@ def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     assert all(p["same_start"] for p in pushes)  # the reset replays the pile exactly, push after push
     greedy_q = pushes[0]["q"]
     assert all(p["q"] <= greedy_q + 1e-6 for p in pushes)  # the greedy push has the highest Q of the valid ones
-    assert all(-1 <= p["gain"] <= 1 for p in pushes) and report["summary"]["pushes"] == 4
+    assert all(-1 <= p["gain"] <= 1 for p in pushes) and report["summary"]["pushes"] == 8
     assert "| greedy |" in (tmp_path / "report.md").read_text()
 
     rescore = [sys.executable, "scripts/push_ranking.py", "--rescore", str(tmp_path / "report.json")]
@@ -101,3 +113,20 @@ def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     other = json.loads((tmp_path / "other.json").read_text())["piles"][0]["pushes"]
     assert [p["gain"] for p in other] == [p["gain"] for p in pushes] and [p["q"] for p in other] != pytest.approx([p["q"] for p in pushes], abs=1e-6)
+
+    # fit_ranking: fit on the first pile's pushes, rank the second pile's
+    for name, piles in (("train", report["piles"][:1]), ("test", report["piles"][1:])):
+        (tmp_path / f"{name}.json").write_text(json.dumps({**report, "piles": piles}))
+    cmd = [sys.executable, "scripts/fit_ranking.py", "--train-reports", str(tmp_path / "train.json"), "--test-reports", str(tmp_path / "test.json"),
+           "--train-config", "configs/train_debug.yaml", "--updates", "50", "--out", str(tmp_path / "fit")]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    fitted = json.loads((tmp_path / "fit.json").read_text())
+    executed = [p for p in pushes if p["executed"]]
+    assert fitted["fit"]["train_pushes"] == len(executed) and fitted["fit"]["train_states"] == 1 and fitted["fit"]["updates"] == 50
+    assert fitted["fit"]["train_loss_after"] < fitted["fit"]["train_loss_before"]  # it fitted the pushes' rewards
+    test_pile = report["piles"][1]
+    assert [p["seed"] for p in fitted["piles"]] == [test_pile["seed"]]
+    assert [p["gain"] for p in fitted["piles"][0]["pushes"]] == [p["gain"] for p in test_pile["pushes"]]
+    assert load_model(tmp_path / "fit.pt").config == FCNConfig(width=8, groups=4)
+    assert "fitted by `python scripts/fit_ranking.py" in (tmp_path / "fit.md").read_text()
