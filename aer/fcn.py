@@ -137,8 +137,8 @@ def rotate_maps(maps: torch.Tensor, angles: torch.Tensor, mode: str = "bilinear"
 def rotate_transition(batch, k: torch.Tensor):
     """Rotation augmentation of a (B,) batch of transitions by ``k`` (B,) steps of 22.5 deg; returns a rotated copy.
 
-    Rotates ``height``/``target_mask`` of the observation and of ``next``, the action masks (direction index
-    shifted by k, nearest-cell rotation) and the action (its cell turned about the ROI centre, its direction
+    Rotates ``height``/``target_mask`` of the observation and of ``next`` (when the batch has one), the action
+    masks (direction index shifted by k, nearest-cell rotation) and the action (its cell turned about the ROI centre, its direction
     shifted by k). Actions whose turned cell leaves the ROI or lands on an invalid cell keep k = 0.
     """
     from aer.geometry import decode_action, encode_action
@@ -156,7 +156,7 @@ def rotate_transition(batch, k: torch.Tensor):
     flat = torch.as_tensor(encode_action(new_dir.numpy(), new_row.clamp(0, ROI - 1).numpy(), new_col.clamp(0, ROI - 1).numpy()))
     keep = inside & new_mask.gather(1, flat[:, None])[:, 0]
     angles, k = torch.where(keep, angles, 0.0), torch.where(keep, k, 0)
-    for prefix in ((), ("next",)):
+    for prefix in ((), ("next",)) if "next" in batch.keys() else ((),):
         for key in ("height", "target_mask"):
             batch[prefix + (key,)] = rotate_maps(batch[prefix + (key,)], angles)
         batch[prefix + ("action_mask",)] = _rotate_action_mask(batch[prefix + ("action_mask",)], angles, k)

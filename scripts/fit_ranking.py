@@ -16,7 +16,8 @@ Writes the model ``<out>.pt`` and the ranking report ``<out>.md`` / ``<out>.json
 
 from __future__ import annotations
 
-import json
+import shlex
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,8 +69,8 @@ def check_sources(config: FitConfig) -> None:
 
 class PushData:
     """Training pushes: ``batch(indices)`` gives a TensorDict with the observation keys, ``action`` and
-    ``target`` (the push's reward), and a ``next`` copy of the observation for :func:`rotate_transition`
-    (which turns ``next`` too; the fit never reads it)."""
+    ``target`` (the push's reward); from a report's piles (``starts``, indexed by ``start_of_push``) or from a
+    run's ``stored`` transitions (:func:`aer.train.compact` form)."""
 
     def __init__(self, actions: torch.Tensor, targets: torch.Tensor, *, starts: TensorDict | None = None, start_of_push: torch.Tensor | None = None,
                  stored: TensorDict | None = None):
@@ -83,10 +84,9 @@ class PushData:
     def batch(self, indices: np.ndarray) -> TensorDict:
         index = torch.as_tensor(indices)
         if self.stored is not None:
-            td = expand(self.stored[index]).exclude("next")
+            td = expand(self.stored[index]).select("height", "target_mask", "action_mask")
         else:
             td = self.starts[self.start_of_push[index]]
-        td["next"] = td.select("height", "target_mask", "action_mask").clone()
         td["action"], td["target"] = self.actions[index], self.targets[index]
         return td
 
@@ -145,14 +145,17 @@ def main(config: FitConfig) -> None:
     check_sources(config)
     train = load_config(TrainConfig, config.train_config)
     test_piles, episode_config = load_piles(config.test_reports)
-    train_piles = load_piles(config.train_reports)[0] if config.train_reports else []
+    train_piles, train_episode_config = load_piles(config.train_reports) if config.train_reports else ([], episode_config)
+    if train_episode_config != episode_config:
+        raise ConfigError(f"training reports ran {train_episode_config}, test reports {episode_config}: their piles need one episode config")
     shared = {p["seed"] for p in train_piles} & {p["seed"] for p in test_piles}
     if shared:
         raise ConfigError(f"training and test reports share piles (seeds {sorted(shared)[:5]}...): hold out other piles")
-    preflight(asset_set=train.episode.asset_set)
+    episode = load_config(TrainConfig, episode_config).episode
+    preflight(asset_set=episode.asset_set)
     torch.manual_seed(config.seed)
     rng, generator = np.random.default_rng(config.seed), torch.Generator().manual_seed(config.seed + 1)
-    env = AEReorientEnv(load_config(TrainConfig, episode_config).episode, seed=0)
+    env = AEReorientEnv(episode, seed=0)
     try:
         data = report_data(train_piles, env) if train_piles else run_data(Path(config.train_run), config.train_transitions, rng)
         net = PushFCN(train.network)
@@ -167,16 +170,10 @@ def main(config: FitConfig) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     save_model(net, train.network, out.parent / (out.name + ".pt"))
     fitted = {"train_pushes": len(data), "train_states": data.states, "updates": config.updates, "train_loss_before": before,
-              "train_loss_after": after, "last_100_updates_loss": float(np.mean(losses[-100:])), "command": _command_line()}
+              "train_loss_after": after, "last_100_updates_loss": float(np.mean(losses[-100:])),
+              "command": shlex.join(["python", "scripts/fit_ranking.py", *sys.argv[1:]])}
     write_report(RankingConfig(model=out.parent / (out.name + ".pt"), rescore=config.test_reports, out=out), piles, summarize(piles), fitted)
     print(f"train loss {before:.3f} -> {after:.3f}; report -> {out}.md")
-
-
-def _command_line() -> str:
-    import shlex
-    import sys
-
-    return "python scripts/fit_ranking.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
 if __name__ == "__main__":

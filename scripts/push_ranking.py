@@ -64,8 +64,6 @@ def rank_pushes(env: AEReorientEnv, net, seed: int, random_pushes: int, rng: np.
     """One pile: the start state's visibility and, per candidate push, its Q value and real outcome."""
     env.set_seed(seed)
     start = env.reset()
-    with torch.no_grad():
-        q = net(start["height"], start["target_mask"]).reshape(-1)
     candidates = [("greedy", learned_push(net, start["height"], start["target_mask"], start["action_mask"])),
                   ("heuristic", heuristic_push(start["height"], start["target_mask"], start["action_mask"], rng))]
     candidates += [("random", random_push(start["action_mask"], rng)) for _ in range(random_pushes)]
@@ -80,11 +78,11 @@ def rank_pushes(env: AEReorientEnv, net, seed: int, random_pushes: int, rng: np.
         td["action"] = torch.tensor(action)
         out = env.step(td)["next"]
         pushes.append({
-            "kind": kind, "action": int(action), "q": float(q[action]), "status": env.state.last_push.status,
+            "kind": kind, "action": int(action), "status": env.state.last_push.status,
             "executed": bool(env.state.last_push.swept), "gain": float(out["visibility"] - start["visibility"]),
             "reward": float(out["reward"]), "same_start": same_start,
         })
-    return {"seed": seed, "scenes_skipped": env.state.scenes_skipped, "visibility": float(start["visibility"]), "pushes": pushes}
+    return with_q({"seed": seed, "scenes_skipped": env.state.scenes_skipped, "visibility": float(start["visibility"]), "pushes": pushes}, start, net)
 
 
 def start_state(env: AEReorientEnv, pile: dict) -> TensorDict:
@@ -151,13 +149,22 @@ def _highest_q(executed: list[list[dict]]) -> dict:
     top = [max(pushes, key=lambda p: p["q"])["gain"] for pushes in piles]
     means = [float(np.mean([p["gain"] for p in pushes])) for pushes in piles]
     best = [max(p["gain"] for p in pushes) for pushes in piles]
-    lift = mean_interval(t - m for t, m in zip(top, means))
     return {"piles": len(piles), "gain": _mean(top), "pile_mean_gain": _mean(means), "pile_best_gain": _mean(best),
-            "minus_pile_mean": {"mean": lift.value, "low": lift.low, "high": lift.high}}
+            "minus_pile_mean": _interval(mean_interval(t - m for t, m in zip(top, means)))}
 
 
 def _mean(values: list[float]) -> float | None:
     return float(np.mean(values)) if values else None
+
+
+def _interval(estimate) -> dict:
+    """An ``aer.report.Estimate`` as the report stores it: mean, low, high, piles."""
+    return {"mean": estimate.value, "low": estimate.low, "high": estimate.high, "piles": estimate.count}
+
+
+def _points_interval(interval: dict) -> str:
+    """'4.5 pts [-0.9, 9.8]' from an :func:`_interval`."""
+    return f"{_points(interval['mean'])} [{100 * interval['low']:.1f}, {100 * interval['high']:.1f}]"
 
 
 def _paired_vs_random(executed: list[list[dict]], kind: str) -> dict:
@@ -170,8 +177,7 @@ def _paired_vs_random(executed: list[list[dict]], kind: str) -> dict:
         mine, random = [p["gain"] for p in pushes if p["kind"] == kind], [p["gain"] for p in pushes if p["kind"] == "random"]
         if mine and random:
             differences.append(mine[0] - float(np.mean(random)))
-    estimate = mean_interval(differences)
-    return {"mean": estimate.value, "low": estimate.low, "high": estimate.high, "piles": estimate.count}
+    return _interval(mean_interval(differences))
 
 
 def _points(value: float | None) -> str:
@@ -185,7 +191,7 @@ def _highest_q_line(top: dict) -> str:
     lift = top["minus_pile_mean"]
     return (f"- Each pile's executed push of highest Q ({top['piles']} piles with >= 2 executed): {_points(top['gain'])}; "
             f"the pile's mean executed push {_points(top['pile_mean_gain'])}, its best {_points(top['pile_best_gain'])}; "
-            f"highest Q minus mean, paired: {_points(lift['mean'])} [{100 * lift['low']:.1f}, {100 * lift['high']:.1f}].")
+            f"highest Q minus mean, paired: {_points_interval(lift)}.")
 
 
 def _seed_ranges(seeds: list[int]) -> str:
@@ -223,7 +229,7 @@ def write_report(config: RankingConfig, piles: list[dict], summary: dict, fitted
     for kind, paired in summary["paired_vs_random"].items():
         if paired["piles"]:
             lines.append(f"- {kind} minus the mean of the same pile's random pushes, paired over {paired['piles']} piles: "
-                         f"{_points(paired['mean'])} [{100 * paired['low']:.1f}, {100 * paired['high']:.1f}] (95 %, Student t).")
+                         f"{_points_interval(paired)} (95 %, Student t).")
     lines += [
         f"- Random pushes' gain, SD within a pile (mean over piles): {_points(summary['random_gain_sd_within_pile'])}; "
         f"SD of the piles' mean random gain: {_points(summary['random_gain_sd_between_piles'])}.",

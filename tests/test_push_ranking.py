@@ -77,7 +77,11 @@ def test_fitting_on_piles_it_is_then_tested_on_is_refused(tmp_path):
     report.write_text(json.dumps({"config": {"train_config": "configs/train_debug.yaml"}, "piles": [{"seed": 300000, "visibility": 0.5, "pushes": []}]}))
     with pytest.raises(ConfigError, match="share piles"):
         fit_main(FitConfig(train_reports=(report,), test_reports=(report,), out=tmp_path / "fit"))
-    assert list(tmp_path.iterdir()) == [report]
+    other = tmp_path / "other.json"  # other piles, but another episode config
+    other.write_text(json.dumps({"config": {"train_config": "configs/train.yaml"}, "piles": [{"seed": 300001, "visibility": 0.5, "pushes": []}]}))
+    with pytest.raises(ConfigError, match="need one episode config"):
+        fit_main(FitConfig(train_reports=(other,), test_reports=(report,), out=tmp_path / "fit"))
+    assert sorted(tmp_path.iterdir()) == sorted([report, other])
 
 
 @pytest.mark.render
