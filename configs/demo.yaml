@@ -1,4 +1,4 @@
-# The demo's embedded default, spelled out. Fields: aer/demo.py:DemoConfig.
+# The demo's embedded default, spelled out. Fields: aer/evaluation/demo.py:DemoConfig.
 method: learned
 model: results/learned/model.pt
 seed: 59

@@ -1,4 +1,4 @@
-# DQN training of the push FCN (fields: aer/train.py:TrainConfig). About 3 h on one CPU core (resumable: --resume RUN_DIR).
+# DQN training of the push FCN (fields: aer/learning/train.py:TrainConfig). About 3 h on one CPU core (resumable: --resume RUN_DIR).
 name: train
 seed: 0
 first_scene_seed: 200000

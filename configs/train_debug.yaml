@@ -1,4 +1,4 @@
-# A few transitions on the proxy objects: the smoke and resume tests run this (fields: aer/train.py:TrainConfig).
+# A few transitions on the proxy objects: the smoke and resume tests run this (fields: aer/learning/train.py:TrainConfig).
 name: train_debug
 seed: 0
 total_transitions: 4

@@ -1,4 +1,4 @@
-# Offline refit (fields: aer/train.py:TrainConfig): more DQN updates on a finished run's replay buffer,
+# Offline refit (fields: aer/learning/train.py:TrainConfig): more DQN updates on a finished run's replay buffer,
 # no new collection. Starts from that run's model and transitions, which the command line names:
 #   python scripts/train.py --config configs/train_refit.yaml \
 #       --replay_from runs/train__0__<time> --init_model runs/train__0__<time>/model.pt

@@ -34,7 +34,7 @@ class BenchmarkConfig:
 if __name__ == "__main__":
     config = parse_cli(BenchmarkConfig, description=__doc__)
     preflight()
-    from aer.benchmark import (
+    from aer.diagnostics.benchmark import (
         collection_stages, learning_stages, perception_stages, policy_stages, primitive_stages, transition_stages, write_report,
     )
     from aer_tasks.scene_sets import challenging_scene_paths

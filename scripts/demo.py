@@ -8,7 +8,7 @@
 import logging
 
 from aer.config import parse_cli
-from aer.demo import DemoConfig, run_demo
+from aer.evaluation.demo import DemoConfig, run_demo
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(message)s")

@@ -8,7 +8,7 @@ Rerunning the same command after an interruption runs only the episodes not yet 
 """
 
 from aer.config import parse_cli
-from aer.evaluation import EvalConfig, evaluate
+from aer.evaluation.runner import EvalConfig, evaluate
 from aer.preflight import preflight
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@
 The question behind it: would several pushes from each start state (what ``push_ranking.py`` executes)
 teach the FCN to rank pushes better than DQN's data, one push per state? Both kinds of data fit Q(s, a) to
 each push's own reward (the paper's reward of that push, no bootstrapping: gamma 0) with what
-``aer.train`` uses (``train_config``'s network, batch size and learning rate; Huber loss, Adam, rotation
+``aer.learning.train`` uses (``train_config``'s network, batch size and learning rate; Huber loss, Adam, rotation
 augmentation) for ``updates`` updates, batches drawn uniformly. Training data: the executed pushes of
 ``push_ranking.py`` reports (each start state rebuilt by a reset), or ``train_transitions`` transitions
 drawn from a training run's replay buffer. Held out: the piles of ``test_reports`` (no seed in common with
@@ -28,10 +28,10 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from aer.config import ConfigError, check, load_config, parse_cli
-from aer.env import AEReorientEnv
-from aer.fcn import PushFCN, rotate_transition
+from aer.episode.env import AEReorientEnv
+from aer.learning.fcn import PushFCN, rotate_transition
 from aer.geometry import NUM_DIRECTIONS
-from aer.train import TrainConfig, expand, save_model, stored_transitions
+from aer.learning.train import TrainConfig, expand, save_model, stored_transitions
 from push_ranking import RankingConfig, load_piles, start_state, summarize, with_q, write_report
 
 
@@ -70,7 +70,7 @@ def check_sources(config: FitConfig) -> None:
 class PushData:
     """Training pushes: ``batch(indices)`` gives a TensorDict with the observation keys, ``action`` and
     ``target`` (the push's reward); from a report's piles (``starts``, indexed by ``start_of_push``) or from a
-    run's ``stored`` transitions (:func:`aer.train.compact` form)."""
+    run's ``stored`` transitions (:func:`aer.learning.train.compact` form)."""
 
     def __init__(self, actions: torch.Tensor, targets: torch.Tensor, *, starts: TensorDict | None = None, start_of_push: torch.Tensor | None = None,
                  stored: TensorDict | None = None):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aer.config import check, parse_cli
-from aer.report import load_records, paired_rows, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, write_table1
+from aer.evaluation.report import load_records, paired_rows, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, write_table1
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aer.config import check, load_config, parse_cli
-from aer.curves import plot_offline_curves, plot_training_curves
-from aer.train import TrainConfig
+from aer.evaluation.curves import plot_offline_curves, plot_training_curves
+from aer.learning.train import TrainConfig
 
 
 @dataclass(frozen=True)

@@ -30,9 +30,9 @@ from tensordict import TensorDict
 from tqdm import tqdm
 
 from aer.config import ConfigError, check, load_config, parse_cli
-from aer.env import AEReorientEnv
-from aer.policies import heuristic_push, learned_push, random_push
-from aer.train import TrainConfig, load_model
+from aer.episode.env import AEReorientEnv
+from aer.learning.policies import heuristic_push, learned_push, random_push
+from aer.learning.train import TrainConfig, load_model
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,7 @@ def summarize(piles: list[dict]) -> dict:
 def _highest_q(executed: list[list[dict]]) -> dict:
     """Over piles with >= 2 executed pushes: the mean gain of each pile's executed push of highest Q, of its
     mean and of its best executed push, and highest-Q minus mean (Student-t 95 % interval)."""
-    from aer.report import mean_interval
+    from aer.evaluation.report import mean_interval
 
     piles = [pushes for pushes in executed if len(pushes) >= 2]
     top = [max(pushes, key=lambda p: p["q"])["gain"] for pushes in piles]
@@ -158,7 +158,7 @@ def _mean(values: list[float]) -> float | None:
 
 
 def _interval(estimate) -> dict:
-    """An ``aer.report.Estimate`` as the report stores it: mean, low, high, piles."""
+    """An ``aer.evaluation.report.Estimate`` as the report stores it: mean, low, high, piles."""
     return {"mean": estimate.value, "low": estimate.low, "high": estimate.high, "piles": estimate.count}
 
 
@@ -170,7 +170,7 @@ def _points_interval(interval: dict) -> str:
 def _paired_vs_random(executed: list[list[dict]], kind: str) -> dict:
     """A kind's gain minus the mean gain of the same pile's random pushes, over the piles where both were
     executed: mean, Student-t 95 % interval and number of piles."""
-    from aer.report import mean_interval
+    from aer.evaluation.report import mean_interval
 
     differences = []
     for pushes in executed:

@@ -18,7 +18,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from aer.benchmark import memory_mib
+from aer.diagnostics.benchmark import memory_mib
 from aer.config import check, parse_cli
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,7 @@ Ctrl-C (SIGINT) or SIGTERM finishes the running episode, writes a checkpoint and
 """
 
 from aer.config import parse_cli
-from aer.train import TrainConfig, run_from_cli
+from aer.learning.train import TrainConfig, run_from_cli
 
 if __name__ == "__main__":
     run_from_cli(parse_cli(TrainConfig, description=__doc__))

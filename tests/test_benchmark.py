@@ -2,7 +2,7 @@
 
 import json
 
-from aer.benchmark import StageTiming, summarize, write_report
+from aer.diagnostics.benchmark import StageTiming, summarize, write_report
 
 
 def test_report_lists_unmet_goals_with_their_limits(tmp_path):

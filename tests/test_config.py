@@ -75,13 +75,13 @@ def test_cli_overrides_preset_and_dump_round_trips(tmp_path):
 
 
 def test_shipped_presets_load():
-    from aer.demo import DemoConfig
+    from aer.evaluation.demo import DemoConfig
 
     assert load_config(DemoConfig, Path(__file__).parents[1] / "configs" / "demo.yaml") == DemoConfig()
 
 
 def test_out_of_range_values_of_the_training_preset_name_the_key(tmp_path):
-    from aer.train import TrainConfig
+    from aer.learning.train import TrainConfig
 
     preset = Path(__file__).parents[1] / "configs" / "train.yaml"
     text = preset.read_text()

@@ -6,8 +6,8 @@ import functools
 import pytest
 import torch
 
-from aer.benchmark import RandomValidPush
-from aer.env import AEReorientEnv, EpisodeConfig, visibility_reward
+from aer.diagnostics.benchmark import RandomValidPush
+from aer.episode.env import AEReorientEnv, EpisodeConfig, visibility_reward
 
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 

@@ -3,11 +3,11 @@
 import pytest
 import torch
 
-from aer.env import AEReorientEnv, EpisodeConfig, visibility_reward
+from aer.episode.env import AEReorientEnv, EpisodeConfig, visibility_reward
 
 
 def test_push_reward_adds_the_change_term_to_the_visibility_term():
-    from aer.env import push_reward
+    from aer.episode.env import push_reward
 
     assert push_reward(0.2, True) == pytest.approx(0.5) and push_reward(0.2, False) == pytest.approx(0.3)
     assert push_reward(-0.1, False) == pytest.approx(-0.1) and push_reward(0.0, True) == pytest.approx(0.2)
@@ -54,7 +54,7 @@ def distance_map(row, col):
 @pytest.mark.slow
 def test_a_refused_push_is_not_executed_not_counted_and_leaves_the_action_mask_with_its_neighbours():
     from aer.geometry import NUM_DIRECTIONS, ROI, decode_action
-    from aer.motion import MotionConfig
+    from aer.skills.motion import MotionConfig
 
     # no time for the joint-space planner: every push is refused at its approach, before the arm moves
     starved = MotionConfig(rrt_time_s=1e-6)

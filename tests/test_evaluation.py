@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from aer.evaluation import EvalConfig, evaluate, finished_episodes
+from aer.evaluation.runner import EvalConfig, evaluate, finished_episodes
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.render, pytest.mark.slow]
@@ -23,8 +23,8 @@ SHORT = dict(scenes="random", episodes=2, num_objects=4, asset_set="proxy", max_
 
 @pytest.mark.parametrize("method", ["none", "random", "heuristic", "learned"])
 def test_two_short_episodes_write_complete_records(tmp_path, method):
-    from aer.fcn import FCNConfig, PushFCN
-    from aer.train import save_model
+    from aer.learning.fcn import FCNConfig, PushFCN
+    from aer.learning.train import save_model
 
     network = FCNConfig(width=8, groups=4)
     save_model(PushFCN(network), network, tmp_path / "model.pt")  # untrained: the wiring is under test

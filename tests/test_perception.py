@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from aer import geometry as G
-from aer.action_mask import ActionMaskConfig, push_action_mask
-from aer.heightmap import CameraFrame, height_change, make_heightmaps
-from aer.perception import Perceiver, PerceptionConfig
+from aer.episode.action_mask import ActionMaskConfig, push_action_mask
+from aer.vision.heightmap import CameraFrame, height_change, make_heightmaps
+from aer.episode.perception import Perceiver, PerceptionConfig
 
 FLAT = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # 90 deg about y: a box lies on its largest face
 BOX_XY = (0.6, 0.1)
@@ -63,7 +63,7 @@ def test_perceiver_finds_roi_and_valid_pushes_toward_a_lone_box(lone_box_obs):
 
 
 def test_reachability_map_covers_the_pile_not_the_far_edge():
-    from aer.reachability import reachability_map
+    from aer.episode.reachability import reachability_map
 
     reach = reachability_map(ActionMaskConfig().push.height_m)
     assert reach.shape == (448, 448)

@@ -1,4 +1,4 @@
-"""Reorientation and placement (aer.place) on the real simulator: a lone box lying on its side is placed
+"""Reorientation and placement (aer.skills.place) on the real simulator: a lone box lying on its side is placed
 upright at the goal, directly or through an intermediate release; an unreachable goal is an outcome."""
 
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
-from aer.place import PlaceConfig, place, settle_table, tcp_in_object, top_face_tcp
-from aer.pose_estimation import pose_matrix
+from aer.skills.place import PlaceConfig, place, settle_table, tcp_in_object, top_face_tcp
+from aer.vision.pose_estimation import pose_matrix
 from aer_tasks import layout
 from aer_tasks.agent import SuctionConfig
 from aer_tasks.objects import bbox_min_max
@@ -41,7 +41,7 @@ def config():
 
 def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layout.GOAL_PAD_XY, max_yaw=np.pi):
     """Reset to one box lying on the table at a seeded xy and yaw; returns a planner for it."""
-    from aer.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionMotionPlanner
 
     rng = np.random.default_rng(seed)
     rotation = Rotation.from_euler("z", rng.uniform(-max_yaw, max_yaw)) * lying

@@ -4,7 +4,7 @@ import numpy as np
 import torch
 
 from aer import geometry as G
-from aer.policies import heuristic_push, random_push
+from aer.learning.policies import heuristic_push, random_push
 
 
 def observation():

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from aer.config import ConfigError
-from aer.heightmap import CameraFrame
-from aer.pose_estimation import (
+from aer.vision.heightmap import CameraFrame
+from aer.vision.pose_estimation import (
     PoseEstimationConfig,
     estimate_pose,
     model_normals,

@@ -54,8 +54,8 @@ def test_a_report_name_may_hold_dots(tmp_path):
 
 def test_rescoring_reports_of_different_episode_configs_is_refused_before_any_reset(tmp_path):
     from aer.config import ConfigError
-    from aer.fcn import FCNConfig, PushFCN
-    from aer.train import save_model
+    from aer.learning.fcn import FCNConfig, PushFCN
+    from aer.learning.train import save_model
 
     network = FCNConfig(width=8, groups=4)
     save_model(PushFCN(network), network, tmp_path / "model.pt")
@@ -88,8 +88,8 @@ def test_fitting_on_piles_it_is_then_tested_on_is_refused(tmp_path):
 def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     import torch
 
-    from aer.fcn import FCNConfig, PushFCN
-    from aer.train import load_model, save_model
+    from aer.learning.fcn import FCNConfig, PushFCN
+    from aer.learning.train import load_model, save_model
 
     torch.manual_seed(0)
     network = FCNConfig(width=8, groups=4)

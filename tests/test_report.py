@@ -1,4 +1,4 @@
-"""Table 1 statistics and figures (aer.report) on hand-made records: known intervals, grouping, files."""
+"""Table 1 statistics and figures (aer.evaluation.report) on hand-made records: known intervals, grouping, files."""
 
 import csv
 from pathlib import Path
@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aer.report import gain_per_push, mean_interval, paired_rows, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, wilson_interval, write_table1
+from aer.evaluation.report import gain_per_push, mean_interval, paired_rows, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, wilson_interval, write_table1
 
 
 def record(method, success, pushes=0, v0=0.5, v1=0.5, t=20.0, scenes="random", n=12, **extra):

@@ -18,8 +18,8 @@ def run(*args, timeout=300):
 
 
 def test_demo_runs_the_learned_policy_and_writes_a_video_frames_and_the_record(tmp_path):
-    from aer.fcn import FCNConfig, PushFCN
-    from aer.train import save_model
+    from aer.learning.fcn import FCNConfig, PushFCN
+    from aer.learning.train import save_model
 
     model = tmp_path / "model.pt"
     save_model(PushFCN(FCNConfig(width=8, groups=4)), FCNConfig(width=8, groups=4), model)

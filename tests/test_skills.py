@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from aer.grasp import GraspConfig, grasp
-from aer.heightmap import CameraFrame, obstacle_points
-from aer.motion import SuctionMotionPlanner
-from aer.push import PushConfig, push
+from aer.skills.grasp import GraspConfig, grasp
+from aer.vision.heightmap import CameraFrame, obstacle_points
+from aer.skills.motion import SuctionMotionPlanner
+from aer.skills.push import PushConfig, push
 
 pytestmark = pytest.mark.render
 FLAT = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # 90 deg about y: a box lies on its largest face

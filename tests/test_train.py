@@ -1,4 +1,4 @@
-"""DQN training (aer.train, scripts/train.py) on the debug preset, and the FCN's rotation conventions.
+"""DQN training (aer.learning.train, scripts/train.py) on the debug preset, and the FCN's rotation conventions.
 
 The training runs are real: the proxy-object clutter task, the planner, TorchRL's collector, buffer and loss.
 """
@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from aer.curves import episode_grasps, moving_average, plot_offline_curves, plot_training_curves, read_scalar
-from aer.fcn import FCNConfig, PushFCN, rotate_maps, rotate_transition
+from aer.evaluation.curves import episode_grasps, moving_average, plot_offline_curves, plot_training_curves, read_scalar
+from aer.learning.fcn import FCNConfig, PushFCN, rotate_maps, rotate_transition
 from aer.geometry import NUM_DIRECTIONS, ROI, decode_action, encode_action
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,7 +75,7 @@ def test_moving_average_is_the_trailing_mean():
 def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     """Train one episode, checkpoint, resume to the end == train to the end in one go: same losses, same
     sampled indices, same transition counts. The uninterrupted run also shows what a run writes."""
-    from aer.train import load_model
+    from aer.learning.train import load_model
 
     whole = run_train("--runs-root", str(tmp_path / "whole"), "--total-transitions", "5")
     for name in ("checkpoint.pt", "model.pt", "config.yaml", "updates.jsonl"):
@@ -109,7 +109,7 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
 def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
     """A run started from another run's model and replay makes updates on those transitions without
     collecting; stopped after 2 of its 4 offline updates and resumed, it repeats the uninterrupted run."""
-    from aer.train import stored_transitions
+    from aer.learning.train import stored_transitions
 
     source = run_train("--runs-root", str(tmp_path / "source"), "--total-transitions", "3", "--stop-after-episodes", "1")
     stored, episodes = stored_transitions(source)
@@ -121,7 +121,7 @@ def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
     log = updates(whole)
     assert [u["update"] for u in log] == [1, 2, 3, 4] and all(u["transition"] == len(stored) for u in log)  # no collection
     assert (whole / "transitions.jsonl").read_text() == source_lines
-    checkpoints = [line.split("INFO aer.train: ")[1] for line in (whole / "log.txt").read_text().splitlines() if "checkpoint at" in line]
+    checkpoints = [line.split("INFO aer.learning.train: ")[1] for line in (whole / "log.txt").read_text().splitlines() if "checkpoint at" in line]
     assert checkpoints == [f"checkpoint at {len(stored)} transitions, {n} updates" for n in (2, 4)]  # none written twice
     assert all(0 <= i < len(stored) for u in log for i in u["indices"])
     source_weights, refit_weights = torch.load(source / "model.pt")["state_dict"], torch.load(whole / "model.pt")["state_dict"]
@@ -139,7 +139,7 @@ def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
 @pytest.mark.slow
 def test_resume_with_another_config_is_refused_before_training(tmp_path):
     from aer.config import ConfigError, load_config
-    from aer.train import TrainConfig, _open_run_dir
+    from aer.learning.train import TrainConfig, _open_run_dir
 
     run_dir = tmp_path / "run"
     run_dir.mkdir()
@@ -186,7 +186,7 @@ def test_a_checkpoint_cut_off_while_written_leaves_the_previous_one_whole(tmp_pa
     from pathlib import Path
 
     from aer.config import load_config
-    from aer.train import CHECKPOINT, TrainConfig, _load_checkpoint, build, save_checkpoint
+    from aer.learning.train import CHECKPOINT, TrainConfig, _load_checkpoint, build, save_checkpoint
 
     run_dir = run_train("--runs-root", str(tmp_path), "--total-transitions", "5", "--stop-after-episodes", "1")
     good = torch.load(run_dir / CHECKPOINT, weights_only=False)
@@ -230,7 +230,7 @@ def test_a_checkpoint_cut_off_while_written_leaves_the_previous_one_whole(tmp_pa
 
 def test_model_file_of_another_architecture_is_rejected_with_the_fix(tmp_path):
     from aer.config import ConfigError
-    from aer.train import load_model
+    from aer.learning.train import load_model
 
     net = PushFCN(FCNConfig(width=8, groups=4))
     torch.save({"network": {"directions": "channels", "width": 16, "groups": 8}, "state_dict": net.state_dict()}, tmp_path / "model.pt")
@@ -249,11 +249,11 @@ def test_in_place_checkpoint_keeps_transitions_in_the_storage_and_copies_once_th
     from tensordict import TensorDict
     from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
 
-    from aer.train import in_place_checkpointer
+    from aer.learning.train import in_place_checkpointer
 
     def buffer():
         made = TensorDictReplayBuffer(storage=LazyMemmapStorage(10, scratch_dir=tmp_path / "storage", existsok=True), batch_size=2)
-        made.storage.checkpointer = in_place_checkpointer(max_writes_between=3)  # as aer.train.build does
+        made.storage.checkpointer = in_place_checkpointer(max_writes_between=3)  # as aer.learning.train.build does
         return made
 
     def items(first, count):

@@ -34,15 +34,15 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aer.config import check
-from aer.heightmap import CameraFrame, obstacle_points
-from aer.motion import cup_down_quat
-from aer.pose_estimation import PoseEstimationConfig, pose_matrix, target_pose
+from aer.vision.heightmap import CameraFrame, obstacle_points
+from aer.skills.motion import cup_down_quat
+from aer.vision.pose_estimation import PoseEstimationConfig, pose_matrix, target_pose
 from aer_tasks.agent import cache_dir
 from aer_tasks.layout import ROBOT_BASE_XYZ
 from aer_tasks.objects import CATALOGUE, bbox_min_max
 
 if TYPE_CHECKING:
-    from aer.motion import PlanResult, SuctionMotionPlanner
+    from aer.skills.motion import PlanResult, SuctionMotionPlanner
 
 UP_DIRECTIONS = tuple(
     tuple(float(c) / np.sqrt(i * i + j * j + k * k) for c in (i, j, k))
@@ -522,7 +522,7 @@ def settle_table(model_id: str, asset_set: str, clearance_m: float, env=None) ->
         if env is not None:
             _write_settle_table(build_settle_table(env, model_id, clearance_m), path)
         else:
-            args = [sys.executable, "-m", "aer.place", model_id, asset_set, repr(clearance_m)]
+            args = [sys.executable, "-m", "aer.skills.place", model_id, asset_set, repr(clearance_m)]
             subprocess.run(args, check=True, stdout=subprocess.DEVNULL)
     data = json.loads(path.read_text())
     return SettleTable(
@@ -617,7 +617,7 @@ def _at_rest(actor) -> bool:
     return float(np.linalg.norm(actor.linear_velocity[0])) < 1e-2 and float(np.linalg.norm(actor.angular_velocity[0])) < 0.1
 
 
-if __name__ == "__main__":  # builds one settle table in a fresh process: python -m aer.place MODEL_ID ASSET_SET CLEARANCE
+if __name__ == "__main__":  # builds one settle table in a fresh process: python -m aer.skills.place MODEL_ID ASSET_SET CLEARANCE
     import gymnasium as gym
 
     import aer_tasks.envs  # noqa: F401  (registers the task)

@@ -4,7 +4,7 @@ A push (direction k, ROI cell) is valid when
 - the cup fits at its start: no cell under the cup's footprint (plus a clearance) is taller than
   ``free_height_m``, so the cup can descend to push height without landing on (or in) an object;
 - the arm reaches both its start and its end with a vertical cup, at push height and at the pre-push
-  and lift heights above them (``aer.reachability.push_reach_map``);
+  and lift heights above them (``aer.episode.reachability.push_reach_map``);
 - its path passes within ``near_target_m`` of a cell of the target, so it can change what hides it.
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 from aer import geometry
 from aer.config import check
 from aer.geometry import CELL_M, NUM_DIRECTIONS, ROI, RoiWindow
-from aer.push import PushConfig
+from aer.skills.push import PushConfig
 from aer_tasks.agent import CUP_RADIUS_M
 
 @dataclass(frozen=True)

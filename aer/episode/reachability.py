@@ -13,8 +13,8 @@ import numpy as np
 from tqdm import tqdm
 
 from aer import geometry
-from aer.motion import cup_down_pose, make_planner
-from aer.push import PushConfig
+from aer.skills.motion import cup_down_pose, make_planner
+from aer.skills.push import PushConfig
 from aer_tasks.agent import PandaSuction, cache_dir, resolved_urdf_path
 from aer_tasks.layout import ROBOT_BASE_XYZ
 

@@ -3,7 +3,7 @@
 ``Perceiver.perceive(frame, target_id)`` -> :class:`Perception`: workspace heightmaps, the target's
 mask, the ROI window and crops, the push action mask and whether any push is valid. Only the camera
 (depth, colour, segmentation) and its parameters are used; simulator state enters only through the
-``oracle`` option of the target pose estimate (``aer.pose_estimation``).
+``oracle`` option of the target pose estimate (``aer.vision.pose_estimation``).
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from aer.action_mask import ActionMaskConfig, push_action_mask
+from aer.episode.action_mask import ActionMaskConfig, push_action_mask
 from aer.config import check
 from aer.geometry import CELL_M, RoiWindow, roi_window
-from aer.heightmap import CameraFrame, HeightMaps, height_change, make_heightmaps
-from aer.reachability import push_reach_map
+from aer.vision.heightmap import CameraFrame, HeightMaps, height_change, make_heightmaps
+from aer.episode.reachability import push_reach_map
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ class Perceiver:
         self.config = config
         mask_config = config.action_mask
         self.reach = push_reach_map(mask_config.push, mask_config.reach_stride)
-        """(448, 448) bool: a push may start or end at each cell (``aer.reachability.push_reach_map``)."""
+        """(448, 448) bool: a push may start or end at each cell (``aer.episode.reachability.push_reach_map``)."""
 
     def perceive(self, frame: CameraFrame, target_id: int) -> Perception:
         """Heightmaps, target mask, ROI and action mask of ``frame``; ``target_id``: the target's segmentation id."""

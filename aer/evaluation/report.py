@@ -1,4 +1,4 @@
-"""Table 1 and the figures, from the evaluation's JSONL records (``aer.evaluation``).
+"""Table 1 and the figures, from the evaluation's JSONL records (``aer.evaluation.runner``).
 
 Every number here is computed from the records; nothing is typed in. The paper's own numbers appear only
 in a separate, labelled reference table.

@@ -64,7 +64,7 @@ def _tallest_neighbour(heights: np.ndarray, target: np.ndarray) -> np.ndarray | 
 
 
 def learned_push(net: torch.nn.Module, height: torch.Tensor, target_mask: torch.Tensor, action_mask: torch.Tensor) -> int:
-    """The valid action with the highest Q value of ``net`` (an ``aer.fcn.PushFCN``); inputs as above."""
+    """The valid action with the highest Q value of ``net`` (an ``aer.learning.fcn.PushFCN``); inputs as above."""
     with torch.no_grad():
         q = net(height, target_mask).reshape(-1)
     return int(torch.where(action_mask.reshape(-1), q, -torch.inf).argmax())

@@ -20,7 +20,7 @@ from aer import geometry
 from aer.config import check
 
 if TYPE_CHECKING:
-    from aer.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionMotionPlanner
 
 PUSH_LENGTH_M = 0.20
 """The paper's push: 20 cm parallel to the table."""
@@ -101,7 +101,7 @@ def push(
     ``start_xy``: (2,) world start of the push segment, metres; ``direction``: index 0..15;
     ``obstacles``: (N, 3) world points the approach avoids (the camera's cloud without the robot), or None.
     """
-    from aer.motion import cup_down_quat
+    from aer.skills.motion import cup_down_quat
 
     task = planner.base_env
     planner.set_obstacles(obstacles)

@@ -1,7 +1,7 @@
 """Evaluation: run a method on a scene set, one episode per fresh worker process, one JSONL line each.
 
 Reproducibility and isolation: every episode runs in its own fresh Python process
-(``python -m aer.evaluation``), ``workers`` of them at a time. A process that crashes (a segfault in the
+(``python -m aer.evaluation.runner``), ``workers`` of them at a time. A process that crashes (a segfault in the
 simulator or planner) or runs past ``episode_timeout_s`` is recorded as an errored episode and the run
 goes on; a multiprocessing pool would instead wait forever for a task whose worker died. Resumability: each finished episode is appended (and flushed) to
 ``<out_dir>/<method>__<scenes>.jsonl`` (``random-<N>obj`` for random piles of N objects); a rerun skips the episodes already there, so an interrupted
@@ -136,7 +136,7 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Path:
 
 
 def _run_episode_process(config: EvalConfig, spec: dict) -> dict:
-    """One episode in a fresh ``python -m aer.evaluation`` process; its record, or an error record when the
+    """One episode in a fresh ``python -m aer.evaluation.runner`` process; its record, or an error record when the
     process fails, crashes or times out (details appended to ``errors.log``)."""
     import subprocess
     import sys
@@ -145,7 +145,7 @@ def _run_episode_process(config: EvalConfig, spec: dict) -> dict:
 
     job = json.dumps({"config": to_dict(config), "spec": spec})
     try:
-        done = subprocess.run([sys.executable, "-m", "aer.evaluation", job], capture_output=True, text=True, timeout=config.episode_timeout_s)
+        done = subprocess.run([sys.executable, "-m", "aer.evaluation.runner", job], capture_output=True, text=True, timeout=config.episode_timeout_s)
     except subprocess.TimeoutExpired:
         return _error_record(config, spec, f"timeout: the episode ran past {config.episode_timeout_s} s", "")
     lines = done.stdout.strip().splitlines()
@@ -193,8 +193,8 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     """One whole episode (explore as the method says, then reorient and place); returns its record."""
     import numpy as np
 
-    from aer.env import AEReorientEnv, EpisodeConfig
-    from aer.video import FrameRecorder
+    from aer.episode.env import AEReorientEnv, EpisodeConfig
+    from aer.evaluation.video import FrameRecorder
 
     episode = EpisodeConfig(num_objects=config.num_objects, asset_set=config.asset_set, max_pushes=config.max_pushes, estimate_grasp_pose=True)
     scene_files = [spec["scene_file"]] if "scene_file" in spec else None
@@ -216,11 +216,11 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
 
 def _explore(env, td, config: EvalConfig, rng, recorder) -> None:
     """Push as ``config.method`` says until the episode ends (``none``: the one grasp attempt only)."""
-    from aer.policies import heuristic_push, learned_push, random_push
+    from aer.learning.policies import heuristic_push, learned_push, random_push
 
     method, state = config.method, env.state
     if method == "learned":
-        from aer.train import load_model
+        from aer.learning.train import load_model
 
         net = load_model(config.model)
     _show_decision(env, recorder, None, f"start: visibility {state.visibility:.0%}")
@@ -241,7 +241,7 @@ def _explore(env, td, config: EvalConfig, rng, recorder) -> None:
 def _show_decision(env, recorder, action: int | None, caption: str) -> None:
     if recorder is None or not env.state.perception.target_seen:
         return
-    from aer.video import push_panel
+    from aer.evaluation.video import push_panel
 
     recorder.panel = push_panel(env.state.perception, action, env.config.perception.action_mask.push.length_m, caption)
     recorder.capture()
@@ -249,7 +249,7 @@ def _show_decision(env, recorder, action: int | None, caption: str) -> None:
 
 def _place_held_target(env, config: EvalConfig):
     """Reorient and place the target if the last grasp holds it (with a known grasp pose); else None."""
-    from aer.place import PlaceConfig, place, settle_table
+    from aer.skills.place import PlaceConfig, place, settle_table
 
     grasp = env.state.last_grasp
     if not (env.task.target_held() and grasp is not None and grasp.tcp_in_object is not None):
@@ -289,7 +289,7 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
     }
 
 
-if __name__ == "__main__":  # one episode in this fresh process: python -m aer.evaluation '{"config": ..., "spec": ...}'
+if __name__ == "__main__":  # one episode in this fresh process: python -m aer.evaluation.runner '{"config": ..., "spec": ...}'
     import sys
 
     from aer.config import from_dict

@@ -4,7 +4,7 @@ This is the one place that adapts the ManiSkill task to TorchRL. The policy sees
 
 - ``height``: (1, 224, 224) float32, metres above the table, the ROI of the workspace heightmap;
 - ``target_mask``: (1, 224, 224) float32, 1 where the top-most point is the target;
-- ``action_mask``: (16 * 224 * 224,) bool, the valid pushes (``aer.action_mask``), less those that just
+- ``action_mask``: (16 * 224 * 224,) bool, the valid pushes (``aer.episode.action_mask``), less those that just
   failed to plan (see ``EpisodeConfig.unplannable_radius_m``);
 - ``visibility``: (1,) float32, the target's visibility in [0, 1].
 
@@ -13,7 +13,7 @@ The action is one flat index over 16 directions x ROI cells (``aer.geometry.enco
 Reward, exactly the paper's, with the visibility gain ``dv`` of the push:
 ``dv < 0 -> -0.1``; ``0 < dv < 0.1 -> +0.1``; ``0.1 <= dv < 0.3 -> +0.3``; ``dv >= 0.3 -> +0.5``;
 ``dv == 0 -> 0`` (the paper leaves it open: no change earns nothing); ``+0.2`` if the heightmap changed
-beyond the threshold (``aer.perception``); ``+1`` if the grasp tried after the push succeeds.
+beyond the threshold (``aer.episode.perception``); ``+1`` if the grasp tried after the push succeeds.
 
 A push the planner refuses (no plan for its approach, descent or push segment; the arm never moves) is
 a step of its own: reward 0, no grasp tried, not counted against the push budget, and the refused push
@@ -44,12 +44,12 @@ from torchrl.envs import EnvBase
 from aer import geometry
 from aer.config import check
 from aer.geometry import NUM_DIRECTIONS, ROI
-from aer.grasp import GraspConfig, GraspOutcome, grasp
-from aer.heightmap import CameraFrame, obstacle_points
-from aer.motion import MotionConfig, SuctionMotionPlanner
-from aer.perception import Perceiver, Perception, PerceptionConfig
-from aer.pose_estimation import PoseEstimationConfig, target_pose
-from aer.push import PushOutcome, push
+from aer.skills.grasp import GraspConfig, GraspOutcome, grasp
+from aer.vision.heightmap import CameraFrame, obstacle_points
+from aer.skills.motion import MotionConfig, SuctionMotionPlanner
+from aer.episode.perception import Perceiver, Perception, PerceptionConfig
+from aer.vision.pose_estimation import PoseEstimationConfig, target_pose
+from aer.skills.push import PushOutcome, push
 
 NUM_ACTIONS = NUM_DIRECTIONS * ROI * ROI
 
@@ -184,7 +184,7 @@ class AEReorientEnv(EnvBase):
         self._episode_done = True
         self._cursor_at_reset = self._cursor()
         self.on_robot_step = None
-        """Called after every control step of the robot (e.g. an ``aer.video.FrameRecorder``), or None."""
+        """Called after every control step of the robot (e.g. an ``aer.evaluation.video.FrameRecorder``), or None."""
         self._make_specs()
 
     def _make_specs(self):

@@ -1,7 +1,7 @@
 """The demo: check the machine, then run one whole episode of a method (by default the trained push FCN in
 ``results/learned/model.pt``) on one scene: push until the target is exposed, grasp, reorient, place.
 Writes the video (overview camera | top view with each chosen push), six frames of it, and the episode's
-record, exactly as the evaluation would record it (``aer.evaluation.run_episode``).
+record, exactly as the evaluation would record it (``aer.evaluation.runner.run_episode``).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from aer.config import check
 from aer.preflight import preflight
 from aer.rundir import make_run_dir
 
-log = logging.getLogger("aer.demo")
+log = logging.getLogger("aer.evaluation.demo")
 
 
 @dataclass(frozen=True)
@@ -25,7 +25,7 @@ class DemoConfig:
     """What the demo runs and where it writes."""
 
     method: str = "learned"
-    """'learned' (the FCN in ``model``), 'heuristic', 'random' or 'none' (see ``aer.evaluation``)."""
+    """'learned' (the FCN in ``model``), 'heuristic', 'random' or 'none' (see ``aer.evaluation.runner``)."""
     model: Path = Path("results/learned/model.pt")
     """The trained FCN for ``method: learned``."""
     seed: int = 59
@@ -53,8 +53,8 @@ class DemoConfig:
             check(Path(self.scene_file).is_file(), "scene_file", f"no file {self.scene_file}: give a scene file (scripts/make_scenes.py writes them)")
 
     def evaluation(self, out_dir: Path):
-        """The same episode as an ``aer.evaluation.EvalConfig`` (filmed) and its episode spec."""
-        from aer.evaluation import EvalConfig
+        """The same episode as an ``aer.evaluation.runner.EvalConfig`` (filmed) and its episode spec."""
+        from aer.evaluation.runner import EvalConfig
 
         scenes = "random" if self.scene_file is None else str(Path(self.scene_file).resolve().parent)
         config = EvalConfig(
@@ -68,8 +68,8 @@ class DemoConfig:
 def run_demo(config: DemoConfig) -> Path:
     """Run the demo; returns the run folder (``episode.mp4``, ``frames.png``, ``summary.json``)."""
     preflight(asset_set=config.asset_set)
-    from aer.evaluation import run_episode
-    from aer.video import frame_strip
+    from aer.evaluation.runner import run_episode
+    from aer.evaluation.video import frame_strip
 
     run_dir = make_run_dir("demo", config.seed, config, root=config.runs_root)
     evaluation, spec = config.evaluation(run_dir)  # checks the method and the model before any work

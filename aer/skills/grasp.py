@@ -21,11 +21,11 @@ import numpy as np
 from transforms3d.quaternions import mat2quat, qmult
 
 from aer.config import check
-from aer.heightmap import CameraFrame, depth_to_world, obstacle_points
-from aer.pose_estimation import pose_matrix
+from aer.vision.heightmap import CameraFrame, depth_to_world, obstacle_points
+from aer.vision.pose_estimation import pose_matrix
 
 if TYPE_CHECKING:
-    from aer.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionMotionPlanner
 
 
 _NORMAL_BASELINE_PX = 4
@@ -134,7 +134,7 @@ def grasp(
 ) -> GraspOutcome:
     """Try to pick the target (segmentation id ``target_id``, object index ``target_index``) seen in ``frame``.
 
-    ``object_pose``: (4, 4) estimated model -> world pose of the target (``aer.pose_estimation``); when
+    ``object_pose``: (4, 4) estimated model -> world pose of the target (``aer.vision.pose_estimation``); when
     given, the outcome carries the grasp in the object's frame.
 
     On success the arm holds the target ``lift_m`` above where it was; otherwise whatever was attached is

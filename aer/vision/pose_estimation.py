@@ -31,7 +31,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from aer.config import check
-from aer.heightmap import CameraFrame, depth_to_world
+from aer.vision.heightmap import CameraFrame, depth_to_world
 from aer_tasks.objects import CATALOGUE, AssetSet, bbox_min_max
 
 __all__ = [

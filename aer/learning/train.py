@@ -4,9 +4,9 @@ Order (as in TorchRL's DQN examples): env -> model -> exploration -> buffer -> l
 optimizer -> logger -> collector -> loop. The loop is small functions: collect, store, update, log,
 validate, checkpoint.
 
-- env: :class:`aer.env.AEReorientEnv` with ``skip_solved_scenes`` (one transition = one push), training
+- env: :class:`aer.episode.env.AEReorientEnv` with ``skip_solved_scenes`` (one transition = one push), training
   scenes from ``first_scene_seed`` (far from the table's seeds 0-99 and 100000+ and from validation's).
-- model: :class:`aer.fcn.PushFCN` inside a TorchRL ``QValueActor`` that masks invalid pushes.
+- model: :class:`aer.learning.fcn.PushFCN` inside a TorchRL ``QValueActor`` that masks invalid pushes.
 - exploration: :class:`MixedExploration`, epsilon-greedy over the action mask with a linear schedule;
   an exploring step takes the heuristic push with probability ``heuristic_fraction``, else a random valid one.
 - buffer: ``TensorDictPrioritizedReplayBuffer`` over ``LazyMemmapStorage`` in the run folder; heights are
@@ -49,11 +49,11 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 
 from aer.config import check, load_config
-from aer.env import AEReorientEnv, EpisodeConfig
-from aer.fcn import FCNConfig, PushFCN, rotate_transition
+from aer.episode.env import AEReorientEnv, EpisodeConfig
+from aer.learning.fcn import FCNConfig, PushFCN, rotate_transition
 from aer.geometry import NUM_DIRECTIONS, ROI
 
-log = logging.getLogger("aer.train")
+log = logging.getLogger("aer.learning.train")
 CHECKPOINT = "checkpoint.pt"
 OBS_KEYS = ("height", "target_mask", "action_mask", "visibility")
 
@@ -181,7 +181,7 @@ class MixedExploration(TensorDictModuleBase):
         self.steps += transitions
 
     def forward(self, td: TensorDict) -> TensorDict:
-        from aer.policies import heuristic_push
+        from aer.learning.policies import heuristic_push
 
         if float(torch.rand((), generator=self.generator)) >= self.eps:
             return td
@@ -552,7 +552,7 @@ def _log(trainer: Trainer, values: dict, step: int) -> None:
 def validate(trainer: Trainer) -> dict:
     """Greedy pushes on the validation scenes (exploration only): mean visibility gain per push and the
     share of scenes whose target was grasped."""
-    from aer.policies import learned_push
+    from aer.learning.policies import learned_push
 
     env, net = AEReorientEnv(trainer.config.episode, seed=0), _network(trainer)
     gains, grasped = [], []
@@ -710,7 +710,7 @@ def load_model(path: Path) -> PushFCN:
         raise ConfigError(f"no model file {path}: train one with scripts/train.py or use results/learned/model.pt")
     data = torch.load(path, weights_only=False)
     if not isinstance(data, dict) or "network" not in data or "state_dict" not in data:
-        raise ConfigError(f"{path} is not a model written by aer.train.save_model (keys 'network', 'state_dict')")
+        raise ConfigError(f"{path} is not a model written by aer.learning.train.save_model (keys 'network', 'state_dict')")
     net = PushFCN(from_dict(FCNConfig, data["network"], source=str(path)))
     try:
         net.load_state_dict(data["state_dict"])

@@ -61,10 +61,10 @@ def primitive_stages(repeats: int) -> list[StageTiming]:
     """Plan and execution time of a push and of a grasp of a lone box, each from a fresh scene."""
     import gymnasium as gym
 
-    from aer.grasp import GraspConfig, grasp
-    from aer.heightmap import CameraFrame, obstacle_points
-    from aer.motion import SuctionMotionPlanner
-    from aer.push import PushConfig, push
+    from aer.skills.grasp import GraspConfig, grasp
+    from aer.vision.heightmap import CameraFrame, obstacle_points
+    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.push import PushConfig, push
     from aer_tasks.envs import TASK_ID
 
     flat = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]
@@ -104,11 +104,11 @@ def perception_stages(scene_path: Path, repeats: int) -> list[StageTiming]:
     """Time the perception stages on one shipped 12-object scene."""
     import gymnasium as gym
 
-    from aer.action_mask import push_action_mask
+    from aer.episode.action_mask import push_action_mask
     from aer.geometry import roi_window
-    from aer.heightmap import CameraFrame, make_heightmaps
-    from aer.perception import Perceiver
-    from aer.pose_estimation import PoseEstimationConfig, target_pose
+    from aer.vision.heightmap import CameraFrame, make_heightmaps
+    from aer.episode.perception import Perceiver
+    from aer.vision.pose_estimation import PoseEstimationConfig, target_pose
     from aer_tasks.envs import TASK_ID
 
     env = gym.make(TASK_ID)
@@ -152,7 +152,7 @@ class VPGDenseNetFCN:
         import torch
         from torch.nn import functional as F
 
-        from aer.fcn import rotate_maps
+        from aer.learning.fcn import rotate_maps
         from aer.geometry import NUM_DIRECTIONS
 
         angles = -torch.arange(NUM_DIRECTIONS, dtype=torch.float32) * (2 * np.pi / NUM_DIRECTIONS)
@@ -167,9 +167,9 @@ def policy_stages(repeats: int) -> list[StageTiming]:
     direction modes and the VPG-style DenseNet-121 FCN; the last row is the ratio DenseNet / ours."""
     import torch
 
-    from aer.fcn import FCNConfig, PushFCN
+    from aer.learning.fcn import FCNConfig, PushFCN
     from aer.geometry import NUM_DIRECTIONS, ROI
-    from aer.policies import learned_push
+    from aer.learning.policies import learned_push
 
     generator = torch.Generator().manual_seed(0)
     height = torch.rand(1, 1, ROI, ROI, generator=generator) * 0.2
@@ -193,7 +193,7 @@ def policy_stages(repeats: int) -> list[StageTiming]:
 
 def learning_stages(repeats: int, batch_size: int = 8) -> list[StageTiming]:
     """A prioritized-replay sample (and unpacking) plus one DQN update of the default FCN, batch ``batch_size``,
-    on stored transitions of the real layout (:func:`aer.train.compact`)."""
+    on stored transitions of the real layout (:func:`aer.learning.train.compact`)."""
     import tempfile
 
     import torch
@@ -203,9 +203,9 @@ def learning_stages(repeats: int, batch_size: int = 8) -> list[StageTiming]:
     from torchrl.modules import QValueActor
     from torchrl.objectives import DQNLoss
 
-    from aer.fcn import PushFCN
+    from aer.learning.fcn import PushFCN
     from aer.geometry import NUM_DIRECTIONS, ROI
-    from aer.train import compact, expand
+    from aer.learning.train import compact, expand
 
     n = NUM_DIRECTIONS * ROI * ROI
     spec = Categorical(n=n, shape=(), dtype=torch.int64)
@@ -245,14 +245,14 @@ TRANSITION_STAGES = ("render", "perceive", "visibility", "push", "grasp")
 
 def training_env(seed: int):
     """The training episode env (12 YCB objects, targets under 90 % visible) from scene ``seed`` on."""
-    from aer.env import AEReorientEnv
-    from aer.train import TrainConfig
+    from aer.episode.env import AEReorientEnv
+    from aer.learning.train import TrainConfig
 
     return AEReorientEnv(TrainConfig().episode, seed=seed)
 
 
 class RandomValidPush:
-    """A policy for throughput runs: :func:`aer.policies.random_push` as a TensorDict module (``action`` set)."""
+    """A policy for throughput runs: :func:`aer.learning.policies.random_push` as a TensorDict module (``action`` set)."""
 
     def __init__(self, seed: int = 0):
         import numpy as np
@@ -262,7 +262,7 @@ class RandomValidPush:
     def __call__(self, td):
         import torch
 
-        from aer.policies import random_push
+        from aer.learning.policies import random_push
 
         td["action"] = torch.tensor(random_push(td["action_mask"].reshape(-1), self.rng))
         return td
@@ -277,7 +277,7 @@ def transition_stages(transitions: int, first_seed: int = 900_000) -> tuple[list
     import numpy as np
     import torch
 
-    from aer.policies import heuristic_push
+    from aer.learning.policies import heuristic_push
 
     env = training_env(first_seed)
     rng = np.random.default_rng(0)

@@ -18,7 +18,7 @@ from aer import geometry
 from aer.geometry import CELL_M, GRID, ROI
 
 if TYPE_CHECKING:
-    from aer.perception import Perception
+    from aer.episode.perception import Perception
 
 _ROI_COLOUR, _TARGET_COLOUR, _PUSH_COLOUR = (255, 230, 0), (0, 255, 0), (255, 40, 40)
 

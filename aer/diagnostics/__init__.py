@@ -1,0 +1,1 @@
+"""Diagnostics: stage benchmarks, push-ranking studies, ranking fits and the memory soak."""

@@ -1,0 +1,1 @@
+"""Skills: motion planning for the suction Panda and the primitives built on it (push, grasp, reorient + place)."""
