@@ -1,0 +1,84 @@
+"""Every seed range the project draws scenes from, named once.
+
+A scene seed fixes a random pile (``AERClutter-v1`` reset with that seed). The ranges below never overlap
+(``tests/test_seeds.py``), so no training scene is ever a validation or test scene:
+
+- test ranges only report (Table 1, the challenging scenes): nothing is chosen on them;
+- validation ranges choose (models, thresholds, presets);
+- training ranges feed the learner; benchmark and soak ranges only time and measure memory.
+
+Use the ranges' ``first`` as defaults (``first_scene_seed: int = seeds.TRAINING.first``) and give each
+parallel worker its own slice (``TRAINING.slice(i, n)``), so scenes never repeat across workers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["SeedRange", "ALL", "TABLE1", "CHALLENGING", "TRAINING", "VALIDATION", "SOAK", "BENCHMARK", "range_of"]
+
+
+@dataclass(frozen=True)
+class SeedRange:
+    """The seeds ``first, first + 1, ..., first + count - 1`` and what they are for."""
+
+    name: str
+    first: int
+    count: int
+    role: str
+    """'test' (report only), 'validation' (choose), 'training' or 'measurement' (benchmarks, soak)."""
+    purpose: str
+
+    @property
+    def stop(self) -> int:
+        """One past the last seed."""
+        return self.first + self.count
+
+    def __contains__(self, seed: int) -> bool:
+        return self.first <= seed < self.stop
+
+    def seeds(self, count: int | None = None, offset: int = 0) -> range:
+        """``count`` seeds from ``first + offset`` (all of the rest when None); refuses to leave the range."""
+        count = self.count - offset if count is None else count
+        if offset < 0 or count < 0 or self.first + offset + count > self.stop:
+            raise ValueError(f"seeds {self.first + offset}..{self.first + offset + count - 1} leave the {self.name} range {self}")
+        return range(self.first + offset, self.first + offset + count)
+
+    def slice(self, index: int, parts: int) -> "SeedRange":
+        """The ``index``-th of ``parts`` equal, disjoint sub-ranges (one per parallel worker)."""
+        if not 0 <= index < parts:
+            raise ValueError(f"slice {index} of {parts}: index must be in [0, {parts})")
+        size = self.count // parts
+        return SeedRange(f"{self.name}[{index}/{parts}]", self.first + index * size, size, self.role, self.purpose)
+
+    def __str__(self) -> str:
+        return f"{self.first}-{self.stop - 1}"
+
+
+TABLE1 = SeedRange("table1", 0, 100_000, "test", "Table 1's random piles (the paper's protocol: seeds 0-99).")
+CHALLENGING = SeedRange(
+    "challenging", 100_000, 100_000, "test",
+    "Searched by scripts/make_scenes.py for piles whose target starts < 20 % visible (the shipped 6: 100000-100006).",
+)
+TRAINING = SeedRange("training", 200_000, 100_000, "training", "Training scenes (scripts/train.py's first_scene_seed).")
+VALIDATION = SeedRange(
+    "validation", 300_000, 100_000, "validation",
+    "Model and preset selection: training's validation rounds (300000-300005), push-ranking piles "
+    "(300000-300029) and the fresh piles never used to choose (300100-300159).",
+)
+SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (scripts/soak.py).")
+BENCHMARK = SeedRange(
+    "benchmark", 900_000, 100_000, "measurement",
+    "Stage benchmarks (scripts/benchmark.py): transition timing from 900000, collection workers from 910000.",
+)
+
+ALL: tuple[SeedRange, ...] = (TABLE1, CHALLENGING, TRAINING, VALIDATION, SOAK, BENCHMARK)
+"""Every registered range, in seed order."""
+
+
+def range_of(seed: int) -> SeedRange:
+    """The registered range holding ``seed``; ValueError if none does."""
+    for seed_range in ALL:
+        if seed in seed_range:
+            return seed_range
+    raise ValueError(f"seed {seed} is in no registered range ({', '.join(f'{r.name} {r}' for r in ALL)}): add one in aer/seeds.py")

@@ -1,0 +1,30 @@
+"""aer.seeds: the registered seed ranges never overlap, and the defaults that draw scenes use them."""
+
+import itertools
+
+import pytest
+
+from aer import seeds
+
+
+def test_no_two_ranges_overlap():
+    for a, b in itertools.combinations(seeds.ALL, 2):
+        assert a.stop <= b.first or b.stop <= a.first, f"{a.name} {a} overlaps {b.name} {b}"
+
+
+def test_every_seed_belongs_to_exactly_its_range():
+    assert seeds.range_of(59) is seeds.TABLE1
+    assert seeds.range_of(100_002) is seeds.CHALLENGING
+    assert seeds.range_of(200_000) is seeds.TRAINING
+    assert seeds.range_of(300_159) is seeds.VALIDATION
+    with pytest.raises(ValueError, match="no registered range"):
+        seeds.range_of(700_000)
+
+
+def test_worker_slices_are_disjoint_and_inside_their_range():
+    parts = [seeds.TRAINING.slice(i, 8) for i in range(8)]
+    for a, b in itertools.pairwise(parts):
+        assert a.stop <= b.first
+    assert parts[0].first == seeds.TRAINING.first and parts[-1].stop <= seeds.TRAINING.stop
+    with pytest.raises(ValueError, match="leave the validation range"):
+        seeds.VALIDATION.seeds(10, offset=seeds.VALIDATION.count - 5)
