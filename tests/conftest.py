@@ -1,3 +1,31 @@
-"""Shared fixtures. Importing aer_tasks first points MS_ASSET_DIR at a YCB set it finds."""
+"""Shared test set-up.
 
-import aer_tasks.envs  # noqa: F401  (sets MS_ASSET_DIR before mani_skill is imported; registers the task)
+- Importing ``aer_tasks`` first points ``MS_ASSET_DIR`` at a YCB set it finds (before mani_skill is imported)
+  and registers the task.
+- Tests marked ``render`` need SAPIEN's Vulkan renderer: the renderer probe (``aer_tasks.preflight``) runs
+  once per session, before the first such test; if no driver works they are skipped with the probe's fix
+  as the reason, instead of failing one by one.
+"""
+
+import functools
+
+import pytest
+
+import aer_tasks.envs  # noqa: F401
+
+
+@functools.cache
+def _renderer_problem() -> str | None:
+    """None when SAPIEN can render (the probe may point VK_ICD_FILENAMES at lavapipe), else the reason."""
+    from aer_tasks.preflight import PreflightError, ensure_renderer
+
+    try:
+        ensure_renderer()
+    except PreflightError as err:
+        return str(err)
+    return None
+
+
+def pytest_runtest_setup(item):
+    if item.get_closest_marker("render") is not None and (problem := _renderer_problem()) is not None:
+        pytest.skip(f"needs a Vulkan renderer: {problem}")
