@@ -2,7 +2,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup demo test test-fast clean-runs
+.PHONY: setup demo test test-fast lint clean-runs
 
 setup:
 	@bash scripts/setup.sh
@@ -10,10 +10,14 @@ setup:
 demo: setup
 	$(PY) scripts/demo.py
 
-test: setup
+# The lint runs first: the rules in pyproject.toml [tool.ruff] are the ones the code meets.
+lint: setup
+	$(PY) -m ruff check .
+
+test: lint
 	$(PY) -m pytest
 
-test-fast: setup
+test-fast: lint
 	$(PY) -m pytest -m "not slow"
 
 clean-runs:
