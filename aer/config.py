@@ -4,8 +4,11 @@ This module owns the rules every config in the project follows:
 
 - a config is a frozen dataclass whose fields carry a docstring (tyro shows it as ``--help``);
 - a YAML preset may set any subset of the fields; an unknown key or a value of the wrong type is a
-  :class:`ConfigError` that names the key (``demo.scene.num_objects``) and the file;
-- command-line flags (tyro) override the preset: ``--config configs/demo.yaml --seed 3``;
+  :class:`ConfigError` that names the key (``episode.task.num_objects``) and the file that set it;
+- presets compose: ``--config base.yaml more.yaml`` deep-merges the files in order (a later file's value
+  wins, key by key; a nested section absent from every file keeps its dataclass defaults; a section a
+  file sets starts from the nested dataclass's own defaults, as in one file);
+- command-line flags (tyro) override the presets: ``--config configs/demo.yaml --seed 3``;
 - range checks live in each dataclass's ``__post_init__`` and raise :class:`ConfigError` too.
 
 Write floats in YAML as ``1.0e-4``: PyYAML reads ``1e-4`` as a string, which is rejected here.
@@ -15,8 +18,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import types
 import typing
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
@@ -29,50 +34,77 @@ __all__ = ["ConfigError", "check", "dump_config", "from_dict", "load_config", "p
 T = TypeVar("T")
 
 
-def load_config(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> T:
-    """Build ``cls`` from its defaults, then a YAML file, then a nested ``overrides`` mapping.
+def load_config(
+    cls: type[T], paths: str | Path | Sequence[str | Path] | None = None, overrides: dict[str, Any] | None = None
+) -> T:
+    """Build ``cls`` from its defaults, then the YAML files ``paths`` deep-merged in order (later files
+    win), then a nested ``overrides`` mapping.
 
-    Raises :class:`ConfigError` naming the offending key and file.
+    Raises :class:`ConfigError` naming the offending key and the file that set it.
     """
+    files = [paths] if isinstance(paths, (str, Path)) else list(paths or [])
     data: dict[str, Any] = {}
-    source = "defaults"
-    if path is not None:
-        path = Path(path)
-        source = str(path)
-        if not path.is_file():
-            raise ConfigError(f"config file {path} does not exist (presets are in configs/)")
-        try:
-            loaded = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as err:
-            raise ConfigError(f"config file {path} is not valid YAML: {err}") from err
-        if loaded is not None and not isinstance(loaded, dict):
-            raise ConfigError(f"config file {path} must hold a mapping of keys to values, got {type(loaded).__name__}")
-        data = loaded or {}
-    config = from_dict(cls, data, source=source)
+    origins: dict[str, str] = {}
+    for path in files:
+        loaded = _read_yaml(Path(path))
+        data = _merge(data, loaded)
+        origins.update(dict.fromkeys(_leaf_keys(loaded), str(path)))
+    source = " + ".join(str(p) for p in files) or "defaults"
+    config = from_dict(cls, data, source=source, origins=origins)
     if overrides:
         config = from_dict(cls, _merge(to_dict(config), overrides), source="overrides")
     return config
 
 
-def from_dict(cls: type[T], data: dict[str, Any], *, source: str = "config", prefix: str = "") -> T:
-    """Strictly convert a nested mapping into the dataclass ``cls`` (missing keys keep their defaults)."""
+def _read_yaml(path: Path) -> dict[str, Any]:
+    """The mapping in the YAML file ``path`` ({} for an empty file)."""
+    if not path.is_file():
+        raise ConfigError(f"config file {path} does not exist (presets are in configs/)")
+    try:
+        loaded = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError(f"config file {path} is not valid YAML: {err}") from err
+    if loaded is not None and not isinstance(loaded, dict):
+        raise ConfigError(f"config file {path} must hold a mapping of keys to values, got {type(loaded).__name__}")
+    return loaded or {}
+
+
+def _leaf_keys(data: dict[str, Any], prefix: str = "") -> list[str]:
+    """Dotted paths of the values in a nested mapping that are not themselves mappings."""
+    keys = []
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            keys += _leaf_keys(value, f"{prefix}{key}.")
+        else:
+            keys.append(prefix + str(key))
+    return keys
+
+
+def from_dict(
+    cls: type[T], data: dict[str, Any], *, source: str = "config", prefix: str = "", origins: Mapping[str, str] | None = None
+) -> T:
+    """Strictly convert a nested mapping into the dataclass ``cls`` (missing keys keep their defaults).
+
+    Errors name ``source``, or the file ``origins`` gives for the key (dotted path -> file that set it).
+    """
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}: '{prefix.rstrip('.') or '<root>'}' must be a mapping, got {data!r}")
+        where = _origin(source, origins, prefix.rstrip("."))
+        raise ConfigError(f"{where}: '{prefix.rstrip('.') or '<root>'}' must be a mapping, got {data!r}")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - set(fields))
     if unknown:
         key = prefix + unknown[0]
         raise ConfigError(
-            f"{source}: unknown key '{key}'; valid keys here are: {', '.join(sorted(fields))}"
+            f"{_origin(source, origins, key)}: unknown key '{key}'; valid keys here are: {', '.join(sorted(fields))}"
         )
     hints = typing.get_type_hints(cls)
     kwargs = {
-        name: _convert(hints[name], value, key=prefix + name, source=source) for name, value in data.items()
+        name: _convert(hints[name], value, key=prefix + name, source=source, origins=origins) for name, value in data.items()
     }
     try:
         return cls(**kwargs)
     except OutOfRange as err:
-        raise ConfigError(f"{source}: key '{prefix}{err.key}' {err.reason}") from None
+        raise ConfigError(f"{_origin(source, origins, prefix + err.key)}: key '{prefix}{err.key}' {err.reason}") from None
 
 
 def to_dict(config: Any) -> dict[str, Any]:
@@ -96,14 +128,15 @@ def dump_config(config: Any, path: str | Path) -> None:
 
 
 def parse_cli(cls: type[T], args: list[str] | None = None, description: str | None = None) -> T:
-    """Command-line entry: ``--config PRESET.yaml`` then tyro flags for every field.
+    """Command-line entry: ``--config A.yaml [B.yaml ...]`` then tyro flags for every field.
 
-    The preset (if given) replaces the dataclass defaults; flags override the preset.
+    The presets (if given, deep-merged in order: see :func:`load_config`) replace the dataclass defaults;
+    flags override the presets.
     """
     import tyro
 
     pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--config", type=Path, default=None)
+    pre.add_argument("--config", type=Path, nargs="+", action="extend", default=[])
     known, rest = pre.parse_known_args(args)
     try:
         default = load_config(cls, known.config)
@@ -131,15 +164,28 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
 
 
-def _convert(tp: Any, value: Any, *, key: str, source: str) -> Any:
+def _origin(source: str, origins: Mapping[str, str] | None, key: str) -> str:
+    """The file that set ``key`` (or the closest section above it) according to ``origins``; else ``source``."""
+    key = re.sub(r"(\[\d+\])+$", "", key)
+    while origins:
+        if key in origins:
+            return origins[key]
+        if "." not in key:
+            break
+        key = re.sub(r"(\[\d+\])+$", "", key.rsplit(".", 1)[0])
+    return source
+
+
+def _convert(tp: Any, value: Any, *, key: str, source: str, origins: Mapping[str, str] | None = None) -> Any:
     """Check ``value`` against the annotation ``tp`` and convert it (lists -> tuples, dicts -> dataclasses)."""
+    where = _origin(source, origins, key)
 
     def wrong(expected: str) -> ConfigError:
-        return ConfigError(f"{source}: key '{key}' must be {expected}, got {value!r} ({type(value).__name__})")
+        return ConfigError(f"{where}: key '{key}' must be {expected}, got {value!r} ({type(value).__name__})")
 
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
-        return from_dict(tp, value, source=source, prefix=key + ".")
+        return from_dict(tp, value, source=source, prefix=key + ".", origins=origins)
     if origin in (typing.Union, types.UnionType):
         options = typing.get_args(tp)
         if value is None and type(None) in options:
@@ -149,7 +195,7 @@ def _convert(tp: Any, value: Any, *, key: str, source: str) -> Any:
             if option is type(None):
                 continue
             try:
-                return _convert(option, value, key=key, source=source)
+                return _convert(option, value, key=key, source=source, origins=origins)
             except ConfigError as err:
                 errors.append(err)
         raise wrong(" or ".join(_type_name(o) for o in options))
@@ -163,10 +209,10 @@ def _convert(tp: Any, value: Any, *, key: str, source: str) -> Any:
         if not isinstance(value, (list, tuple)):
             raise wrong(f"a list ({_type_name(tp)})")
         if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, key=f"{key}[{i}]", source=source) for i, v in enumerate(value))
+            return tuple(_convert(args[0], v, key=f"{key}[{i}]", source=source, origins=origins) for i, v in enumerate(value))
         if len(args) != len(value):
             raise wrong(f"a list of {len(args)} items")
-        return tuple(_convert(a, v, key=f"{key}[{i}]", source=source) for i, (a, v) in enumerate(zip(args, value)))
+        return tuple(_convert(a, v, key=f"{key}[{i}]", source=source, origins=origins) for i, (a, v) in enumerate(zip(args, value)))
     if tp is bool:
         if not isinstance(value, bool):
             raise wrong("true or false")
@@ -179,7 +225,7 @@ def _convert(tp: Any, value: Any, *, key: str, source: str) -> Any:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             hint = " (write floats in YAML as 1.0e-4, not 1e-4)" if isinstance(value, str) else ""
             raise ConfigError(
-                f"{source}: key '{key}' must be a number, got {value!r} ({type(value).__name__}){hint}"
+                f"{where}: key '{key}' must be a number, got {value!r} ({type(value).__name__}){hint}"
             )
         return float(value)
     if tp is str:
@@ -192,4 +238,4 @@ def _convert(tp: Any, value: Any, *, key: str, source: str) -> Any:
         return Path(value)
     if tp is Any:
         return value
-    raise ConfigError(f"{source}: key '{key}' has an unsupported type {tp!r} in its dataclass")
+    raise ConfigError(f"{where}: key '{key}' has an unsupported type {tp!r} in its dataclass")

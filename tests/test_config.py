@@ -1,4 +1,5 @@
-"""The config system: strict keys and types from YAML, CLI overrides, range checks naming the key."""
+"""The config system: strict keys and types from YAML, presets merged in order, CLI overrides, range
+checks naming the key and its file; every shipped preset loads with its dataclass."""
 
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,14 +75,85 @@ def test_cli_overrides_preset_and_dump_round_trips(tmp_path):
         parse_cli(Outer, ["--inner.steps", "0"])
 
 
-def test_shipped_presets_load():
-    from aer.evaluation.demo import DemoConfig
+def test_later_presets_win_key_by_key_and_errors_name_the_file_that_set_the_key(tmp_path):
+    base, over = tmp_path / "base.yaml", tmp_path / "over.yaml"
+    base.write_text("name: base\nsize: [2, 3]\ninner:\n  rate: 2.0e-4\n  steps: 5\n")
+    over.write_text("inner:\n  steps: 7\n")
+    assert load_config(Outer, [base, over]) == Outer(name="base", size=(2, 3), inner=Inner(rate=2.0e-4, steps=7))
+    assert load_config(Outer, [over, base]).inner.steps == 5
+    over.write_text("inner:\n  steps: 0\n")
+    with pytest.raises(ConfigError, match=rf"^{over}: key 'inner\.steps' must be positive"):
+        load_config(Outer, [base, over])
+    over.write_text("inner:\n  stpes: 3\n")
+    with pytest.raises(ConfigError, match=rf"^{over}: unknown key 'inner\.stpes'"):
+        load_config(Outer, [base, over])
+    base.write_text("size: [1, two]\n")
+    over.write_text("")  # an empty preset sets nothing
+    with pytest.raises(ConfigError, match=rf"^{base}: key 'size\[1\]' must be an integer"):
+        load_config(Outer, [base, over])
+    with pytest.raises(ConfigError, match="nope.yaml does not exist"):
+        load_config(Outer, [over, tmp_path / "nope.yaml"])
 
-    assert load_config(DemoConfig, Path(__file__).parents[1] / "configs" / "demo.yaml") == DemoConfig()
+
+def test_cli_takes_several_presets_in_order(tmp_path):
+    base, over = tmp_path / "base.yaml", tmp_path / "over.yaml"
+    base.write_text("name: base\ninner:\n  steps: 5\n")
+    over.write_text("inner:\n  rate: 0.5\n")
+    config = parse_cli(Outer, ["--config", str(base), str(over), "--inner.steps", "6"])
+    assert config == Outer(name="base", inner=Inner(rate=0.5, steps=6))
+
+
+CONFIGS = Path(__file__).parents[1] / "configs"
+
+
+def preset_class(path: Path) -> type:
+    """The dataclass a preset in configs/ fills, from its name: train*, demo*, eval*."""
+    from aer.evaluation.demo import DemoConfig
+    from aer.evaluation.runner import EvalConfig
+    from aer.learning.train_config import TrainConfig
+
+    for prefix, cls in (("train", TrainConfig), ("demo", DemoConfig), ("eval", EvalConfig)):
+        if path.name.startswith(prefix):
+            return cls
+    raise AssertionError(f"{path.name}: no dataclass for this preset; name it train*, demo* or eval* (tests/test_config.py:preset_class)")
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*")), ids=lambda p: p.name)
+def test_every_shipped_preset_loads_with_its_dataclass(path):
+    assert path.suffix == ".yaml", f"{path.name}: configs/ holds YAML presets only"
+    cls = preset_class(path)
+    assert isinstance(load_config(cls, path), cls)
+
+
+@pytest.mark.parametrize("name", ["demo.yaml", "eval.yaml"])
+def test_the_demo_and_evaluation_presets_are_their_dataclass_defaults(name):
+    path = CONFIGS / name
+    assert load_config(preset_class(path), path) == preset_class(path)()
+
+
+def test_the_task_and_suction_configs_load_strictly_and_show_in_help(tmp_path, capsys):
+    from aer.evaluation.runner import EvalConfig
+
+    preset = write(tmp_path, "episode:\n  estimate_grasp_pose: true\n  task:\n    asset_set: proxy\n    goal_yaw: null\n"
+                             "    target_visibility_range: [0.01, 0.2]\n    suction:\n      max_slip_m: null\n      ideal: true\n")
+    task = load_config(EvalConfig, preset).episode.task
+    assert (task.asset_set, task.goal_yaw, task.target_visibility_range) == ("proxy", None, (0.01, 0.2))
+    assert task.suction.ideal and task.suction.max_slip_m is None
+    for bad, message in (("    asset_set: mesh\n", r"episode\.task\.asset_set' must be one of 'ycb', 'proxy'"),
+                         ("    model_ids: cracker\n", r"episode\.task\.model_ids' must be a list"),
+                         ("    suction:\n      max_seal_angle_deg: 95.0\n", r"episode\.task\.suction\.max_seal_angle_deg' must be in \(0, 90\]")):
+        with pytest.raises(ConfigError, match=message):
+            load_config(EvalConfig, write(tmp_path, "episode:\n  estimate_grasp_pose: true\n  task:\n" + bad))
+    with pytest.raises(SystemExit):
+        parse_cli(EvalConfig, ["--help"])
+    shown = capsys.readouterr().out
+    for flag in ("--episode.task.num-objects", "--episode.task.asset-set", "--episode.task.suction.hold-force-limit-n",
+                 "--episode.pose-estimation.method", "--place.intermediate-clearance-m", "--episode.max-pushes"):
+        assert flag in shown, flag
 
 
 def test_out_of_range_values_of_the_training_preset_name_the_key(tmp_path):
-    from aer.learning.train import TrainConfig
+    from aer.learning.train_config import TrainConfig
 
     preset = Path(__file__).parents[1] / "configs" / "train.yaml"
     text = preset.read_text()

@@ -1,1 +1,1 @@
-"""The exploration episode: perception, the action mask, reachability, the reward and the TorchRL env (one step = one push)."""
+"""The exploration episode: its settings, perception, the action mask, reachability, the reward, the per-episode state and the TorchRL env (one step = one push)."""

@@ -22,6 +22,7 @@ from aer.geometry import CELL_M, NUM_DIRECTIONS, ROI, RoiWindow
 from aer.skills.push import PushConfig
 from aer_tasks.agent import CUP_RADIUS_M
 
+
 @dataclass(frozen=True)
 class ActionMaskConfig:
     """Rules of the push action mask (see the module docstring)."""

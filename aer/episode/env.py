@@ -1,30 +1,26 @@
-"""The AE-Reorient exploration episode as a TorchRL environment: one step is one push, executed or refused by the planner.
+"""The AE-Reorient exploration episode as a TorchRL environment: one step is one push, executed, or
+unplannable (the planner found no plan for it).
 
 This is the one place that adapts the ManiSkill task to TorchRL. The policy sees TensorDict keys only:
 
 - ``height``: (1, 224, 224) float32, metres above the table, the ROI of the workspace heightmap;
 - ``target_mask``: (1, 224, 224) float32, 1 where the top-most point is the target;
-- ``action_mask``: (16 * 224 * 224,) bool, the valid pushes (``aer.episode.action_mask``), less those that just
-  failed to plan (see ``EpisodeConfig.unplannable_radius_m``);
+- ``action_mask``: (16 * 224 * 224,) bool, the valid pushes (``aer.episode.action_mask``), less those near
+  the unplannable ones (see ``EpisodeConfig.unplannable_radius_m``);
 - ``visibility``: (1,) float32, the target's visibility in [0, 1].
 
-The action is one flat index over 16 directions x ROI cells (``aer.geometry.encode_action``).
+The action is one flat index over 16 directions x ROI cells (``aer.geometry.encode_action``). The reward
+is the paper's, defined in ``aer.episode.reward``: the visibility gain's term, the change bonus, and the
+grasp bonus if the grasp tried after the push succeeds.
 
-Reward, exactly the paper's, with the visibility gain ``dv`` of the push:
-``dv < 0 -> -0.1``; ``0 < dv < 0.1 -> +0.1``; ``0.1 <= dv < 0.3 -> +0.3``; ``dv >= 0.3 -> +0.5``;
-``dv == 0 -> 0`` (the paper leaves it open: no change earns nothing); ``+0.2`` if the heightmap changed
-beyond the threshold (``aer.episode.perception``); ``+1`` if the grasp tried after the push succeeds.
-
-A push the planner refuses (no plan for its approach, descent or push segment; the arm never moves) is
-a step of its own: reward 0, no grasp tried, not counted against the push budget, and the refused push
-leaves the action mask (``EpisodeConfig.unplannable_radius_m``, ``max_unplannable_pushes``). Before, it
-counted as a push and the grasp retried after it could earn the +1, which taught the policy to pick pushes
-it cannot execute (the paper leaves refused pushes open).
+An unplannable push (no plan for its approach, descent or push segment; the arm never moves) is a step of
+its own: reward 0, no grasp tried, not counted against the push budget, and the push leaves the action
+mask (``EpisodeConfig.unplannable_radius_m``, ``max_unplannable_pushes``); the paper leaves such pushes open.
 
 Episode ends (``terminated``): the grasp succeeds; visibility > 90 % and the grasp still fails; the
 target is out of sight or off the table; no push is valid; the physics blew up (``physics_fault: ...``,
 see ``ClutterEnv.physics_fault``: recorded as the end reason, never raised). ``truncated``: the push budget
-(10) or the refused-push budget is spent.
+(10) or the unplannable-push budget is spent.
 When to explore (the paper's rule): a scene is explored only if the target is < 90 % visible or the
 first grasp fails; with ``skip_solved_scenes`` (training) such scenes are replaced by the next seed.
 """
@@ -33,7 +29,7 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -42,114 +38,18 @@ from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from aer import geometry
-from aer.config import check
+from aer.episode.config import EpisodeConfig
+from aer.episode.perception import Perceiver, Perception
+from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
+from aer.episode.state import EpisodeState
 from aer.geometry import NUM_DIRECTIONS, ROI
-from aer.skills.grasp import GraspConfig, GraspOutcome, grasp
+from aer.skills.grasp import GraspOutcome, grasp
+from aer.skills.motion import SuctionMotionPlanner
+from aer.skills.push import push
 from aer.vision.heightmap import CameraFrame, obstacle_points
-from aer.skills.motion import MotionConfig, SuctionMotionPlanner
-from aer.episode.perception import Perceiver, Perception, PerceptionConfig
-from aer.vision.pose_estimation import PoseEstimationConfig, target_pose
-from aer.skills.push import PushOutcome, push
+from aer.vision.pose_estimation import target_pose
 
 NUM_ACTIONS = NUM_DIRECTIONS * ROI * ROI
-
-
-@dataclass(frozen=True)
-class EpisodeConfig:
-    """One exploration episode: scene, perception, skills, reward and ending rules."""
-
-    num_objects: int = 12
-    """Objects in each random pile."""
-    asset_set: str = "ycb"
-    """'ycb' or 'proxy'."""
-    max_pushes: int = 10
-    """Push budget per episode (the paper's 10)."""
-    explore_below_visibility: float = 0.9
-    """Scenes whose target is at least this visible are grasped first, and explored only if that fails."""
-    done_visibility: float = 0.9
-    """Above this visibility, a failed grasp ends the episode (exploring more cannot help)."""
-    change_cells: int = 200
-    """Cells changed beyond the height threshold needed for the +0.2 term (200 cells = 8 cm^2)."""
-    target_visibility_range: tuple[float, float] = (0.01, 1.0)
-    """The target is drawn among objects this visible at the start (the task's ``target_visibility_range``);
-    training uses (0.01, 0.9): every scene then needs exploring, and none is built only to be skipped."""
-    skip_solved_scenes: bool = False
-    """Replace scenes that need no exploration (or cannot have any: target out of sight) by the next seed
-    (training) instead of ending at reset."""
-    unplannable_radius_m: float = 0.02
-    """A push the planner refused takes the pushes starting within this distance of its start out of the
-    action mask (those of its direction if its push segment had no plan; of every direction if its
-    approach or descent had none), until a push sweeps again: the scene is unchanged, so a greedy policy
-    would otherwise pick the same push again (0 turns this off)."""
-    max_unplannable_pushes: int = 20
-    """Pushes the planner may refuse per episode. A refused push is not executed and does not count
-    against ``max_pushes``; once this many were refused the episode ends ('unplannable_budget_spent')."""
-    estimate_grasp_pose: bool = False
-    """Estimate the target's pose (ICP) before each grasp, so a successful grasp is known in the object's
-    frame (``GraspOutcome.tcp_in_object``, needed to place it; evaluation turns this on)."""
-    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
-    """Heightmaps, action mask and height change."""
-    grasp: GraspConfig = field(default_factory=GraspConfig)
-    """Grasp candidates and execution."""
-    motion: MotionConfig = field(default_factory=MotionConfig)
-    """Planning and execution."""
-
-    def __post_init__(self):
-        check(self.num_objects >= 1, "num_objects", "must be at least 1")
-        check(self.asset_set in ("ycb", "proxy"), "asset_set", f"must be 'ycb' or 'proxy', got {self.asset_set!r}")
-        check(self.max_pushes >= 1, "max_pushes", "must be at least 1")
-        check(0 < self.explore_below_visibility <= 1 and 0 < self.done_visibility <= 1, "done_visibility", "must be in (0, 1]")
-        check(self.change_cells >= 1, "change_cells", "must be at least 1")
-        check(self.unplannable_radius_m >= 0, "unplannable_radius_m", f"must be >= 0 metres, got {self.unplannable_radius_m}")
-        check(self.max_unplannable_pushes >= 1, "max_unplannable_pushes", f"must be at least 1, got {self.max_unplannable_pushes}")
-
-
-def push_reward(dv: float, changed: bool) -> float:
-    """The visibility and change terms of one executed push (the grasp term is added apart):
-    ``visibility_reward(dv)`` plus 0.2 if the heightmap ``changed``."""
-    return visibility_reward(dv) + (0.2 if changed else 0.0)
-
-
-def visibility_reward(dv: float) -> float:
-    """The paper's reward for a visibility gain ``dv`` (see the module docstring; dv == 0 earns 0)."""
-    if dv < 0:
-        return -0.1
-    if dv == 0:
-        return 0.0
-    if dv < 0.1:
-        return 0.1
-    if dv < 0.3:
-        return 0.3
-    return 0.5
-
-
-@dataclass
-class EpisodeState:
-    """What the env remembers within an episode (plain Python: not part of the TensorDict)."""
-
-    perception: Perception | None
-    """None only while the episode's first observation is being made."""
-    visibility: float
-    start_visibility: float = 0.0
-    last_push: PushOutcome | None = None
-    last_grasp: GraspOutcome | None = None
-    end_reason: str = ""
-    scenes_skipped: int = 0
-    sim_time_s: float = 0.0
-    planning_time_s: float = 0.0
-    pushes: int = 0
-    """Pushes executed (the arm swept the push segment), the ones the push budget counts."""
-    pushes_failed: int = 0
-    """Executed pushes whose lift or way back to observe had no plan."""
-    unplannable_pushes: int = 0
-    """Pushes the planner refused before the arm moved (not executed, not in ``pushes``)."""
-    unplannable: list[tuple[int | None, tuple[float, float]]] = field(default_factory=list)
-    """(direction, start xy in world metres) of the pushes refused since the last swept push; direction
-    None when the approach or descent had no plan (then no push may start there, whatever its direction)."""
-    wall_s: dict[str, float] = field(default_factory=dict)
-    """Wall time spent per stage so far in this episode, seconds: 'scene' (reset: rebuild, pile, target
-    draw, first render), 'render' (top camera read-outs), 'visibility', 'perceive' (heightmaps, ROI, action
-    mask), 'push' (planning + execution), 'grasp' (attempt, pose estimate, return to observe)."""
 
 
 class AEReorientEnv(EnvBase):
@@ -160,17 +60,14 @@ class AEReorientEnv(EnvBase):
     (pushes, outcomes, times, end reason) for logs and evaluation records.
     """
 
-    def __init__(self, config: EpisodeConfig = EpisodeConfig(), *, seed: int = 0, scene_files: list | None = None, render_mode=None):
+    def __init__(self, config: EpisodeConfig | None = None, *, seed: int = 0, scene_files: list | None = None, render_mode=None):
         super().__init__(device="cpu", batch_size=[], allow_done_after_reset=True)
         import gymnasium as gym
 
         from aer_tasks.envs import TASK_ID
 
-        self.config = config
-        self.gym_env = gym.make(
-            TASK_ID, num_objects=config.num_objects, asset_set=config.asset_set, render_mode=render_mode,
-            target_visibility_range=tuple(config.target_visibility_range),
-        )
+        self.config = config = config if config is not None else EpisodeConfig()
+        self.gym_env = gym.make(TASK_ID, config=config.task, render_mode=render_mode)
         self.task = self.gym_env.unwrapped
         _freeze_long_lived_objects()
         self.perceiver = Perceiver(config.perception)
@@ -265,7 +162,7 @@ class AEReorientEnv(EnvBase):
         if not terminated:
             outcome = self._try_grasp()
             if outcome.ok:
-                reward += 1.0
+                reward += GRASP_BONUS
                 terminated, reason = True, "grasped"
             else:
                 state.perception, state.visibility = self._observe()
@@ -279,10 +176,10 @@ class AEReorientEnv(EnvBase):
         return out
 
     def _unplannable_step(self) -> TensorDict:
-        """The step of a push the planner refused: the arm never moved, so the scene and view are as they
-        were, less the refused push and its neighbours in the action mask. It earns 0, does not count
+        """The step of an unplannable push: the arm never moved, so the scene and view are as they were,
+        less the push and its neighbours in the action mask. It earns ``UNPLANNABLE_REWARD``, does not count
         against the push budget and tries no grasp (nothing changed); the episode ends once
-        ``max_unplannable_pushes`` were refused, or when no valid push is left."""
+        ``max_unplannable_pushes`` were unplannable, or when no valid push is left."""
         state = self.state
         state.unplannable_pushes += 1
         state.perception = self._without_unplannable(state.perception)
@@ -290,7 +187,7 @@ class AEReorientEnv(EnvBase):
         terminated = not truncated and not state.perception.any_valid_push
         state.end_reason = "unplannable_budget_spent" if truncated else ("no_valid_push" if terminated else "")
         out = self._observation(done=terminated or truncated, reason=state.end_reason, truncated=truncated)
-        out["reward"] = torch.tensor([0.0], dtype=torch.float32)
+        out["reward"] = torch.tensor([UNPLANNABLE_REWARD], dtype=torch.float32)
         return out
 
     # ------------------------------------------------------------- episode pieces
@@ -353,7 +250,7 @@ class AEReorientEnv(EnvBase):
         state.planning_time_s += outcome.planning_time_s
 
     def _without_unplannable(self, perception: Perception) -> Perception:
-        """``perception`` with the pushes near those that failed to plan (``state.unplannable``) masked out."""
+        """``perception`` with the pushes near the unplannable ones (``state.unplannable``) masked out."""
         if not self.state.unplannable or not perception.target_seen or self.config.unplannable_radius_m == 0:
             return perception
         mask = perception.action_mask.copy()
@@ -381,7 +278,7 @@ class AEReorientEnv(EnvBase):
         object_pose = None
         if self.config.estimate_grasp_pose:
             model_id = self.task.model_ids[self.task.target_index]
-            estimate = target_pose(PoseEstimationConfig(), self._frame, self._target_id, model_id, self.config.asset_set)
+            estimate = target_pose(self.config.pose_estimation, self._frame, self._target_id, model_id, self.config.task.asset_set)
             object_pose = estimate.matrix if estimate.ok else None
         outcome = grasp(
             self.planner, frame=self._frame, target_id=self._target_id, target_index=self.task.target_index,

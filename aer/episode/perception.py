@@ -14,11 +14,11 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from aer.episode.action_mask import ActionMaskConfig, push_action_mask
 from aer.config import check
+from aer.episode.action_mask import ActionMaskConfig, push_action_mask
+from aer.episode.reachability import push_reach_map
 from aer.geometry import CELL_M, RoiWindow, roi_window
 from aer.vision.heightmap import CameraFrame, HeightMaps, height_change, make_heightmaps
-from aer.episode.reachability import push_reach_map
 
 
 @dataclass(frozen=True)

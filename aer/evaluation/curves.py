@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from aer.episode.reward import grasped_from_reward
+
 
 def read_scalar(run_dir: Path, name: str) -> tuple[np.ndarray, np.ndarray]:
     """(steps (N,) int64, values (N,) float64) of metric ``name`` (e.g. ``'episode/return'``); empty if never logged."""
@@ -26,14 +28,14 @@ def read_scalar(run_dir: Path, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 def episode_grasps(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """(transition (N,), grasped (N,) 0/1) per finished episode, from ``transitions.jsonl``: an episode
-    ended by a successful grasp is one whose last push earned the +1 grasp term (reward >= 1; the
-    visibility and change terms add at most 0.7)."""
+    ended by a successful grasp is one whose last step earned the grasp bonus
+    (``aer.episode.reward.grasped_from_reward``: exact, grasped steps earn at least 0.9, others at most 0.7)."""
     import json
 
     path = Path(run_dir) / "transitions.jsonl"
     ends = [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
     ends = [t for t in ends if t["done"]]
-    return np.array([t["transition"] for t in ends], np.int64), np.array([float(t["reward"] >= 1.0) for t in ends])
+    return np.array([t["transition"] for t in ends], np.int64), np.array([float(grasped_from_reward(t["reward"])) for t in ends])
 
 
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:

@@ -10,12 +10,14 @@ import json
 import logging
 import shutil
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from aer.config import check
+from aer.episode.config import EpisodeConfig
 from aer.preflight import preflight
 from aer.rundir import make_run_dir
+from aer.skills.place import PlaceConfig
 
 log = logging.getLogger("aer.evaluation.demo")
 
@@ -34,20 +36,18 @@ class DemoConfig:
     learned pushes succeed."""
     scene_file: Path | None = None
     """A scene file to run instead of a random pile (e.g. ``tasks/scenes/challenging/*.json``)."""
-    asset_set: str = "ycb"
-    """'ycb' (meshes from the YCB set) or 'proxy' (boxes and cylinders, no files needed)."""
-    num_objects: int = 12
-    """Objects in a random pile."""
-    max_pushes: int = 10
-    """Push budget."""
+    episode: EpisodeConfig = field(default_factory=lambda: EpisodeConfig(estimate_grasp_pose=True))
+    """The episode, as the evaluation runs it (``aer.evaluation.runner.EvalConfig.episode``): e.g.
+    ``episode.task.asset_set`` 'ycb' (meshes from the YCB set) or 'proxy' (boxes and cylinders, no files
+    needed), ``episode.task.num_objects``, ``episode.max_pushes``."""
+    place: PlaceConfig = field(default_factory=PlaceConfig)
+    """Reorientation and place of the grasped target."""
     video_every: int = 5
     """Render a video frame every this many control steps (20 per simulated second)."""
     runs_root: Path = Path("runs")
     """Where the run folder is created."""
 
     def __post_init__(self):
-        check(self.asset_set in ("ycb", "proxy"), "asset_set", f"must be 'ycb' or 'proxy', got {self.asset_set!r}")
-        check(self.num_objects >= 1, "num_objects", f"must be at least 1, got {self.num_objects}")
         check(self.video_every >= 1, "video_every", "must be at least 1")
         if self.scene_file is not None:
             check(Path(self.scene_file).is_file(), "scene_file", f"no file {self.scene_file}: give a scene file (scripts/make_scenes.py writes them)")
@@ -58,8 +58,8 @@ class DemoConfig:
 
         scenes = "random" if self.scene_file is None else str(Path(self.scene_file).resolve().parent)
         config = EvalConfig(
-            method=self.method, model=self.model, scenes=scenes, episodes=1, first_seed=self.seed, num_objects=self.num_objects,
-            asset_set=self.asset_set, max_pushes=self.max_pushes, out_dir=out_dir, video_episodes=(0,), video_every=self.video_every,
+            method=self.method, model=self.model, scenes=scenes, episodes=1, first_seed=self.seed, episode=self.episode,
+            place=self.place, out_dir=out_dir, video_episodes=(0,), video_every=self.video_every,
         )
         spec = {"episode": 0, "seed": self.seed} if self.scene_file is None else {"episode": 0, "scene_file": str(self.scene_file)}
         return config, spec
@@ -67,7 +67,7 @@ class DemoConfig:
 
 def run_demo(config: DemoConfig) -> Path:
     """Run the demo; returns the run folder (``episode.mp4``, ``frames.png``, ``summary.json``)."""
-    preflight(asset_set=config.asset_set)
+    preflight(asset_set=config.episode.task.asset_set)
     from aer.evaluation.runner import run_episode
     from aer.evaluation.video import frame_strip
 

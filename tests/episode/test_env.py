@@ -1,20 +1,14 @@
-"""The TorchRL exploration env: specs, the paper's reward table, and an episode on the proxy objects."""
+"""The TorchRL exploration env: specs, rewards and ending rules in episodes on the proxy objects."""
 
 import pytest
 import torch
 
-from aer.episode.env import AEReorientEnv, EpisodeConfig, visibility_reward
+from aer.episode.config import EpisodeConfig
+from aer.episode.env import AEReorientEnv
+from aer.episode.reward import CHANGE_BONUS, GRASP_BONUS, LARGE_GAIN_REWARD, NO_GAIN_REWARD, VISIBILITY_GAIN_STEPS, VISIBILITY_LOSS_REWARD
+from aer_tasks.clutter import ClutterConfig
 
-
-def test_push_reward_adds_the_change_term_to_the_visibility_term():
-    from aer.episode.env import push_reward
-
-    assert push_reward(0.2, True) == pytest.approx(0.5) and push_reward(0.2, False) == pytest.approx(0.3)
-    assert push_reward(-0.1, False) == pytest.approx(-0.1) and push_reward(0.0, True) == pytest.approx(0.2)
-
-
-def test_reward_table_matches_the_paper():
-    assert [visibility_reward(dv) for dv in (-0.2, 0.0, 0.05, 0.1, 0.2, 0.3, 0.6)] == [-0.1, 0.0, 0.1, 0.3, 0.3, 0.5, 0.5]
+PROXY_PILE = ClutterConfig(num_objects=8, asset_set="proxy")
 
 
 @pytest.mark.render
@@ -22,23 +16,24 @@ def test_reward_table_matches_the_paper():
 def test_env_passes_check_env_specs_and_runs_pushes():
     from torchrl.envs.utils import check_env_specs
 
-    # one push, so the episode ends at its first executed push; refused draws come before it
-    env = AEReorientEnv(EpisodeConfig(asset_set="proxy", num_objects=8, max_pushes=1, skip_solved_scenes=True), seed=11)
+    # one push, so the episode ends at its first executed push; unplannable draws come before it
+    env = AEReorientEnv(EpisodeConfig(task=PROXY_PILE, max_pushes=1, skip_solved_scenes=True), seed=11)
     try:
         check_env_specs(env)
         td = env.reset()
         assert td["height"].shape == (1, 224, 224) and td["action_mask"].shape == (16 * 224 * 224,)
         torch.manual_seed(0)  # the masked spec draws from torch's global generator
         steps = 0
-        while not td["done"]:  # ends at the executed push, or at 20 refusals (a random valid push is often refused)
+        while not td["done"]:  # ends at the executed push, or at 20 unplannable ones (a random valid push often is)
             td["action"] = env.action_spec.rand()
             assert td["action_mask"][td["action"]]
             td = env.step(td)["next"]
             steps += 1
-            allowed = [r + extra for r in (-0.1, 0.0, 0.1, 0.3, 0.5) for extra in (0.0, 0.2, 1.0, 1.2)]
+            visibility_terms = (VISIBILITY_LOSS_REWARD, NO_GAIN_REWARD, *(r for _, r in VISIBILITY_GAIN_STEPS), LARGE_GAIN_REWARD)
+            allowed = [r + extra for r in visibility_terms for extra in (0.0, CHANGE_BONUS, GRASP_BONUS, CHANGE_BONUS + GRASP_BONUS)]
             assert min(abs(td["reward"].item() - a) for a in allowed) < 1e-6, td["reward"]
         assert td["done"] and env.state.end_reason
-        assert env.state.pushes == 1 and env.state.unplannable_pushes == steps - 1  # executed or refused
+        assert env.state.pushes == 1 and env.state.unplannable_pushes == steps - 1  # executed or unplannable
         assert env.state.sim_time_s > 0
     finally:
         env.close()
@@ -52,13 +47,13 @@ def distance_map(row, col):
 
 @pytest.mark.render
 @pytest.mark.slow
-def test_a_refused_push_is_not_executed_not_counted_and_leaves_the_action_mask_with_its_neighbours():
+def test_an_unplannable_push_is_not_executed_not_counted_and_leaves_the_action_mask_with_its_neighbours():
     from aer.geometry import NUM_DIRECTIONS, ROI, decode_action
     from aer.skills.motion import MotionConfig
 
-    # no time for the joint-space planner: every push is refused at its approach, before the arm moves
+    # no time for the joint-space planner: every push is unplannable at its approach, before the arm moves
     starved = MotionConfig(rrt_time_s=1e-6)
-    config = EpisodeConfig(asset_set="proxy", num_objects=8, max_pushes=3, max_unplannable_pushes=2, skip_solved_scenes=True, motion=starved)
+    config = EpisodeConfig(task=PROXY_PILE, max_pushes=3, max_unplannable_pushes=2, skip_solved_scenes=True, motion=starved)
     env = AEReorientEnv(config, seed=11)
     try:
         td = env.reset()
@@ -85,7 +80,7 @@ def test_a_refused_push_is_not_executed_not_counted_and_leaves_the_action_mask_w
         with pytest.raises(ValueError, match="not a valid push"):
             env.step(out.set("action", torch.tensor(action)))
         second = int(torch.nonzero(out["action_mask"]).flatten()[0])
-        last = env.step(out.set("action", torch.tensor(second)))["next"]  # the second refusal spends the budget
+        last = env.step(out.set("action", torch.tensor(second)))["next"]  # the second unplannable push spends the budget
         assert last["done"] and last["truncated"] and env.state.end_reason == "unplannable_budget_spent"
         assert env.state.pushes == 0 and env.state.unplannable_pushes == 2
     finally:

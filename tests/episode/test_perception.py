@@ -5,8 +5,8 @@ import pytest
 
 from aer import geometry as G
 from aer.episode.action_mask import ActionMaskConfig, push_action_mask
-from aer.vision.heightmap import CameraFrame, height_change, make_heightmaps
 from aer.episode.perception import Perceiver, PerceptionConfig
+from aer.vision.heightmap import CameraFrame, height_change, make_heightmaps
 
 FLAT = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # 90 deg about y: a box lies on its largest face
 BOX_XY = (0.6, 0.1)

@@ -1,0 +1,39 @@
+"""What the TorchRL env remembers within one episode (:class:`EpisodeState`): the latest perception, the
+outcomes of the last push and grasp, the counters the records report, and the wall time per stage."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from aer.episode.perception import Perception
+from aer.skills.grasp import GraspOutcome
+from aer.skills.push import PushOutcome
+
+
+@dataclass
+class EpisodeState:
+    """What the env remembers within an episode (plain Python: not part of the TensorDict)."""
+
+    perception: Perception | None
+    """None only while the episode's first observation is being made."""
+    visibility: float
+    start_visibility: float = 0.0
+    last_push: PushOutcome | None = None
+    last_grasp: GraspOutcome | None = None
+    end_reason: str = ""
+    scenes_skipped: int = 0
+    sim_time_s: float = 0.0
+    planning_time_s: float = 0.0
+    pushes: int = 0
+    """Pushes executed (the arm swept the push segment), the ones the push budget counts."""
+    pushes_failed: int = 0
+    """Executed pushes whose lift or way back to observe had no plan."""
+    unplannable_pushes: int = 0
+    """Unplannable pushes: the planner found no plan before the arm moved (not executed, not in ``pushes``)."""
+    unplannable: list[tuple[int | None, tuple[float, float]]] = field(default_factory=list)
+    """(direction, start xy in world metres) of the unplannable pushes since the last swept push; direction
+    None when the approach or descent had no plan (then no push may start there, whatever its direction)."""
+    wall_s: dict[str, float] = field(default_factory=dict)
+    """Wall time spent per stage so far in this episode, seconds: 'scene' (reset: rebuild, pile, target
+    draw, first render), 'render' (top camera read-outs), 'visibility', 'perceive' (heightmaps, ROI, action
+    mask), 'push' (planning + execution), 'grasp' (attempt, pose estimate, return to observe)."""
