@@ -9,6 +9,6 @@ episode:  # aer/episode/config.py:EpisodeConfig; a section set here starts from 
     asset_set: ycb
   max_pushes: 10
   estimate_grasp_pose: true  # placing needs the grasp in the object's frame
-place: {}  # aer/skills/place.py:PlaceConfig
+place: {}  # aer/skills/place_config.py:PlaceConfig
 video_every: 5
 runs_root: runs

@@ -14,7 +14,7 @@ episode:  # aer/episode/config.py:EpisodeConfig; a section set here starts from 
   estimate_grasp_pose: true  # placing needs the grasp in the object's frame
   pose_estimation:  # aer/vision/pose_estimation.py:PoseEstimationConfig, the grasp-time estimate
     method: icp
-place:  # aer/skills/place.py:PlaceConfig
+place:  # aer/skills/place_config.py:PlaceConfig
   intermediate_clearance_m: 0.01
 intermediate_release: true
 model: results/learned/model.pt

@@ -1,13 +1,13 @@
 """The clutter task ``AERClutter-v1``: find, expose, grasp, reorient and place a target in a dense pile.
 
 Importing this module registers the task with ManiSkill; ``gym.make("AERClutter-v1")`` needs nothing of
-the RL stack.
+the RL stack. Its settings are :class:`~aer_tasks.clutter_config.ClutterConfig` (importable from here too),
+its camera :mod:`aer_tasks.camera`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
 
 import numpy as np
 import sapien
@@ -18,98 +18,24 @@ from mani_skill.utils import sapien_utils
 from mani_skill.utils.building import actors
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs import Actor, Pose
-from transforms3d.euler import euler2quat
-from transforms3d.quaternions import quat2mat
 
 from aer_tasks import layout
-from aer_tasks.agent import SuctionConfig
-from aer_tasks.objects import CATALOGUE, DEFAULT_MODEL_IDS, NON_TARGET_MODEL_IDS, AssetSet, bbox_min_max, build_object
+from aer_tasks.camera import TOP_CAMERA, top_camera_pose, top_pinhole
+from aer_tasks.clutter_config import ClutterConfig
+from aer_tasks.objects import CATALOGUE, NON_TARGET_MODEL_IDS, bbox_min_max, build_object
+from aer_tasks.poses import sim_quat_to_rotation, yaw_quat
 from aer_tasks.scene_file import SceneSpec, load_scene
-from aer_tasks.validation import check
 from aer_tasks.visibility import PinholeCamera, VisibilityCamera, VisibilityReading
 
-TASK_ID = "AERClutter-v1"
-TOP_CAMERA = "top_camera"
+__all__ = ["MAX_SANE_SPEED_M_S", "TASK_ID", "THROUGH_TABLE_M", "ClutterConfig", "ClutterEnv", "SceneGenerationError"]
 
+TASK_ID = "AERClutter-v1"
+"""The task's registered id (``gym.make(TASK_ID)``)."""
 
 MAX_SANE_SPEED_M_S = 5.0
 """An object faster than this (a 1.3 m fall reaches 5 m/s; pushes move at < 0.5 m/s) is a physics blow-up."""
 THROUGH_TABLE_M = 0.02
 """An object's origin this far below the table top, inside its footprint, has gone through it, metres."""
-
-
-@dataclass(frozen=True)
-class ClutterConfig:
-    """Scene, camera, goal and success settings of the clutter task (``gym.make`` keyword arguments)."""
-
-    num_objects: int = 12
-    """Objects in the pile, drawn with replacement from ``model_ids``."""
-    model_ids: tuple[str, ...] = DEFAULT_MODEL_IDS
-    """Classes to draw from (YCB model ids of the catalogue)."""
-    asset_set: AssetSet = "ycb"
-    """'ycb': the YCB meshes found by the asset check; 'proxy': boxes/cylinders of the same size (no files)."""
-    pile_half_size: float = 0.12
-    """Drop positions are uniform over a square of this half side around the pile centre, metres."""
-    drop_clearance: float = 0.03
-    """Gap between the falling object's bounding sphere and the pile top at release, metres."""
-    max_redrops: int = 5
-    """Times an object that ends outside the workspace is dropped again before the scene is resampled."""
-    settle_max_steps: int = 600
-    """Physics steps allowed for the pile to come to rest after one drop (100 Hz)."""
-    target_visibility_range: tuple[float, float] = (0.01, 1.0)
-    """The target is drawn uniformly among objects whose visibility lies in [low, high]; e.g. (0.01, 0.2)
-    for challenging scenes. A pile with no such object is dropped again (up to ``max_scene_attempts``).
-    The default low of 1 % keeps targets the camera cannot see at all (no mask, so no ROI to search)."""
-    max_scene_attempts: int = 20
-    """Piles tried per reset before giving up on ``target_visibility_range``."""
-    goal_xy: tuple[float, float] = layout.GOAL_PAD_XY
-    """Goal spot on the table, metres (outside the workspace, so the pile never covers it)."""
-    goal_yaw: float | None = 0.0
-    """Goal rotation about the vertical from the canonical upright pose, radians; None draws it uniformly."""
-    success_distance: float = 0.02
-    """Success: target position within this distance of the goal pose, metres."""
-    success_angle_deg: float = 15.0
-    """Success: target orientation within this angle of the goal pose (modulo yaw symmetry), degrees."""
-    camera_width: int = layout.CAMERA_WIDTH
-    """Top camera width, pixels (the view's extent is kept: the focal length scales with the width)."""
-    camera_height: int = layout.CAMERA_HEIGHT
-    """Top camera height, pixels."""
-    visibility_tile: int = 256
-    """Side of the visibility camera's window tiles, pixels."""
-    suction: SuctionConfig = field(default_factory=SuctionConfig)
-    """Suction realism (seal angle, finite hold force, slip); ``SuctionConfig(ideal=True)``: a rigid weld."""
-
-    def __post_init__(self):
-        check(self.num_objects >= 1, "num_objects", f"must be at least 1, got {self.num_objects}")
-        check(len(self.model_ids) > 0, "model_ids", "must name at least one class")
-        for m in self.model_ids:
-            check(m in CATALOGUE, "model_ids", f"holds unknown model id '{m}' (known: {', '.join(CATALOGUE)})")
-        check(
-            any(m not in NON_TARGET_MODEL_IDS for m in self.model_ids),
-            "model_ids",
-            "must hold at least one class that can be a target (not only wood blocks)",
-        )
-        check(0.0 < self.pile_half_size <= layout.WORKSPACE_SIZE_M / 2, "pile_half_size", "must be in (0, 0.448] m")
-        cx, cy = layout.PILE_CENTER_XY
-        farthest = float(np.hypot(cx + self.pile_half_size, abs(cy) + self.pile_half_size))
-        check(
-            farthest <= layout.CUP_DOWN_REACH_M, "pile_half_size",
-            f"{self.pile_half_size} m drops objects up to {farthest:.2f} m from the robot base, beyond the "
-            f"{layout.CUP_DOWN_REACH_M} m a vertical cup reaches: use at most {_max_pile_half_size():.3f} m",
-        )
-        low, high = self.target_visibility_range
-        check(0.0 <= low <= high <= 1.0, "target_visibility_range", f"must satisfy 0 <= low <= high <= 1, got {low, high}")
-        check(self.max_scene_attempts >= 1, "max_scene_attempts", "must be at least 1")
-        check(self.success_distance > 0 and self.success_angle_deg > 0, "success_distance", "tolerances must be > 0")
-        check(self.camera_width >= 32 and self.camera_height >= 32, "camera_width", "camera must be at least 32 x 32")
-
-
-def _max_pile_half_size() -> float:
-    """The largest drop square (half side, metres) whose far corners a vertical cup still reaches."""
-    cx, cy = layout.PILE_CENTER_XY
-    # (cx + h)^2 + (|cy| + h)^2 = R^2, solved for h >= 0
-    b, c = cx + abs(cy), cx * cx + cy * cy - layout.CUP_DOWN_REACH_M**2
-    return float((-b + np.sqrt(b * b - 2 * c)) / 2)
 
 
 class SceneGenerationError(RuntimeError):
@@ -160,7 +86,7 @@ class ClutterEnv(BaseEnv):
     @property
     def top_camera(self) -> PinholeCamera:
         """The top camera's intrinsics and extrinsics (OpenCV convention)."""
-        return _top_pinhole(self.config.camera_width, self.config.camera_height)
+        return top_pinhole(self.config.camera_width, self.config.camera_height)
 
     @property
     def _default_sensor_configs(self):
@@ -168,7 +94,7 @@ class ClutterEnv(BaseEnv):
         return [
             CameraConfig(
                 TOP_CAMERA,
-                pose=_top_camera_pose(),
+                pose=top_camera_pose(),
                 width=cam.width,
                 height=cam.height,
                 intrinsic=cam.intrinsic,
@@ -234,7 +160,7 @@ class ClutterEnv(BaseEnv):
 
     def _after_reconfigure(self, options: dict):
         sub_scene = self.scene.sub_scenes[0]
-        self._visibility_camera = VisibilityCamera(sub_scene, self.top_camera, _top_camera_pose().sp, self.config.visibility_tile)
+        self._visibility_camera = VisibilityCamera(sub_scene, self.top_camera, top_camera_pose().sp, self.config.visibility_tile)
         self._visibility_cache: tuple[bytes, VisibilityReading] | None = None
 
     # ---------------------------------------------------------------- episode
@@ -280,7 +206,7 @@ class ClutterEnv(BaseEnv):
         self._place_goal_pad()
 
     def _place_goal_pad(self):
-        q = euler2quat(0.0, 0.0, self.goal_yaw)
+        q = yaw_quat(self.goal_yaw)
         self.goal_pad.set_pose(Pose.create_from_pq(p=[*self.goal_xy, 0.0004], q=q))
 
     def _drop_pile(self, rng: np.random.RandomState) -> bool:
@@ -350,7 +276,7 @@ class ClutterEnv(BaseEnv):
         lo, hi = self._bbox[i]
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         pose = self.objects[i].pose
-        rot = quat2mat(pose.q[0].numpy())
+        rot = sim_quat_to_rotation(pose.q[0].numpy())
         return corners @ rot.T + pose.p[0].numpy()
 
     def target_visibility(self) -> VisibilityReading:
@@ -371,14 +297,14 @@ class ClutterEnv(BaseEnv):
     def goal_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """(3,) position, metres, and (4,) wxyz quaternion of the target resting upright at the goal."""
         lo, _ = self._bbox[self.target_index]
-        return np.array([*self.goal_xy, -lo[2]]), euler2quat(0.0, 0.0, self.goal_yaw)
+        return np.array([*self.goal_xy, -lo[2]]), yaw_quat(self.goal_yaw)
 
     def goal_error(self) -> tuple[float, float]:
         """Target's distance (metres) and angle (degrees, modulo yaw symmetry) from the goal pose."""
         goal_p, goal_q = self.goal_pose()
         pose = self.target.pose
         distance = float(np.linalg.norm(pose.p[0].numpy() - goal_p))
-        rot, goal_rot = quat2mat(pose.q[0].numpy()), quat2mat(goal_q)
+        rot, goal_rot = sim_quat_to_rotation(pose.q[0].numpy()), sim_quat_to_rotation(goal_q)
         order = CATALOGUE[self.model_ids[self.target_index]].yaw_symmetry
         angles = []
         for k in range(order):
@@ -449,24 +375,6 @@ class ClutterEnv(BaseEnv):
             seed=None if self._episode_seed is None else int(np.asarray(self._episode_seed).reshape(-1)[0]),
             target_visibility=self.target_visibility().visibility,
         )
-
-
-def _top_camera_pose() -> Pose:
-    eye = np.asarray(layout.CAMERA_EYE)
-    return sapien_utils.look_at(eye, [eye[0], eye[1], 0.0], up=list(layout.CAMERA_UP))
-
-
-def _top_pinhole(width: int, height: int) -> PinholeCamera:
-    """Top camera with square pixels; the 640x480 default has ``CAMERA_FOVY_RAD`` vertical fov."""
-    f = (layout.CAMERA_HEIGHT / 2) / np.tan(layout.CAMERA_FOVY_RAD / 2) * (width / layout.CAMERA_WIDTH)
-    pose = _top_camera_pose().sp
-    # SAPIEN camera frame (x forward, y left, z up) -> OpenCV (x right, y down, z forward)
-    gl_to_cv = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
-    cam_to_world = pose.to_transformation_matrix()
-    world_to_cam = np.eye(4)
-    world_to_cam[:3, :3] = gl_to_cv @ cam_to_world[:3, :3].T
-    world_to_cam[:3, 3] = -world_to_cam[:3, :3] @ cam_to_world[:3, 3]
-    return PinholeCamera(width, height, f, f, width / 2, height / 2, world_to_cam)
 
 
 def _parking_pose(i: int) -> sapien.Pose:

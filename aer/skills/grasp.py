@@ -18,11 +18,10 @@ from typing import TYPE_CHECKING, Literal
 
 import cv2
 import numpy as np
-from transforms3d.quaternions import mat2quat, qmult
 
 from aer.config import check
 from aer.vision.heightmap import CameraFrame, depth_to_world, obstacle_points
-from aer.vision.pose_estimation import pose_matrix
+from aer_tasks.poses import nearest_quat, quat_multiply, rotation_between, sim_pose_matrix, z_turn_quat
 
 if TYPE_CHECKING:
     from aer.skills.motion import SuctionMotionPlanner
@@ -160,7 +159,7 @@ def grasp(
             planning += pre.planning_time_s
             if pre.ok:
                 outcome = _execute(planner, task, candidate, quat, pre, target_index, config, tried, planning)
-                return _with_grasp_in_object(outcome, object_pose)
+                return _in_object_frame(outcome, object_pose)
             reason = pre.reason
     return GraspOutcome("no_plan", reason, None, None, tried, 0.0, planning)
 
@@ -178,7 +177,7 @@ def _cup_turns(normal: np.ndarray) -> list[np.ndarray]:
     """TCP orientations against ``normal``, turned about the (round) cup's axis by 0, 90, -90, 180 deg:
     the arm may reach one turn and not another."""
     base = _cup_against(normal)
-    return [qmult(base, [np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)]) for a in (0.0, np.pi / 2, -np.pi / 2, np.pi)]
+    return [quat_multiply(base, z_turn_quat(a)) for a in (0.0, np.pi / 2, -np.pi / 2, np.pi)]
 
 
 def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: int, config: GraspConfig, tried: int, planning: float) -> GraspOutcome:
@@ -197,7 +196,7 @@ def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: 
     if held is None:
         return GraspOutcome("no_seal", "touching, but no contact normal within the seal angle", None, candidate, tried, sim, planning)
     tcp = task.agent.tcp.pose
-    sealed_at = pose_matrix(tcp.p[0].numpy(), tcp.q[0].numpy())
+    sealed_at = sim_pose_matrix(tcp)
     lift_goal = np.concatenate([tcp.p[0].numpy() + [0.0, 0.0, config.lift_m], tcp.q[0].numpy()])
     lift = planner.plan_straight(pose_world=lift_goal)
     planning += lift.planning_time_s
@@ -212,7 +211,7 @@ def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: 
     return GraspOutcome("wrong_object", f"attached object {held_index}, not the target", held_index, candidate, tried, sim, planning)
 
 
-def _with_grasp_in_object(outcome: GraspOutcome, object_pose: np.ndarray | None) -> GraspOutcome:
+def _in_object_frame(outcome: GraspOutcome, object_pose: np.ndarray | None) -> GraspOutcome:
     """Turn the TCP's world pose at sealing (kept in ``tcp_in_object`` by ``_execute``) into the object frame."""
     if outcome.tcp_in_object is None or object_pose is None:
         return dataclasses.replace(outcome, tcp_in_object=None)
@@ -231,17 +230,9 @@ def _index_of(task, actor) -> int | None:
 def _cup_against(normal: np.ndarray) -> np.ndarray:
     """(4,) wxyz TCP orientation whose +z (out of the cup) points into the surface (-normal), with the
     smallest turn from the straight-down cup."""
-    down = np.array([0.0, 0.0, -1.0])
-    target = -normal / np.linalg.norm(normal)
-    axis = np.cross(down, target)
-    sin, cos = np.linalg.norm(axis), float(np.dot(down, target))
-    tilt = np.eye(3)
-    if sin > 1e-9:
-        k = axis / sin
-        skew = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-        tilt = np.eye(3) + sin * skew + (1 - cos) * skew @ skew
+    tilt = rotation_between(np.array([0.0, 0.0, -1.0]), -normal / np.linalg.norm(normal))
     cup_down = np.diag([1.0, -1.0, -1.0])  # 180 deg about x: the straight-down cup
-    return mat2quat(tilt @ cup_down)
+    return nearest_quat(tilt @ cup_down)
 
 
 def _normals(points: np.ndarray, frame: CameraFrame) -> np.ndarray:

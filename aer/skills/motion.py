@@ -15,18 +15,17 @@ crashes in its constructor, so this is a small solver on ManiSkill's base class.
 from __future__ import annotations
 
 import functools
-
 import time
 from dataclasses import dataclass
 
 import numpy as np
 import sapien
 from mani_skill.examples.motionplanning.base_motionplanner.motionplanner import BaseMotionPlanningSolver
-from transforms3d.quaternions import mat2quat, qmult
 
 from aer.config import check
 from aer_tasks.agent import PandaSuction, resolved_srdf_path, resolved_urdf_path
 from aer_tasks.layout import ROBOT_BASE_XYZ
+from aer_tasks.poses import nearest_quat, quat_multiply, z_turn_quat
 
 _VOXEL_OFFSET = 1 << 20
 _VOXEL_MASK = (1 << 21) - 1
@@ -100,7 +99,7 @@ def world_to_base(position_world: np.ndarray) -> np.ndarray:
 
 def cup_down_quat(yaw: float = 0.0) -> np.ndarray:
     """(4,) wxyz orientation of the TCP with the cup pointing down, turned by ``yaw`` about world z."""
-    return qmult(np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]), CUP_DOWN_WXYZ)
+    return quat_multiply(z_turn_quat(yaw), CUP_DOWN_WXYZ)
 
 
 def cup_down_pose(position_world: np.ndarray, yaw: float = 0.0) -> np.ndarray:
@@ -112,7 +111,7 @@ def seed_planner_rng(seed: int) -> None:
     """Seed the planner's two random sources: the C library's ``rand()``, from which mplib's IK
     (pinocchio's random configurations) draws its restarts, and OMPL's seed generator, from which each
     RRT-Connect query's sampler takes its seed (OMPL seeds it from the clock otherwise). Unseeded, the same
-    scene gave other plans, and so other episodes, from one run to the next."""
+    scene gives other plans, and so other episodes, from one run to the next."""
     import ctypes
 
     ctypes.CDLL(None).srand(ctypes.c_uint(seed % 2**32))
@@ -185,7 +184,7 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         self._carrying = size is not None
         if self._carrying:
             rotation, position = pose_in_tcp[:3, :3], pose_in_tcp[:3, 3]
-            self.planner.update_attached_box(np.asarray(size, np.float64), np.concatenate([position, mat2quat(rotation)]))
+            self.planner.update_attached_box(np.asarray(size, np.float64), np.concatenate([position, nearest_quat(rotation)]))
 
     def plan_to_pose(self, *, pose_world: np.ndarray, avoid_obstacles: bool = True) -> PlanResult:
         """Joint-space path (RRTConnect) to a TCP world pose [x, y, z, qw, qx, qy, qz] (carrying what

@@ -8,8 +8,9 @@ This module owns the 6-DoF pose of the target as the method perceives it:
   that faces the camera (point-to-point dominated: wide basin), the best few refined to convergence
   (point-to-plane dominated: no sampling noise) and the lowest-RMSE one kept; a pose that puts the object
   into the table (z < 0) is lifted out of it at every ICP step;
-- the ``oracle`` alternative (the simulator's true pose) behind the same config;
-- the pose error modulo each class's geometric symmetries.
+- the ``oracle`` alternative (the simulator's true pose) behind the same config.
+
+The error of an estimate, modulo each class's symmetries, is :mod:`aer.vision.pose_error`.
 
 The observed cloud is a partial, top-down view: correspondences go observed -> model (each observed point
 to its nearest model point that faces the camera), never the reverse, so the unseen side of the model costs
@@ -28,20 +29,18 @@ from typing import Literal
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
-from scipy.spatial.transform import Rotation
 
 from aer.config import check
 from aer.vision.heightmap import CameraFrame, depth_to_world
 from aer_tasks.objects import CATALOGUE, AssetSet, bbox_min_max
+from aer_tasks.poses import rotvec_to_rotation
 
 __all__ = [
     "PoseEstimate",
     "PoseEstimationConfig",
     "estimate_pose",
+    "model_normals",
     "model_points",
-    "pose_error",
-    "pose_matrix",
-    "symmetry_rotations",
     "target_pose",
 ]
 
@@ -120,19 +119,6 @@ class PoseEstimate:
     """Fraction of observed points within ``inlier_threshold_m`` of the registered model, in [0, 1]."""
 
 
-def pose_matrix(position: np.ndarray, quaternion_wxyz: np.ndarray) -> np.ndarray:
-    """(3,) metres and (4,) unit quaternion (w, x, y, z), as ManiSkill gives them -> (4, 4) float64."""
-    w, x, y, z = np.asarray(quaternion_wxyz, dtype=np.float64) / np.linalg.norm(quaternion_wxyz)
-    matrix = np.eye(4)
-    matrix[:3, :3] = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ]
-    matrix[:3, 3] = position
-    return matrix
-
-
 # ---------------------------------------------------------------- models
 def model_points(model_id: str, asset_set: AssetSet, count: int = 2000) -> np.ndarray:
     """(count, 3) float64 area-uniform surface samples of the model in its canonical frame, metres (cached)."""
@@ -165,7 +151,7 @@ def _model_mesh(model_id: str, asset_set: AssetSet) -> trimesh.Trimesh:
         if cls.shape == "box":
             return trimesh.creation.box(extents=cls.extents)
         return trimesh.creation.cylinder(radius=max(cls.extents[:2]) / 2, height=cls.extents[2], sections=64)
-    import aer_tasks.envs  # noqa: F401  (points MS_ASSET_DIR at the task's YCB set before mani_skill loads)
+    import aer_tasks.envs  # noqa: F401, I001  (points MS_ASSET_DIR at the task's YCB set before mani_skill loads)
     import mani_skill
 
     path = Path(mani_skill.ASSET_DIR) / "assets/mani_skill2_ycb/models" / model_id / "textured.obj"
@@ -174,53 +160,6 @@ def _model_mesh(model_id: str, asset_set: AssetSet) -> trimesh.Trimesh:
     scale = (high - low) / np.maximum(mesh.bounds[1] - mesh.bounds[0], 1e-9)
     mesh.apply_scale(float(np.median(scale)))  # info_pick_v0's scale (1.0 for the 7 classes)
     return mesh
-
-
-# ---------------------------------------------------------------- symmetries and error
-def symmetry_rotations(model_id: str, asset_set: AssetSet = "ycb") -> tuple[np.ndarray, bool]:
-    """Rotations (K, 3, 3) of the canonical frame mapping the model's geometry onto itself, and whether
-    it is also symmetric under every rotation about its z axis (a proxy cylinder).
-
-    - box geometry (proxy boxes; the YCB cracker box, sugar box and wood block, whose meshes are boxes up to
-      the print): identity and 180 deg about x, y and z; a square section (wood block) adds 90 deg about z;
-    - proxy cylinder: any turn about z, and 180 deg about x (end over end);
-    - the other YCB meshes (mustard bottle, pitcher, bleach cleanser, power drill): identity only; their
-      spouts, handles and nozzles break every rotation.
-
-    Textures are ignored: the error measures geometry, which is what the task's success test and a suction
-    grasp care about.
-    """
-    cls = CATALOGUE[model_id]
-    is_box = cls.shape == "box" and (asset_set == "proxy" or model_id != "035_power_drill")
-    flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
-    if is_box:
-        rotations = flips
-        if cls.yaw_symmetry == 4:
-            quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-            rotations = rotations + [quarter @ r for r in flips]
-        return np.stack(rotations).astype(np.float64), False
-    if asset_set == "proxy":  # cylinder
-        return np.stack(flips[:2]).astype(np.float64), True
-    return np.eye(3)[None], False
-
-
-def pose_error(estimated: np.ndarray, true: np.ndarray, model_id: str, asset_set: AssetSet = "ycb") -> tuple[float, float]:
-    """(translation_m, rotation_deg) between two (4, 4) model -> world poses, modulo the model's symmetries.
-
-    Translation: distance between the two model origins (every symmetry fixes the origin, the centre of
-    the model's bounding box), metres. Rotation: the smallest angle of ``R_true^T R_est S`` over the
-    symmetries ``S`` of :func:`symmetry_rotations`, degrees in [0, 180]; for a proxy cylinder, the angle
-    between the two axes (its turns about z cost nothing), folded by the end-over-end flip.
-    """
-    translation = float(np.linalg.norm(estimated[:3, 3] - true[:3, 3]))
-    rotations, about_z = symmetry_rotations(model_id, asset_set)
-    relative = true[:3, :3].T @ estimated[:3, :3]
-    if about_z:
-        cos = np.clip(abs(relative[2, 2]), -1.0, 1.0)
-        return translation, float(np.degrees(np.arccos(cos)))
-    traces = np.einsum("ij,kji->k", relative, rotations)
-    cos = np.clip((traces.max() - 1.0) / 2.0, -1.0, 1.0)
-    return translation, float(np.degrees(np.arccos(cos)))
 
 
 # ---------------------------------------------------------------- estimation
@@ -413,7 +352,7 @@ def _step(model: np.ndarray, normals: np.ndarray, observed: np.ndarray, point_we
     a = np.vstack([plane, point_weight * point])
     b = np.concatenate([np.einsum("ij,ij->i", normals, p - q), point_weight * (p - q).reshape(-1)])
     x = np.linalg.lstsq(a, b, rcond=None)[0]
-    rotation = Rotation.from_rotvec(x[:3]).as_matrix()
+    rotation = rotvec_to_rotation(x[:3])
     step = np.eye(4)
     step[:3, :3], step[:3, 3] = rotation, centre + x[3:] - rotation @ centre
     return step

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from aer.skills.grasp import GraspConfig, grasp
-from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer.skills.motion import SuctionMotionPlanner
 from aer.skills.push import PushConfig, push
+from aer.vision.heightmap import CameraFrame, obstacle_points
 
 pytestmark = pytest.mark.render
 FLAT = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # 90 deg about y: a box lies on its largest face
@@ -42,6 +42,7 @@ def obstacles(obs, task):
     return obstacle_points(CameraFrame.from_observation(obs), robot_ids)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("direction, along", [(0, np.array([1.0, 0.0])), (8, np.array([-1.0, 0.0]))])
 def test_push_from_5cm_behind_moves_a_lone_box_10_to_20cm_along(env, direction, along):
     """The cup meets the lying sugar box's narrow end face: a round cup on a broad face lets the box turn
@@ -82,6 +83,7 @@ def test_push_whose_segment_leaves_the_reach_is_refused_before_the_arm_moves(env
     np.testing.assert_array_equal(task.agent.robot.get_qpos()[0].numpy(), arm_before)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ordering", ["ranked", "random"])
 def test_lone_cracker_box_is_grasped_and_lifted(env, ordering):
     obs, task, planner = start(env, [("003_cracker_box", [0.45, 0.05, 0.0359, *FLAT])])

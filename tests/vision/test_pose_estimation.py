@@ -9,34 +9,19 @@ import pytest
 
 from aer.config import ConfigError
 from aer.vision.heightmap import CameraFrame
+from aer.vision.pose_error import pose_error
 from aer.vision.pose_estimation import (
     PoseEstimationConfig,
     estimate_pose,
     model_normals,
     model_points,
-    pose_error,
-    pose_matrix,
     target_pose,
 )
 from aer_tasks import layout
 from aer_tasks.envs import TASK_ID
+from aer_tasks.poses import pose_matrix, quat_multiply, sim_pose_matrix, z_turn_quat
 
 TOLERANCE_M, TOLERANCE_DEG = 0.01, 5.0
-
-
-def yaw_quaternion(yaw: float) -> np.ndarray:
-    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-
-
-def quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
 
 
 LYING_FLAT = np.array([np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0])
@@ -54,9 +39,9 @@ def upper_half(model_id: str, asset_set: str, true_pose: np.ndarray, noise_m: fl
 @pytest.mark.parametrize(
     "model_id, asset_set, quaternion, z",
     [
-        ("003_cracker_box", "proxy", quaternion_product(yaw_quaternion(0.4), LYING_FLAT), 0.0359),
-        ("035_power_drill", "ycb", yaw_quaternion(-0.7), 0.0944),
-        ("021_bleach_cleanser", "ycb", yaw_quaternion(2.0), 0.1253),
+        ("003_cracker_box", "proxy", quat_multiply(z_turn_quat(0.4), LYING_FLAT), 0.0359),
+        ("035_power_drill", "ycb", z_turn_quat(-0.7), 0.0944),
+        ("021_bleach_cleanser", "ycb", z_turn_quat(2.0), 0.1253),
     ],
 )
 def test_icp_recovers_a_synthetic_upper_half_with_1mm_noise(model_id, asset_set, quaternion, z):
@@ -75,10 +60,10 @@ def test_too_few_points_is_a_failed_estimate_not_an_error():
 
 
 def test_pose_error_is_modulo_the_class_symmetries():
-    base = pose_matrix(np.array([0.5, 0.0, 0.1]), yaw_quaternion(0.3))
-    half_turn = pose_matrix(np.array([0.5, 0.0, 0.1]), yaw_quaternion(0.3 + np.pi))
-    quarter_turn = pose_matrix(np.array([0.5, 0.0, 0.1]), yaw_quaternion(0.3 + np.pi / 2))
-    flipped = pose_matrix(np.array([0.5, 0.0, 0.1]), quaternion_product(yaw_quaternion(0.3), [0.0, 1.0, 0.0, 0.0]))
+    base = pose_matrix(np.array([0.5, 0.0, 0.1]), z_turn_quat(0.3))
+    half_turn = pose_matrix(np.array([0.5, 0.0, 0.1]), z_turn_quat(0.3 + np.pi))
+    quarter_turn = pose_matrix(np.array([0.5, 0.0, 0.1]), z_turn_quat(0.3 + np.pi / 2))
+    flipped = pose_matrix(np.array([0.5, 0.0, 0.1]), quat_multiply(z_turn_quat(0.3), [0.0, 1.0, 0.0, 0.0]))
     assert pose_error(half_turn, base, "003_cracker_box") == pytest.approx((0.0, 0.0), abs=1e-4)
     assert pose_error(flipped, base, "003_cracker_box")[1] == pytest.approx(0.0, abs=1e-4)
     assert pose_error(quarter_turn, base, "003_cracker_box")[1] == pytest.approx(90.0, abs=1e-4)
@@ -106,7 +91,7 @@ def blank_frame(target_pixels: int) -> CameraFrame:
 
 def test_oracle_returns_the_true_pose_and_needs_one():
     oracle = PoseEstimationConfig(method="oracle")
-    true_pose = pose_matrix(np.array([0.6, 0.05, 0.04]), yaw_quaternion(0.4))
+    true_pose = pose_matrix(np.array([0.6, 0.05, 0.04]), z_turn_quat(0.4))
     estimate = target_pose(oracle, blank_frame(40), 7, "003_cracker_box", "proxy", true_pose)
     assert estimate.ok and estimate.method == "oracle" and estimate.num_points == 40
     np.testing.assert_array_equal(estimate.matrix, true_pose)
@@ -153,15 +138,15 @@ def lone_object(model_id: str, pose) -> dict:
 @pytest.mark.parametrize(
     "model_id, position, quaternion",
     [
-        ("003_cracker_box", (0.60, 0.05, 0.0364), quaternion_product(yaw_quaternion(0.4), LYING_FLAT)),
-        ("006_mustard_bottle", (0.45, -0.12, 0.0963), yaw_quaternion(1.0)),
-        ("035_power_drill", (0.50, 0.10, 0.0949), yaw_quaternion(-0.7)),
+        ("003_cracker_box", (0.60, 0.05, 0.0364), quat_multiply(z_turn_quat(0.4), LYING_FLAT)),
+        ("006_mustard_bottle", (0.45, -0.12, 0.0963), z_turn_quat(1.0)),
+        ("035_power_drill", (0.50, 0.10, 0.0949), z_turn_quat(-0.7)),
     ],
 )
 def test_icp_recovers_a_lone_object_seen_by_the_top_camera(env, model_id, position, quaternion):
     obs, _ = env.reset(options={"scene": lone_object(model_id, [*position, *quaternion])})
     actor = env.unwrapped.objects[0]
-    true_pose = pose_matrix(actor.pose.p[0].numpy(), actor.pose.q[0].numpy())
+    true_pose = sim_pose_matrix(actor.pose)
     frame = CameraFrame.from_observation(obs)
     seg_id = int(obs["extra"]["target_seg_id"])
     start = time.perf_counter()

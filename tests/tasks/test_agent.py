@@ -5,31 +5,21 @@ lying flat at the workspace centre (0.5, 0), and a 640x480 top-down camera at (0
 moved by mplib IK and ``pd_joint_pos`` targets interpolated in joint space.
 """
 
-import os
-
+import gymnasium as gym
+import mplib
 import numpy as np
 import pytest
+import sapien
+from mani_skill.agents.registration import REGISTERED_AGENTS
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils import sapien_utils
+from mani_skill.utils.building import actors
+from mani_skill.utils.building.actors.ycb import get_ycb_builder
+from mani_skill.utils.registration import register_env
 
-if "MS_ASSET_DIR" not in os.environ:
-    pytest.skip(
-        "MS_ASSET_DIR is not set: point it at a ManiSkill asset folder holding mani_skill2_ycb "
-        "(e.g. MS_ASSET_DIR=/work/shared/maniskill) before mani_skill is imported",
-        allow_module_level=True,
-    )
-os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")
-
-import gymnasium as gym  # noqa: E402
-import mplib  # noqa: E402
-import sapien  # noqa: E402
-from mani_skill.agents.registration import REGISTERED_AGENTS  # noqa: E402
-from mani_skill.envs.sapien_env import BaseEnv  # noqa: E402
-from mani_skill.sensors.camera import CameraConfig  # noqa: E402
-from mani_skill.utils import sapien_utils  # noqa: E402
-from mani_skill.utils.building import actors  # noqa: E402
-from mani_skill.utils.building.actors.ycb import get_ycb_builder  # noqa: E402
-from mani_skill.utils.registration import register_env  # noqa: E402
-
-from aer_tasks.agent import PandaSuction, SuctionConfig, resolved_srdf_path  # noqa: E402
+from aer_tasks.agent import PandaSuction, SuctionConfig, resolved_srdf_path
+from aer_tasks.preflight import PreflightError, ensure_assets
 
 ENV_ID = "AerTestPandaSuction-v0"
 WORKSPACE_CENTRE = np.array([0.5, 0.0])
@@ -77,7 +67,16 @@ class SuctionTestEnv(BaseEnv):
 
 
 @pytest.fixture(scope="module")
-def env():
+def ycb_assets():
+    """The YCB set found as the scripts find it (``aer_tasks.preflight``); a skip that names the fix if absent."""
+    try:
+        return ensure_assets(("003_cracker_box",), allow_download=False)
+    except PreflightError as err:
+        pytest.skip(f"needs the YCB cracker box: {err}")
+
+
+@pytest.fixture(scope="module")
+def env(ycb_assets):
     env = gym.make(ENV_ID, obs_mode="none", control_mode="pd_joint_pos", sim_backend="cpu", reward_mode="none")
     yield env.unwrapped
     env.close()
@@ -171,9 +170,10 @@ def test_keyframes_are_free_of_self_collision(planner, keyframe):
     assert planner.check_for_self_collision(planner.robot, PandaSuction.keyframes[keyframe].qpos) == []
 
 
+@pytest.mark.render
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["pd_joint_delta_pos", "pd_ee_delta_pose"])
-def test_delta_controllers_hold_still_on_zero_action(mode):
+def test_delta_controllers_hold_still_on_zero_action(ycb_assets, mode):
     env = gym.make(ENV_ID, obs_mode="none", control_mode=mode, sim_backend="cpu", reward_mode="none").unwrapped
     try:
         env.reset(seed=0)
@@ -185,6 +185,7 @@ def test_delta_controllers_hold_still_on_zero_action(mode):
         env.close()
 
 
+@pytest.mark.render
 @pytest.mark.slow
 def test_lift_hold_release(scene, planner):
     env = scene
@@ -207,6 +208,7 @@ def test_lift_hold_release(scene, planner):
     assert box_z(env) == pytest.approx(BOX_HALF_HEIGHT, abs=0.005)
 
 
+@pytest.mark.render
 @pytest.mark.slow
 def test_seal_angle(scene, planner):
     env = scene
@@ -217,6 +219,7 @@ def test_seal_angle(scene, planner):
     assert env.agent.activate() is env.box
 
 
+@pytest.mark.render
 @pytest.mark.slow
 @pytest.mark.parametrize("ideal", [False, True])
 def test_weak_hold_slips_unless_ideal(scene, planner, ideal):

@@ -4,16 +4,15 @@ visibility and the goal."""
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from mani_skill.utils.structs import Pose
-from transforms3d.euler import euler2quat
 
 from aer_tasks import layout
 from aer_tasks.envs import TASK_ID, ClutterEnv
+from aer_tasks.poses import yaw_quat
 from aer_tasks.scene_file import SceneFileError, load_scene, save_scene
 from aer_tasks.scene_sets import challenging_scene_paths
 
@@ -78,6 +77,7 @@ def test_same_seed_in_fresh_processes_gives_identical_poses():
     np.testing.assert_array_equal(np.array(outputs[0]["poses"]), np.array(outputs[1]["poses"]))
 
 
+@pytest.mark.slow
 def test_saved_scene_replays_within_1mm(env, tmp_path):
     env.reset(seed=3)
     spec = env.unwrapped.current_scene()
@@ -89,6 +89,7 @@ def test_saved_scene_replays_within_1mm(env, tmp_path):
     assert abs(replayed.target_visibility - spec.target_visibility) < 0.01
 
 
+@pytest.mark.slow
 def test_get_state_set_state_round_trips(env):
     env.reset(seed=4)
     task = env.unwrapped
@@ -101,6 +102,7 @@ def test_get_state_set_state_round_trips(env):
     np.testing.assert_allclose(task.target.pose.raw_pose.numpy(), before.numpy(), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_observe_pose_leaves_no_robot_pixel_in_the_top_camera(env):
     obs, _ = env.reset(seed=5)
     task = env.unwrapped
@@ -134,6 +136,7 @@ def test_half_covered_target_is_half_visible(env):
     assert float(info["target_visibility"]) == pytest.approx(0.5, abs=0.1)
 
 
+@pytest.mark.slow
 def test_batched_measurement_of_a_pile_matches_measuring_each_object_alone(env):
     env.reset(seed=7)
     task = env.unwrapped
@@ -162,10 +165,10 @@ def test_success_at_the_goal_pose_modulo_box_symmetry(env):
     task = env.unwrapped
     goal_p, _ = task.goal_pose()
     for yaw, expected in ((0.3, True), (0.3 + np.pi, True), (0.3 + np.radians(30), False)):
-        task.target.set_pose(Pose.create_from_pq(p=goal_p, q=euler2quat(0, 0, yaw)))
+        task.target.set_pose(Pose.create_from_pq(p=goal_p, q=yaw_quat(yaw)))
         info = task.evaluate()
         assert bool(info["success"]) is expected, (yaw, float(info["goal_angle_deg"]))
-    task.target.set_pose(Pose.create_from_pq(p=goal_p + [0.03, 0, 0], q=euler2quat(0, 0, 0.3)))
+    task.target.set_pose(Pose.create_from_pq(p=goal_p + [0.03, 0, 0], q=yaw_quat(0.3)))
     assert not bool(task.evaluate()["success"])
     task.target.set_pose(Pose.create_from_pq(p=[0.5, 0.0, -0.5]))
     assert bool(task.evaluate()["fail"])
@@ -208,6 +211,7 @@ def test_bad_task_config_names_the_key():
         gym.make(TASK_ID, pile_half_size=0.3)
 
 
+@pytest.mark.slow
 def test_proxy_object_set_builds_primitives_of_the_catalogue_sizes():
     from aer_tasks.objects import CATALOGUE
 
@@ -225,6 +229,7 @@ def test_proxy_object_set_builds_primitives_of_the_catalogue_sizes():
         env.close()
 
 
+@pytest.mark.slow
 def test_physics_faults_are_detected_and_named(env):
     import torch
 

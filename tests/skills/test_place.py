@@ -6,11 +6,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
-from aer.skills.place import PlaceConfig, place, settle_table, tcp_in_object, top_face_tcp
-from aer.vision.pose_estimation import pose_matrix
+from aer.skills.place import PlaceConfig, place
+from aer.skills.place_intermediate import top_face_tcp
+from aer.skills.place_motions import true_tcp_in_object
+from aer.skills.settle import settle_table
 from aer_tasks import layout
 from aer_tasks.agent import SuctionConfig
 from aer_tasks.objects import bbox_min_max
+from aer_tasks.poses import rotation_to_quat, sim_pose_matrix
 
 ON_BIG_FACE = Rotation.from_euler("y", 90, degrees=True)
 """Model z -> world x: a box lying on its largest face."""
@@ -65,7 +68,7 @@ def suction(planner, tcp: np.ndarray) -> np.ndarray | None:
     Returns the TCP's (4, 4) world pose when the cup sealed, or None if the grasp failed."""
     task = planner.base_env
     axis = tcp[:3, 2]
-    quat = Rotation.from_matrix(tcp[:3, :3]).as_quat(scalar_first=True)
+    quat = rotation_to_quat(tcp[:3, :3])
     plan = planner.plan_to_pose(pose_world=np.concatenate([tcp[:3, 3] - 0.06 * axis, quat]), avoid_obstacles=False)
     if not plan.ok:
         return None
@@ -78,7 +81,7 @@ def suction(planner, tcp: np.ndarray) -> np.ndarray | None:
             break
     if task.agent.activate([task.target]) is not task.target:
         return None
-    sealed = pose_matrix(task.agent.tcp.pose.p[0].numpy(), task.agent.tcp.pose.q[0].numpy())
+    sealed = sim_pose_matrix(task.agent.tcp.pose)
     planner.execute(planner.plan_straight(pose_world=np.concatenate([tcp[:3, 3] + [0.0, 0.0, 0.10], quat])))
     return sealed if task.agent.attached() is task.target else None
 
@@ -88,11 +91,11 @@ def grasp_oracle(planner, tcp: np.ndarray) -> np.ndarray:
     oracle). With ICP's estimate instead, a flat-coloured box can come out upside down: its geometry
     is symmetric under a half turn about a horizontal axis (see the session notes)."""
     assert suction(planner, tcp) is not None, "test grasp failed"
-    return tcp_in_object(planner.base_env)
+    return true_tcp_in_object(planner.base_env)
 
 
 def target_pose(task) -> np.ndarray:
-    return pose_matrix(task.target.pose.p[0].numpy(), task.target.pose.q[0].numpy())
+    return sim_pose_matrix(task.target.pose)
 
 
 def base_face_tcp(task) -> np.ndarray:
@@ -108,20 +111,22 @@ def base_face_tcp(task) -> np.ndarray:
     return tcp
 
 
+@pytest.mark.render
 @pytest.mark.slow
 @pytest.mark.parametrize("model_id", CLASSES)
 def test_lying_box_grasped_on_top_is_placed_upright_for_4_of_5_seeds(env, config, model_id):
     outcomes = []
     for seed in SEEDS:
         planner = reset_lone_box(env, model_id, ON_BIG_FACE if seed % 2 else ON_NARROW_FACE, seed)
-        grasp = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
-        outcomes.append(place(planner, config=config, grasp_in_object=grasp, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
+        tcp_in_object = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
+        outcomes.append(place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
     successes = [o for o in outcomes if o.status == "ok"]
     print(model_id, [(o.status, o.used_intermediate, round(o.sim_time_s, 1), round(o.goal_distance_m, 4), round(o.goal_angle_deg, 1)) for o in outcomes])
     assert len(successes) >= 4, outcomes
     assert all(o.goal_distance_m <= 0.02 and o.goal_angle_deg <= 15 for o in successes)
 
 
+@pytest.mark.render
 @pytest.mark.slow
 def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, config):
     """Held by its base (cup horizontal), with ReorientBot's ideal suction weld: this test is about the
@@ -132,8 +137,8 @@ def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, con
     for seed in SEEDS:
         planner = reset_lone_box(env, model_id, ON_NARROW_FACE, seed, max_yaw=0.4)
         env.unwrapped.agent.configure_suction(SuctionConfig(ideal=True))
-        grasp = grasp_oracle(planner, base_face_tcp(env.unwrapped))
-        outcomes.append(place(planner, config=config, grasp_in_object=grasp, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
+        tcp_in_object = grasp_oracle(planner, base_face_tcp(env.unwrapped))
+        outcomes.append(place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
     env.unwrapped.agent.configure_suction(SuctionConfig())
     print(model_id, "base grasp", [(o.status, o.tries, round(o.sim_time_s, 1), round(o.goal_distance_m, 4), round(o.goal_angle_deg, 1), o.reason) for o in outcomes])
     successes = [o for o in outcomes if o.status == "ok"]
@@ -143,23 +148,23 @@ def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, con
     assert all(o.status in PLACE_STATUSES for o in outcomes)
 
 
+@pytest.mark.render
 @pytest.mark.slow
 def test_ideal_weld_keeps_a_box_held_by_its_base_rigid_in_the_cup(env):
     """Held by its base (cup horizontal, the box's weight as a lever on the cup), the ideal weld keeps the
-    grasp: the box turns under 0.2 deg and moves under 1 mm in the cup over a 1 s hold and a 20 cm lift.
-    (PhysX ignores zero-range angular joint limits: a weld built from them let the box turn 4-115 deg.)"""
+    grasp: the box turns under 0.2 deg and moves under 1 mm in the cup over a 1 s hold and a 20 cm lift."""
     planner = reset_lone_box(env, "003_cracker_box", ON_NARROW_FACE, seed=1, max_yaw=0.4)
     task = env.unwrapped
     task.agent.configure_suction(SuctionConfig(ideal=True))
     try:
         before = grasp_oracle(planner, base_face_tcp(task))
         planner.hold(20)
-        up = pose_matrix(task.agent.tcp.pose.p[0].numpy(), task.agent.tcp.pose.q[0].numpy())
+        up = sim_pose_matrix(task.agent.tcp.pose)
         up[2, 3] += 0.20
-        lift = planner.plan_straight(pose_world=np.concatenate([up[:3, 3], Rotation.from_matrix(up[:3, :3]).as_quat(scalar_first=True)]))
+        lift = planner.plan_straight(pose_world=np.concatenate([up[:3, 3], rotation_to_quat(up[:3, :3])]))
         assert lift.ok, lift.reason
         planner.execute(lift)
-        after = tcp_in_object(task)
+        after = true_tcp_in_object(task)
     finally:
         task.agent.release()
         task.agent.configure_suction(SuctionConfig())
@@ -167,12 +172,13 @@ def test_ideal_weld_keeps_a_box_held_by_its_base_rigid_in_the_cup(env):
     assert turned < 0.2 and np.linalg.norm(after[:3, 3] - before[:3, 3]) < 0.001
 
 
+@pytest.mark.render
 @pytest.mark.slow
 def test_unreachable_goal_returns_a_failure_outcome_with_its_reason(env, config):
     model_id = "004_sugar_box"
     planner = reset_lone_box(env, model_id, ON_BIG_FACE, seed=0, goal_xy=(1.5, 0.0))
-    grasp = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
-    outcome = place(planner, config=config, grasp_in_object=grasp, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
+    tcp_in_object = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
+    outcome = place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
     assert outcome.status == "goal_unreachable" and outcome.reason
     assert not outcome.used_intermediate and outcome.goal_distance_m > 1.0
 

@@ -1,0 +1,64 @@
+"""The place primitive's settings: geometry, budgets and the perception of the intermediate step
+(:mod:`aer.skills.place`). Kept apart from the primitive so configs can nest it without loading the simulator."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from aer.config import check
+from aer.vision.pose_estimation import PoseEstimationConfig
+
+
+@dataclass(frozen=True)
+class PlaceConfig:
+    """Geometry, budgets and perception of the place primitive."""
+
+    approach_m: float = 0.06
+    """Height of the pre-place (and pre-release) pose above the release pose; the last part is straight, metres."""
+    release_clearance_m: float = 0.005
+    """Gap between the object's lowest point and the table when the cup releases it at the goal, metres."""
+    intermediate_clearance_m: float = 0.01
+    """The same gap when releasing at the intermediate pose (the settle table is simulated with it), metres."""
+    retreat_m: float = 0.06
+    """Straight retreat of the cup along its own axis, away from the released object, metres."""
+    lift_m: float = 0.10
+    """Straight lift after the retreat (and after a regrasp), metres."""
+    goal_yaw_offsets_deg: tuple[float, ...] = (0.0, -10.0, 10.0)
+    """Goal yaws tried around each symmetric equivalent of the goal yaw (within the task's 15 deg), degrees."""
+    settle_steps: int = 30
+    """Control steps held after a release for the object to come to rest (20 Hz: 1.5 s)."""
+    max_intermediate_tries: int = 2
+    """Intermediate releases tried at most before giving up."""
+    max_ik_candidates: int = 60
+    """IK checks spent at most on intermediate release candidates per try."""
+    area_xy: tuple[tuple[float, float], ...] = (
+        (0.45, -0.38), (0.33, -0.38), (0.57, -0.38), (0.45, 0.38), (0.33, 0.38), (0.57, 0.38), (0.33, 0.48), (0.45, 0.48)
+    )
+    """Candidate release spots of the reorientation area, tried in this order (beside the pile, reachable with
+    the cup vertical, in the camera's view, away from the goal pad), world metres."""
+    free_radius_m: float = 0.13
+    """A spot is free when no obstacle point higher than 1 cm lies within this distance of it, metres."""
+    upright_tolerance_deg: float = 15.0
+    """A settled pose counts as standing on a given face when its up axis is within this angle of it, degrees."""
+    contact_overshoot_m: float = 0.015
+    """How far below the estimated top face a regrasp descent aims (it stops on contact), metres."""
+    carry_attached_box: bool = True
+    """Check the carried object (its bounding box attached to the TCP) for collisions while planning."""
+    regrasp_attempts: int = 2
+    """Looks and top-face suction attempts at the released target before the intermediate step fails."""
+    pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
+    """How the settled object's pose is estimated after an intermediate release."""
+
+    def __post_init__(self):
+        for key in ("approach_m", "retreat_m", "lift_m", "free_radius_m", "contact_overshoot_m"):
+            check(0 < getattr(self, key) <= 0.5, key, f"must be in (0, 0.5] m, got {getattr(self, key)}")
+        for key in ("release_clearance_m", "intermediate_clearance_m"):
+            check(0 <= getattr(self, key) <= 0.1, key, f"must be in [0, 0.1] m, got {getattr(self, key)}")
+        check(len(self.goal_yaw_offsets_deg) >= 1, "goal_yaw_offsets_deg", "must hold at least one offset")
+        check(all(abs(v) < 15 for v in self.goal_yaw_offsets_deg), "goal_yaw_offsets_deg", "must lie within (-15, 15) deg")
+        check(self.settle_steps >= 1, "settle_steps", "must be >= 1")
+        check(self.max_intermediate_tries >= 0, "max_intermediate_tries", "must be >= 0")
+        check(self.regrasp_attempts >= 1, "regrasp_attempts", "must be >= 1")
+        check(self.max_ik_candidates >= 1, "max_ik_candidates", "must be >= 1")
+        check(len(self.area_xy) >= 1, "area_xy", "must hold at least one spot")
+        check(0 < self.upright_tolerance_deg < 90, "upright_tolerance_deg", "must be in (0, 90) deg")

@@ -1,0 +1,205 @@
+"""The place primitive's intermediate step, for a goal the current grasp cannot reach: release the object
+in a chosen orientation on a free spot of the reorientation area, let it settle, estimate its new pose from
+a fresh camera frame, and suction its top face.
+
+The release is chosen from what is known before acting: the class's :class:`~aer.skills.settle.SettleTable`
+(how each release orientation settles) and IK feasibility of the release and of a goal place from the
+predicted top-face regrasp.
+
+Frames: world metres, table top z = 0; poses are (4, 4) float64 homogeneous matrices.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from aer.skills.motion import cup_down_quat
+from aer.skills.place_config import PlaceConfig
+from aer.skills.place_motions import (
+    PlaceTally,
+    execute_release,
+    goal_tcp_candidates,
+    ik_ok,
+    plan_release,
+    return_to_observe,
+    seg_id,
+    set_scene_obstacles,
+    tcp_pose,
+)
+from aer.skills.settle import SettleTable, lowest_z, release_rotation
+from aer.vision.heightmap import CameraFrame
+from aer.vision.pose_estimation import target_pose
+from aer_tasks.layout import ROBOT_BASE_XYZ
+from aer_tasks.objects import bbox_min_max
+from aer_tasks.poses import pose7, pose_from_rotation, quat_to_rotation, sim_pose_matrix, yaw_rotation
+
+if TYPE_CHECKING:
+    from aer.skills.motion import SuctionMotionPlanner
+
+
+def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: SettleTable, tally: PlaceTally) -> tuple[str, str, bool]:
+    """Release the held target at the best intermediate candidate and regrasp it.
+
+    Returns (status, reason, released): 'regrasped' on success; 'goal_unreachable' when no release is
+    predicted to settle where a top-face regrasp reaches the goal; 'no_intermediate' when none has a plan.
+    """
+    task = planner.base_env
+    tcp_in_object = tally.tcp_in_object
+    spots = free_spots(planner, config)
+    if not spots:
+        return "no_intermediate", "no free spot in the reorientation area", False
+    useful = [k for k in useful_releases(settle, held_face_normal=-tcp_in_object[:3, 2], config=config)
+              if _goal_reachable_after(planner, settle.settled_rotations[k], config, tally)]
+    if not useful:
+        return "goal_unreachable", "no direct plan, and no release settles where a regrasp reaches the goal", False
+    for release_pose in _ranked_releases(task, planner, tcp_in_object, settle, useful, spots, config, tally):
+        plans = plan_release(planner, release_pose @ tcp_in_object, config, tally)
+        if isinstance(plans, str):
+            continue
+        status, reason = execute_release(planner, plans, config, tally, final="released")
+        if status != "released":
+            return status, reason, True
+        for _ in range(config.regrasp_attempts):
+            return_to_observe(planner, tally)  # the arm out of the camera's view before each look
+            status, reason = _regrasp(planner, config, tally)
+            if status not in ("regrasp_failed", "pose_estimation_failed"):
+                break
+        return status, reason, True
+    return "no_intermediate", "no intermediate release candidate had a plan", False
+
+
+def _goal_reachable_after(planner, settled_rotation: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> bool:
+    """Whether IK reaches some goal TCP pose from the top-face grasp of an object settled in ``settled_rotation``."""
+    task = planner.base_env
+    settled = pose_from_rotation(np.zeros(3), settled_rotation)
+    tcp_in_object = np.linalg.inv(settled) @ top_face_tcp(task, settled)
+    return any(ik_ok(planner, tcp, tally) for tcp in goal_tcp_candidates(task, tcp_in_object, config))
+
+
+def _ranked_releases(task, planner, tcp_in_object, settle: SettleTable, useful: list[int], spots, config: PlaceConfig, tally: PlaceTally):
+    """Yield (4, 4) object release poses, most promising first, whose TCP pose passes IK.
+
+    The ``useful`` releases (indices into ``settle``) are ranked upright-settling first, then by how little
+    they turn the object from its current orientation; each is tried at every free spot and a few yaws.
+    """
+    lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
+    current_up = (tcp_pose(task)[:3, :3] @ tcp_in_object[:3, :3].T)[2]  # world +z in the model frame, now
+    useful = sorted(useful, key=lambda k: (not _stands(settle.settled_rotations[k], config), -float(settle.up_directions[k] @ current_up)))
+    budget = config.max_ik_candidates
+    for k in useful:
+        for xy in spots:
+            for yaw in _release_yaws(settle.up_directions[k], tcp_in_object, xy):
+                rotation = yaw_rotation(yaw) @ release_rotation(settle.up_directions[k])
+                position = np.array([*xy, config.intermediate_clearance_m - lowest_z(rotation, lo, hi)])
+                pose = pose_from_rotation(position, rotation)
+                if budget <= 0:
+                    return
+                budget -= 1
+                if ik_ok(planner, pose @ tcp_in_object, tally):
+                    yield pose
+
+
+def useful_releases(settle: SettleTable, *, held_face_normal: np.ndarray, config: PlaceConfig) -> list[int]:
+    """Indices of releases whose predicted settled pose offers a new top face to regrasp from which the
+    goal is reachable: not the base (the cup would point up at the goal) and not the face held now.
+
+    ``held_face_normal`` (3,) is the outward normal of the held face in the model frame.
+    """
+    cos_tol = np.cos(np.deg2rad(config.upright_tolerance_deg))
+    keep = []
+    for k, rotation in enumerate(settle.settled_rotations):
+        up_model = rotation[2]  # world +z in the model frame after settling
+        on_base_top = up_model[2] <= -cos_tol
+        same_face = float(up_model @ held_face_normal) >= cos_tol
+        if not on_base_top and not same_face:
+            keep.append(k)
+    return keep
+
+
+def _release_yaws(up_model: np.ndarray, tcp_in_object: np.ndarray, xy) -> list[float]:
+    """Yaws of a release (radians) that point the cup's horizontal part away from the robot base, and
+    quarter turns around that (the arm reaches most easily outwards)."""
+    cup_axis = release_rotation(up_model) @ tcp_in_object[:3, 2]
+    outward = np.arctan2(xy[1], xy[0])
+    base = outward - np.arctan2(cup_axis[1], cup_axis[0]) if np.hypot(*cup_axis[:2]) > 0.2 else 0.0
+    return [base + d for d in (0.0, np.pi / 4, -np.pi / 4, np.pi / 2, -np.pi / 2)]
+
+
+def _stands(rotation: np.ndarray, config: PlaceConfig) -> bool:
+    """Whether a settled (3, 3) orientation stands the object on its base (model +z up)."""
+    return rotation[2, 2] >= np.cos(np.deg2rad(config.upright_tolerance_deg))
+
+
+def free_spots(planner: SuctionMotionPlanner, config: PlaceConfig) -> list[tuple[float, float]]:
+    """Spots of ``area_xy`` with no obstacle point above 1 cm within ``free_radius_m`` (world metres)."""
+    cloud = np.asarray(planner.all_collision_pts) + np.asarray(ROBOT_BASE_XYZ) if planner.use_point_cloud else np.zeros((0, 3))
+    tall = cloud[cloud[:, 2] > 0.01]
+    return [xy for xy in config.area_xy if not np.any(np.linalg.norm(tall[:, :2] - np.asarray(xy), axis=1) < config.free_radius_m)]
+
+
+def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:
+    """Estimate the settled target's pose from a fresh frame and suction its top face, cup vertical."""
+    task = planner.base_env
+    estimate = _estimate_target(task, config)
+    if not estimate.ok:
+        return "pose_estimation_failed", estimate.reason
+    tcp = top_face_tcp(task, estimate.matrix)
+    top, quat = tcp[:3, 3], pose7(tcp)[3:]
+    set_scene_obstacles(planner)
+    plan = tally.plan(planner.plan_to_pose(pose_world=np.concatenate([top + [0, 0, config.approach_m], quat])))
+    if not plan.ok:
+        return "regrasp_failed", f"approach: {plan.reason}"
+    tally.sim_time_s += planner.execute(plan).sim_time_s
+    descend = tally.plan(planner.plan_straight(pose_world=np.concatenate([top - [0, 0, config.contact_overshoot_m], quat])))
+    if not descend.ok:
+        return "regrasp_failed", f"descend: {descend.reason}"
+    if not _descend_until_contact(planner, descend.trajectory, tally):
+        return "regrasp_failed", "the cup did not touch the target"
+    if task.agent.activate([task.target]) is not task.target:
+        return "regrasp_failed", "the cup did not seal on the target"
+    tally.tcp_in_object = np.linalg.inv(estimate.matrix) @ tcp_pose(task)
+    lift = tally.plan(planner.plan_straight(pose_world=np.concatenate([top + [0, 0, config.lift_m], quat])))
+    if lift.ok:
+        tally.sim_time_s += planner.execute(lift).sim_time_s
+    if task.agent.attached() is not task.target:
+        return "dropped", "the target fell from the cup during the regrasp lift"
+    return "regrasped", ""
+
+
+def _descend_until_contact(planner: SuctionMotionPlanner, trajectory: np.ndarray, tally: PlaceTally) -> bool:
+    """Follow ``trajectory`` (T, 7) one control step at a time until the cup touches the target."""
+    task = planner.base_env
+    for qpos in trajectory:
+        planner.step(qpos)
+        tally.sim_time_s += task.control_timestep
+        if task.agent.is_contacting(task.target):
+            planner.step(qpos)  # one more step: activate reads the contacts of the last physics step
+            tally.sim_time_s += task.control_timestep
+            return True
+    return False
+
+
+def _estimate_target(task, config: PlaceConfig):
+    frame = CameraFrame.from_observation(task.get_obs())
+    true_pose = sim_pose_matrix(task.target.pose)
+    return target_pose(
+        config.pose_estimation, frame, seg_id(task.target), task.model_ids[task.target_index], task._asset_set, true_pose
+    )
+
+
+def top_face_tcp(task, object_pose: np.ndarray) -> np.ndarray:
+    """(4, 4) TCP world pose suctioning the target's upward bounding-box face at its centre, cup down and
+    turned with the object's yaw, for the target in ``object_pose`` (4, 4)."""
+    lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
+    axis = int(np.argmax(np.abs(object_pose[2, :3])))
+    centre = (lo + hi) / 2
+    centre[axis] = hi[axis] if object_pose[2, axis] > 0 else lo[axis]
+    other = (axis + 1) % 3  # an in-plane axis of the face sets the cup's yaw
+    yaw = np.arctan2(object_pose[1, other], object_pose[0, other])
+    yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the face's centre is symmetric: keep the wrist near neutral
+    tcp = np.eye(4)
+    tcp[:3, :3] = quat_to_rotation(cup_down_quat(yaw))
+    tcp[:3, 3] = object_pose[:3, :3] @ centre + object_pose[:3, 3]
+    return tcp
