@@ -1,4 +1,5 @@
-# DQN training of the push FCN (fields: aer/learning/train.py:TrainConfig). About 3 h on one CPU core (resumable: --resume RUN_DIR).
+# DQN training of the push FCN (fields: aer/learning/train_config.py:TrainConfig, whose defaults are these values).
+# About 3 h on one CPU core (resumable: --resume RUN_DIR).
 name: train
 seed: 0
 first_scene_seed: 200000
@@ -22,8 +23,9 @@ exploration:
   anneal_transitions: 1500
   heuristic_fraction: 0.5
 episode:
-  num_objects: 12
-  asset_set: ycb
+  task:
+    num_objects: 12
+    asset_set: ycb
+    target_visibility_range: [0.01, 0.9]
   max_pushes: 10
   skip_solved_scenes: true
-  target_visibility_range: [0.01, 0.9]

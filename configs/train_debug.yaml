@@ -1,8 +1,9 @@
-# A few transitions on the proxy objects: the smoke and resume tests run this (fields: aer/learning/train.py:TrainConfig).
+# A few transitions on the proxy objects: the smoke and resume tests run this (fields: aer/learning/train_config.py:TrainConfig).
 name: train_debug
 seed: 0
 total_transitions: 4
 learning_starts: 1
+updates_per_transition: 1
 batch_size: 2
 buffer_size: 64
 target_update_interval: 2
@@ -17,8 +18,9 @@ network:
 exploration:
   anneal_transitions: 4
 episode:
-  num_objects: 5
-  asset_set: proxy
+  task:
+    num_objects: 5
+    asset_set: proxy
   max_pushes: 2
   max_unplannable_pushes: 2
   skip_solved_scenes: true

@@ -1,6 +1,6 @@
 """Training curves of a run folder as a PNG.
 
-    python scripts/plot_training.py --run_dir runs/train__0__20261214-232042 --out results/learned/training_curve.png
+    python scripts/plot_training.py --run-dir runs/train__0__20261214-232042 --out results/learned/training_curve.png
 
 A run with offline updates (configs/train_refit.yaml) gets its loss and validation against updates.
 """
@@ -8,9 +8,8 @@ A run with offline updates (configs/train_refit.yaml) gets its loss and validati
 from dataclasses import dataclass
 from pathlib import Path
 
-from aer.config import check, load_config, parse_cli
-from aer.evaluation.curves import plot_offline_curves, plot_training_curves
-from aer.learning.train import TrainConfig
+from aer.config import check
+from aer.preflight import require_repo_root
 
 
 @dataclass(frozen=True)
@@ -29,9 +28,14 @@ class PlotConfig:
 
 
 if __name__ == "__main__":
+    require_repo_root()
+    from aer.config import load_config, parse_cli
+    from aer.evaluation.curves import plot_offline_curves, plot_training_curves
+    from aer.learning.train_config import TrainConfig
+
     config = parse_cli(PlotConfig, description=__doc__)
     if config.run_dir is None:
-        raise SystemExit("error: --run_dir is required: a folder written by scripts/train.py, e.g. runs/train__0__<time>")
+        raise SystemExit("error: --run-dir is required: a folder written by scripts/train.py, e.g. runs/train__0__<time>")
     refit = load_config(TrainConfig, Path(config.run_dir) / "config.yaml").offline_updates > 0
     (plot_offline_curves if refit else plot_training_curves)(config.run_dir, config.out, config.window)
     print(f"training curves -> {config.out}")

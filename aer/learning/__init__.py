@@ -1,1 +1,1 @@
-"""Learning the push policy: the FCN, the push policies, exploration, replay storage, DQN training and model files."""
+"""Learning the push policy: the FCN, the push policies, exploration, replay storage, DQN training, checkpoints and model files."""

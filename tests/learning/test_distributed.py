@@ -5,9 +5,12 @@ import functools
 
 import pytest
 import torch
+from aer_tasks.clutter import ClutterConfig
 
-from aer.diagnostics.benchmark import RandomValidPush
-from aer.episode.env import AEReorientEnv, EpisodeConfig, visibility_reward
+from aer.diagnostics.stages import RandomValidPush
+from aer.episode.config import EpisodeConfig
+from aer.episode.env import AEReorientEnv
+from aer.episode.reward import CHANGE_BONUS, GRASP_BONUS, visibility_reward
 
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 
@@ -15,7 +18,8 @@ pytestmark = [pytest.mark.render, pytest.mark.slow]
 def test_ray_collector_on_a_local_cluster_returns_valid_push_transitions():
     from torchrl.collectors.distributed import RayCollector
 
-    episode = EpisodeConfig(num_objects=4, asset_set="proxy", max_pushes=2, skip_solved_scenes=True, target_visibility_range=(0.01, 0.9))
+    task = ClutterConfig(num_objects=4, asset_set="proxy", target_visibility_range=(0.01, 0.9))
+    episode = EpisodeConfig(task=task, max_pushes=2, skip_solved_scenes=True)
     collector = RayCollector(
         [functools.partial(AEReorientEnv, episode, seed=123)], RandomValidPush(seed=0), frames_per_batch=1, total_frames=3,
         ray_init_config={"num_cpus": 2, "include_dashboard": False}, remote_configs={"num_cpus": 1},
@@ -28,7 +32,7 @@ def test_ray_collector_on_a_local_cluster_returns_valid_push_transitions():
         collector.shutdown()
     assert sum(b.numel() for b in batches) == 3
     paper_rewards = {round(visibility_reward(dv) + change + grasp, 4)
-                     for dv in (-1.0, 0.0, 0.05, 0.2, 0.5) for change in (0.0, 0.2) for grasp in (0.0, 1.0)}
+                     for dv in (-1.0, 0.0, 0.05, 0.2, 0.5) for change in (0.0, CHANGE_BONUS) for grasp in (0.0, GRASP_BONUS)}
     for batch in batches:
         step = batch.reshape(-1)[0]
         assert bool(step["action_mask"][step["action"]])  # the push taken was valid where it was taken

@@ -1,60 +1,55 @@
-"""DQN training (aer.learning.train, scripts/train.py) on the debug preset, and the FCN's rotation conventions.
+"""DQN training (aer.learning.train, scripts/train.py): the presets, and real runs of the debug preset.
 
-The training runs are real: the proxy-object clutter task, the planner, TorchRL's collector, buffer and loss.
+The training runs are real (the proxy-object clutter task, the planner, TorchRL's collector, buffer and
+loss), so every test that starts one is ``slow`` and ``render``; the others are fast.
 """
 
 import json
 import math
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import torch
 
+from aer.config import ConfigError, dump_config, load_config
 from aer.evaluation.curves import episode_grasps, moving_average, plot_offline_curves, plot_training_curves, read_scalar
-from aer.learning.fcn import FCNConfig, PushFCN, rotate_maps, rotate_transition
-from aer.geometry import NUM_DIRECTIONS, ROI, decode_action, encode_action
+from aer.geometry import NUM_DIRECTIONS, ROI
+from aer.learning.train_config import TrainConfig
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def test_rotate_maps_turns_content_from_rows_towards_columns():
-    x = torch.zeros(1, 1, ROI, ROI)
-    x[0, 0, 121, 111] = 1.0  # about 10 cells along +row (direction 0) from the centre (111.5, 111.5)
-    y = rotate_maps(x, torch.tensor([math.pi / 2]))  # a quarter turn: direction 0 -> direction 4 (+col)
-    assert divmod(int(y.argmax()), ROI) == (112, 121)  # offset (9.5, -0.5) from the centre -> (0.5, 9.5)
-    assert torch.allclose(rotate_maps(y, torch.tensor([-math.pi / 2])), x, atol=1e-4)  # float32 grid coordinates
+ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_rotated_fcn_is_equivariant_to_quarter_turns():
-    torch.manual_seed(0)
-    net = PushFCN(FCNConfig(directions="rotate", width=8, groups=4)).eval()
-    height, target = torch.rand(1, 1, ROI, ROI) * 0.1, (torch.rand(1, 1, ROI, ROI) > 0.8).float()
-    turn = torch.tensor([math.pi / 2])
-    with torch.no_grad():
-        q = net.q_maps(height, target)
-        q_turned = net.q_maps(rotate_maps(height, turn), rotate_maps(target, turn))
-    expected = rotate_maps(q, turn).roll(NUM_DIRECTIONS // 4, dims=1)  # direction k becomes k + 4
-    inner = slice(8, ROI - 8)  # borders see zero padding differently
-    assert torch.allclose(q_turned[..., inner, inner], expected[..., inner, inner], atol=1e-4)
+def test_the_dataclass_defaults_are_the_trained_preset():
+    assert load_config(TrainConfig, ROOT / "configs/train.yaml") == TrainConfig()
 
 
-def test_rotate_transition_moves_action_and_mask_together():
-    from tensordict import TensorDict
-
-    mask = torch.zeros(1, NUM_DIRECTIONS * ROI * ROI, dtype=torch.bool)
-    action = int(encode_action(1, 111 + 20, 111))
-    mask[0, action] = True
-    obs = {"height": torch.zeros(1, 1, ROI, ROI), "target_mask": torch.zeros(1, 1, ROI, ROI), "action_mask": mask}
-    batch = TensorDict({**obs, "action": torch.tensor([action]), "next": dict(obs)}, [1])
-    turned = rotate_transition(batch, torch.tensor([4]))  # a quarter turn
-    direction, row, col = decode_action(int(turned["action"][0]))
-    assert (int(direction), int(row), int(col)) == (5, 112, 131)  # offset (19.5, -0.5) -> (0.5, 19.5)
-    assert bool(turned["action_mask"][0, int(turned["action"][0])]) and int(turned["action_mask"].sum()) == 1
+def test_the_refit_preset_is_the_trained_preset_with_offline_updates():
+    refit = load_config(TrainConfig, [ROOT / "configs/train.yaml", ROOT / "configs/train_refit.yaml"])
+    assert refit == replace(TrainConfig(), name="refit", offline_updates=3000, offline_checkpoint_every=1000)
 
 
-def run_train(*args, timeout=900):
+def test_moving_average_is_the_trailing_mean():
+    assert moving_average([1, 2, 3, 4, 5], 2).tolist() == [1.0, 1.5, 2.5, 3.5, 4.5]
+    assert moving_average([2, 4], 10).tolist() == [2.0, 3.0]
+
+
+def test_resume_with_another_config_is_refused_before_training(tmp_path):
+    from aer.learning.train import open_run_dir
+
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    dump_config(load_config(TrainConfig, ROOT / "configs/train_debug.yaml"), run_dir / "config.yaml")
+    (run_dir / "checkpoint.pt").write_bytes(b"")
+    other = load_config(TrainConfig, ROOT / "configs/train_debug.yaml", overrides={"gamma": 0.9, "resume": str(run_dir)})
+    with pytest.raises(ConfigError, match="gamma"):
+        open_run_dir(other)
+
+
+def run_train(*args, timeout=900) -> Path:
+    """Run scripts/train.py on the debug preset with ``args``; the run folder it printed."""
     cmd = [sys.executable, "scripts/train.py", "--config", "configs/train_debug.yaml", *args]
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -62,20 +57,16 @@ def run_train(*args, timeout=900):
 
 
 def updates(run_dir: Path) -> list[dict]:
+    """The run's ``updates.jsonl`` lines."""
     return [json.loads(line) for line in (run_dir / "updates.jsonl").read_text().splitlines()]
 
 
 @pytest.mark.slow
 @pytest.mark.render
-def test_moving_average_is_the_trailing_mean():
-    assert moving_average([1, 2, 3, 4, 5], 2).tolist() == [1.0, 1.5, 2.5, 3.5, 4.5]
-    assert moving_average([2, 4], 10).tolist() == [2.0, 3.0]
-
-
 def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     """Train one episode, checkpoint, resume to the end == train to the end in one go: same losses, same
     sampled indices, same transition counts. The uninterrupted run also shows what a run writes."""
-    from aer.learning.train import load_model
+    from aer.learning.model_io import load_model
 
     whole = run_train("--runs-root", str(tmp_path / "whole"), "--total-transitions", "5")
     for name in ("checkpoint.pt", "model.pt", "config.yaml", "updates.jsonl"):
@@ -106,10 +97,12 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     assert read_scalar(part, "train/loss")[1].tolist() == pytest.approx([u["loss"] for u in log])  # CSV metrics redone, not doubled
 
 
+@pytest.mark.slow
+@pytest.mark.render
 def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
     """A run started from another run's model and replay makes updates on those transitions without
     collecting; stopped after 2 of its 4 offline updates and resumed, it repeats the uninterrupted run."""
-    from aer.learning.train import stored_transitions
+    from aer.learning.checkpoint import stored_transitions
 
     source = run_train("--runs-root", str(tmp_path / "source"), "--total-transitions", "3", "--stop-after-episodes", "1")
     stored, episodes = stored_transitions(source)
@@ -121,7 +114,7 @@ def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
     log = updates(whole)
     assert [u["update"] for u in log] == [1, 2, 3, 4] and all(u["transition"] == len(stored) for u in log)  # no collection
     assert (whole / "transitions.jsonl").read_text() == source_lines
-    checkpoints = [line.split("INFO aer.learning.train: ")[1] for line in (whole / "log.txt").read_text().splitlines() if "checkpoint at" in line]
+    checkpoints = [line.split("INFO aer.learning.checkpoint: ")[1] for line in (whole / "log.txt").read_text().splitlines() if "checkpoint at" in line]
     assert checkpoints == [f"checkpoint at {len(stored)} transitions, {n} updates" for n in (2, 4)]  # none written twice
     assert all(0 <= i < len(stored) for u in log for i in u["indices"])
     source_weights, refit_weights = torch.load(source / "model.pt")["state_dict"], torch.load(whole / "model.pt")["state_dict"]
@@ -134,22 +127,6 @@ def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
     assert updates(part) == log[:2]
     run_train("--resume", str(part), *refit, "--offline-updates", "4")
     assert updates(part) == log
-
-
-@pytest.mark.slow
-def test_resume_with_another_config_is_refused_before_training(tmp_path):
-    from aer.config import ConfigError, load_config
-    from aer.learning.train import TrainConfig, _open_run_dir
-
-    run_dir = tmp_path / "run"
-    run_dir.mkdir()
-    from aer.config import dump_config
-
-    dump_config(load_config(TrainConfig, ROOT / "configs/train_debug.yaml"), run_dir / "config.yaml")
-    (run_dir / "checkpoint.pt").write_bytes(b"")
-    other = load_config(TrainConfig, ROOT / "configs/train_debug.yaml", overrides={"gamma": 0.9, "resume": str(run_dir)})
-    with pytest.raises(ConfigError, match="gamma"):
-        _open_run_dir(other)
 
 
 @pytest.mark.slow
@@ -182,17 +159,14 @@ def test_sigterm_finishes_the_episode_writes_a_checkpoint_and_exits_cleanly(tmp_
 def test_a_checkpoint_cut_off_while_written_leaves_the_previous_one_whole(tmp_path, monkeypatch, cut):
     """A checkpoint whose writing stops (disk full, kill) before its rename leaves the previous checkpoint
     and the buffer folder it names as they were, and the run resumes from them."""
-    from dataclasses import replace
-    from pathlib import Path
-
-    from aer.config import load_config
-    from aer.learning.train import CHECKPOINT, TrainConfig, _load_checkpoint, build, save_checkpoint
+    from aer.learning.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+    from aer.learning.trainer import build
 
     run_dir = run_train("--runs-root", str(tmp_path), "--total-transitions", "5", "--stop-after-episodes", "1")
     good = torch.load(run_dir / CHECKPOINT, weights_only=False)
     trainer = build(replace(load_config(TrainConfig, run_dir / "config.yaml"), resume=run_dir), run_dir)
     try:
-        _load_checkpoint(trainer, run_dir / CHECKPOINT)
+        load_checkpoint(trainer, run_dir / CHECKPOINT)
         stored = len(trainer.buffer)
         trainer.buffer.extend(trainer.buffer.storage[:2].clone())
         trainer.transitions += 2
@@ -222,56 +196,7 @@ def test_a_checkpoint_cut_off_while_written_leaves_the_previous_one_whole(tmp_pa
     assert kept["counters"] == good["counters"] and kept["buffer"] == good["buffer"]
     resumed = build(replace(load_config(TrainConfig, run_dir / "config.yaml"), resume=run_dir), run_dir)
     try:
-        _load_checkpoint(resumed, run_dir / CHECKPOINT)
+        load_checkpoint(resumed, run_dir / CHECKPOINT)
         assert resumed.transitions == good["counters"]["transitions"] and len(resumed.buffer) == stored
     finally:
         resumed.env.close()
-
-
-def test_model_file_of_another_architecture_is_rejected_with_the_fix(tmp_path):
-    from aer.config import ConfigError
-    from aer.learning.train import load_model
-
-    net = PushFCN(FCNConfig(width=8, groups=4))
-    torch.save({"network": {"directions": "channels", "width": 16, "groups": 8}, "state_dict": net.state_dict()}, tmp_path / "model.pt")
-    with pytest.raises(ConfigError, match="does not match"):
-        load_model(tmp_path / "model.pt")
-    torch.save({"weights": 1}, tmp_path / "other.pt")
-    with pytest.raises(ConfigError, match="not a model written by"):
-        load_model(tmp_path / "other.pt")
-    with pytest.raises(ConfigError, match="scripts/train.py"):
-        load_model(tmp_path / "missing.pt")
-
-
-def test_in_place_checkpoint_keeps_transitions_in_the_storage_and_copies_once_the_margin_is_gone(tmp_path):
-    """The storage checkpointer writes only a count while the next checkpoint's writes cannot reach the
-    slots it holds, and a buffer loaded from it holds exactly those transitions; past the margin it copies."""
-    from tensordict import TensorDict
-    from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
-
-    from aer.learning.train import in_place_checkpointer
-
-    def buffer():
-        made = TensorDictReplayBuffer(storage=LazyMemmapStorage(10, scratch_dir=tmp_path / "storage", existsok=True), batch_size=2)
-        made.storage.checkpointer = in_place_checkpointer(max_writes_between=3)  # as aer.learning.train.build does
-        return made
-
-    def items(first, count):
-        return TensorDict({"x": torch.arange(first, first + count, dtype=torch.float32)[:, None].expand(count, 4).clone()}, [count])
-
-    live = buffer()
-    live.extend(items(0, 5))
-    live.dumps(tmp_path / "ckpt")
-    assert not list((tmp_path / "ckpt/storage").rglob("*.memmap"))  # 5 + 3 <= 10: nothing copied
-    live.extend(items(100, 2))  # written after the checkpoint, then the process dies
-    resumed = buffer()
-    resumed.loads(tmp_path / "ckpt")
-    assert len(resumed) == 5 and resumed.storage[:5]["x"][:, 0].tolist() == [0, 1, 2, 3, 4]
-
-    resumed.extend(items(5, 3))  # 8 + 3 > 10: the next write could wrap onto held slots
-    resumed.dumps(tmp_path / "ckpt2")
-    assert list((tmp_path / "ckpt2/storage").rglob("*.memmap"))
-    resumed.extend(items(200, 4))  # wraps: overwrites slots 8, 9, 0 and 1
-    again = buffer()
-    again.loads(tmp_path / "ckpt2")
-    assert len(again) == 8 and again.storage[:8]["x"][:, 0].tolist() == [0, 1, 2, 3, 4, 5, 6, 7]
