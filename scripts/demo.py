@@ -7,10 +7,13 @@
 
 import logging
 
-from aer.config import parse_cli
-from aer.evaluation.demo import DemoConfig, run_demo
+from aer.preflight import require_repo_root
 
 if __name__ == "__main__":
+    require_repo_root()
+    from aer.config import parse_cli
+    from aer.evaluation.demo import DemoConfig, run_demo
+
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     config = parse_cli(DemoConfig, description=__doc__)
     run_dir = run_demo(config)

@@ -1,1 +1,3 @@
-"""Diagnostics: stage benchmarks, push-ranking studies, ranking fits and the memory soak."""
+"""Diagnostics: the stage benchmark (benchmark, with what it times in stages, the timing in timing and the
+VPG-style baseline in vpg_baseline), push-ranking studies (push_ranking), ranking fits (fit_ranking) and the
+memory soak (soak)."""

@@ -11,6 +11,7 @@ in a separate, labelled reference table.
   success and gain-per-push differences with paired t 95 % intervals, which remove the scene-to-scene
   spread the unpaired intervals carry.
 - :func:`plot_challenging_visibility` (the paper's Fig. 7) and :func:`plot_grasp_vs_visibility` (Fig. 1).
+- :func:`make_table`: all of them from a folder of records (``scripts/make_table.py``, :class:`TableConfig`).
 
 A setting is read from each record (``scenes`` and ``num_objects``), so file names carry no meaning.
 """
@@ -24,6 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from aer.config import check
 
 METHOD_ORDER = ("none", "random", "heuristic", "learned")
 PAPER_REFERENCE = (
@@ -327,3 +330,34 @@ def plot_grasp_vs_visibility(records: list[dict], path: Path, bins: int = 5) -> 
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+@dataclass(frozen=True)
+class TableConfig:
+    """Which records Table 1 and the figures are made from, and where they go."""
+
+    eval_dir: Path = Path("results/eval")
+    """Folder of the evaluation's JSONL files."""
+    out_dir: Path = Path("results")
+    """Where the table and the figures are written."""
+    figures: bool = True
+    """Also draw the figures (off for record sets without challenging scenes, such as validation's)."""
+
+    def __post_init__(self):
+        check(Path(self.eval_dir).is_dir(), "eval_dir", f"no folder {self.eval_dir}: run scripts/evaluate.py first")
+
+
+def make_table(config: TableConfig, command: str) -> tuple[int, list[str]]:
+    """Write ``table1.md``, ``table1.csv`` and (with ``figures``) the two figures into ``out_dir`` from the
+    records in ``eval_dir``; ``command``: the command line, quoted in the table. Returns the number of
+    records and the names of the files written."""
+    records = load_records(config.eval_dir)
+    check(len(records) > 0, "eval_dir", f"no records in {config.eval_dir}/*.jsonl: run scripts/evaluate.py first")
+    config.out_dir.mkdir(parents=True, exist_ok=True)
+    write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", command, paired_rows(records), config.eval_dir)
+    written = ["table1.md", "table1.csv"]
+    if config.figures:
+        plot_challenging_visibility(records, config.out_dir / "fig7_challenging_visibility.png")
+        plot_grasp_vs_visibility(records, config.out_dir / "fig1_grasp_vs_visibility.png")
+        written += ["fig7_challenging_visibility.png", "fig1_grasp_vs_visibility.png"]
+    return len(records), written

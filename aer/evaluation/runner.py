@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from aer import seeds
 from aer.config import check
+from aer.episode.config import EpisodeConfig
+from aer.skills.place import PlaceConfig
 
 METHODS = ("none", "random", "heuristic", "learned")
 """The compared methods (the paper's Table 1 rows)."""
@@ -34,16 +37,15 @@ class EvalConfig:
     folder of scene files."""
     episodes: int = 100
     """Episodes with ``scenes: random`` (scene files: one episode per file)."""
-    first_seed: int = 0
-    """First seed of the random scenes (training and validation use other seeds)."""
+    first_seed: int = seeds.TABLE1.first
+    """First seed of the random scenes (Table 1's range, ``aer.seeds.TABLE1``; training and validation use others)."""
     workers: int = 1
     """Worker processes (one fresh process per episode)."""
-    num_objects: int = 12
-    """Objects per random pile."""
-    asset_set: str = "ycb"
-    """'ycb' or 'proxy'."""
-    max_pushes: int = 10
-    """Push budget per episode."""
+    episode: EpisodeConfig = field(default_factory=lambda: EpisodeConfig(estimate_grasp_pose=True))
+    """The episode (the task's pile and asset set, the push budget, perception, skills); the grasp pose is
+    estimated, since placing needs it."""
+    place: PlaceConfig = field(default_factory=PlaceConfig)
+    """Reorientation and place of the grasped target."""
     intermediate_release: bool = True
     """Allow the place's intermediate release (needs the class's settle table, built once and cached)."""
     model: Path = Path("results/learned/model.pt")
@@ -61,8 +63,7 @@ class EvalConfig:
     def __post_init__(self):
         check(self.method in METHODS, "method", f"must be one of {', '.join(METHODS)}, got {self.method!r}")
         check(self.episodes >= 1 and self.workers >= 1, "episodes", "episodes and workers must be at least 1")
-        check(self.asset_set in ("ycb", "proxy"), "asset_set", f"must be 'ycb' or 'proxy', got {self.asset_set!r}")
-        check(self.max_pushes >= 1, "max_pushes", "must be at least 1")
+        check(self.episode.estimate_grasp_pose, "episode.estimate_grasp_pose", "must be true: placing needs the grasp in the object's frame")
         check(self.video_every >= 1, "video_every", "must be at least 1")
         if self.method == "learned":
             check(Path(self.model).is_file(), "model", f"no model file {self.model}: train one (scripts/train.py) or pass --model")
@@ -73,7 +74,7 @@ class EvalConfig:
     def scenes_name(self) -> str:
         """'random-<N>obj', 'challenging', or the scene folder's name."""
         if self.scenes == "random":
-            return f"random-{self.num_objects}obj"
+            return f"random-{self.episode.task.num_objects}obj"
         return self.scenes if self.scenes == "challenging" else Path(self.scenes).name
 
     @property
@@ -115,11 +116,17 @@ def finished_episodes(path: Path) -> set[int]:
 
 
 def evaluate(config: EvalConfig, progress: bool = True) -> Path:
-    """Run the pending episodes of ``config`` and append their records; returns the JSONL path."""
+    """Run the pending episodes of ``config`` and append their records; returns the JSONL path.
+
+    Raises :class:`ConfigError` before the first episode when a scene file or the model does not load,
+    or the scene folder is empty (:func:`aer.evaluation.errors.check_inputs`)."""
     from concurrent.futures import ThreadPoolExecutor, as_completed
 
     from tqdm import tqdm
 
+    from aer.evaluation.errors import check_inputs
+
+    check_inputs(episode_specs(config), config.scenes, config.model if config.method == "learned" else None)
     path = config.jsonl_path
     path.parent.mkdir(parents=True, exist_ok=True)
     _drop_torn_line(path)
@@ -137,11 +144,12 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Path:
 
 def _run_episode_process(config: EvalConfig, spec: dict) -> dict:
     """One episode in a fresh ``python -m aer.evaluation.runner`` process; its record, or an error record when the
-    process fails, crashes or times out (details appended to ``errors.log``)."""
+    process fails, crashes or times out (its cause in the record, its stderr appended to ``errors.log``)."""
     import subprocess
     import sys
 
     from aer.config import to_dict
+    from aer.evaluation.errors import worker_cause
 
     job = json.dumps({"config": to_dict(config), "spec": spec})
     try:
@@ -152,13 +160,16 @@ def _run_episode_process(config: EvalConfig, spec: dict) -> dict:
     if done.returncode == 0 and lines and lines[-1].startswith(_RECORD_PREFIX):
         return json.loads(lines[-1][len(_RECORD_PREFIX):])
     how = f"signal {-done.returncode}" if done.returncode < 0 else f"exit code {done.returncode}"
-    return _error_record(config, spec, f"worker process failed ({how})", done.stderr[-4000:])
+    cause = worker_cause(done.stderr)
+    return _error_record(config, spec, f"worker process failed ({how})" + (f": {cause}" if cause else ""), done.stderr[-4000:])
 
 
 def _error_record(config: EvalConfig, spec: dict, error: str, detail: str) -> dict:
+    """The record of an episode that raised ``error`` (a failure with no measures); ``detail`` (the worker's
+    stderr) goes to ``errors.log`` beside the records."""
     with (config.out_dir / "errors.log").open("a") as log:
         log.write(f"episode {spec}: {error}\n{detail}\n")
-    return {**spec, "scenes": config.scenes_label, "num_objects": config.num_objects, "method": config.method,
+    return {**spec, "scenes": config.scenes_label, "num_objects": config.episode.task.num_objects, "method": config.method,
             "success": False, "grasp_success": False, "error": error, "failure_reason": f"error: {error}"}
 
 
@@ -193,13 +204,12 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     """One whole episode (explore as the method says, then reorient and place); returns its record."""
     import numpy as np
 
-    from aer.episode.env import AEReorientEnv, EpisodeConfig
+    from aer.episode.env import AEReorientEnv
     from aer.evaluation.video import FrameRecorder
 
-    episode = EpisodeConfig(num_objects=config.num_objects, asset_set=config.asset_set, max_pushes=config.max_pushes, estimate_grasp_pose=True)
     scene_files = [spec["scene_file"]] if "scene_file" in spec else None
     filmed = spec["episode"] in config.video_episodes
-    env = AEReorientEnv(episode, seed=spec.get("seed", 0), scene_files=scene_files, render_mode="rgb_array" if filmed else None)
+    env = AEReorientEnv(config.episode, seed=spec.get("seed", 0), scene_files=scene_files, render_mode="rgb_array" if filmed else None)
     recorder = env.on_robot_step = FrameRecorder(env.task, every=config.video_every) if filmed else None
     rng = np.random.default_rng(spec.get("seed", spec["episode"]))
     try:
@@ -220,7 +230,7 @@ def _explore(env, td, config: EvalConfig, rng, recorder) -> None:
 
     method, state = config.method, env.state
     if method == "learned":
-        from aer.learning.train import load_model
+        from aer.learning.model_io import load_model
 
         net = load_model(config.model)
     _show_decision(env, recorder, None, f"start: visibility {state.visibility:.0%}")
@@ -249,15 +259,15 @@ def _show_decision(env, recorder, action: int | None, caption: str) -> None:
 
 def _place_held_target(env, config: EvalConfig):
     """Reorient and place the target if the last grasp holds it (with a known grasp pose); else None."""
-    from aer.skills.place import PlaceConfig, place, settle_table
+    from aer.skills.place import place
+    from aer.skills.settle import settle_table
 
     grasp = env.state.last_grasp
     if not (env.task.target_held() and grasp is not None and grasp.tcp_in_object is not None):
         return None
     model_id = env.task.model_ids[env.task.target_index]
-    place_config = PlaceConfig()
-    settle = settle_table(model_id, config.asset_set, place_config.intermediate_clearance_m) if config.intermediate_release else None
-    return place(env.planner, config=place_config, grasp_in_object=grasp.tcp_in_object, settle=settle)
+    settle = settle_table(model_id, config.episode.task.asset_set, config.place.intermediate_clearance_m) if config.intermediate_release else None
+    return place(env.planner, config=config.place, tcp_in_object=grasp.tcp_in_object, settle=settle)
 
 
 def _record(env, config: EvalConfig, spec: dict, placed) -> dict:

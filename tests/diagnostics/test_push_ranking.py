@@ -1,16 +1,15 @@
-"""scripts/push_ranking.py and scripts/fit_ranking.py: several real pushes from one reset state, their gains and summary, and fitting the FCN to them."""
+"""aer.diagnostics.push_ranking (scripts/push_ranking.py): several real pushes from one reset state, their gains,
+summary and report; at the end of the slow run, fitting the FCN to them (scripts/fit_ranking.py)."""
 
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-
-from push_ranking import RankingConfig, _seed_ranges, main, summarize, write_report  # noqa: E402
+from aer.diagnostics import push_ranking
+from aer.diagnostics.push_ranking import RankingConfig, _seed_ranges, main, summarize, write_report
+from aer.preflight import REPO_ROOT
 
 
 def push(kind, q, gain, executed=True):
@@ -52,10 +51,45 @@ def test_a_report_name_may_hold_dots(tmp_path):
     assert "seeds 7:" in (tmp_path / "gamma_0.5.md").read_text()
 
 
+def test_the_report_writes_its_config_with_its_values_types(tmp_path):
+    model = tmp_path / "model.pt"
+    model.write_bytes(b"")
+    reports = (tmp_path / "a.json", tmp_path / "b.json")
+    for report in reports:
+        report.write_text("{}")
+    piles = [{"seed": 7, "visibility": 0.5, "scenes_skipped": 0, "pushes": [push("greedy", 1.0, 0.1), push("random", 0.0, 0.0)]}]
+    write_report(RankingConfig(model=model, rescore=reports, out=tmp_path / "report"), piles, summarize(piles))
+    config = json.loads((tmp_path / "report.json").read_text())["config"]
+    assert config == {"model": str(model), "train_config": "configs/train.yaml", "first_seed": 300000, "piles": 30, "random_pushes": 8,
+                      "out": str(tmp_path / "report"), "rescore": [str(r) for r in reports]}  # paths as paths, numbers as numbers
+
+
+def test_a_rescored_report_records_the_training_config_of_the_reports_it_read(tmp_path, monkeypatch):
+    from aer.learning.fcn import FCNConfig, PushFCN
+    from aer.learning.model_io import save_model
+
+    class NoEnv:  # no pile to reset: the env is never stepped
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(push_ranking, "AEReorientEnv", NoEnv)
+    monkeypatch.setattr("aer.preflight.preflight", lambda **kwargs: None)
+    network = FCNConfig(width=8, groups=4)
+    save_model(PushFCN(network), network, tmp_path / "model.pt")
+    report = tmp_path / "debug.json"
+    report.write_text(json.dumps({"config": {"train_config": "configs/train_debug.yaml"}, "piles": []}))
+    main(RankingConfig(model=tmp_path / "model.pt", rescore=(report,), out=tmp_path / "rescored"))
+    config = json.loads((tmp_path / "rescored.json").read_text())["config"]
+    assert config["train_config"] == "configs/train_debug.yaml" and config["rescore"] == [str(report)]
+
+
 def test_rescoring_reports_of_different_episode_configs_is_refused_before_any_reset(tmp_path):
     from aer.config import ConfigError
     from aer.learning.fcn import FCNConfig, PushFCN
-    from aer.learning.train import save_model
+    from aer.learning.model_io import save_model
 
     network = FCNConfig(width=8, groups=4)
     save_model(PushFCN(network), network, tmp_path / "model.pt")
@@ -68,35 +102,20 @@ def test_rescoring_reports_of_different_episode_configs_is_refused_before_any_re
     assert not (tmp_path / "out.json").exists()
 
 
-def test_fitting_on_piles_it_is_then_tested_on_is_refused(tmp_path):
-    from aer.config import ConfigError
-    from fit_ranking import FitConfig
-    from fit_ranking import main as fit_main
-
-    report = tmp_path / "report.json"
-    report.write_text(json.dumps({"config": {"train_config": "configs/train_debug.yaml"}, "piles": [{"seed": 300000, "visibility": 0.5, "pushes": []}]}))
-    with pytest.raises(ConfigError, match="share piles"):
-        fit_main(FitConfig(train_reports=(report,), test_reports=(report,), out=tmp_path / "fit"))
-    other = tmp_path / "other.json"  # other piles, but another episode config
-    other.write_text(json.dumps({"config": {"train_config": "configs/train.yaml"}, "piles": [{"seed": 300001, "visibility": 0.5, "pushes": []}]}))
-    with pytest.raises(ConfigError, match="need one episode config"):
-        fit_main(FitConfig(train_reports=(other,), test_reports=(report,), out=tmp_path / "fit"))
-    assert sorted(tmp_path.iterdir()) == sorted([report, other])
-
-
+@pytest.mark.slow
 @pytest.mark.render
 def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     import torch
 
     from aer.learning.fcn import FCNConfig, PushFCN
-    from aer.learning.train import load_model, save_model
+    from aer.learning.model_io import load_model, save_model
 
     torch.manual_seed(0)
     network = FCNConfig(width=8, groups=4)
     save_model(PushFCN(network), network, tmp_path / "model.pt")
     cmd = [sys.executable, "scripts/push_ranking.py", "--model", str(tmp_path / "model.pt"), "--train-config", "configs/train_debug.yaml",
            "--first-seed", "300000", "--piles", "2", "--random-pushes", "2", "--out", str(tmp_path / "report")]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads((tmp_path / "report.json").read_text())
     pushes = report["piles"][0]["pushes"]
@@ -108,12 +127,14 @@ def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     assert "| greedy |" in (tmp_path / "report.md").read_text()
 
     rescore = [sys.executable, "scripts/push_ranking.py", "--rescore", str(tmp_path / "report.json")]
-    done = subprocess.run(rescore + ["--model", str(tmp_path / "model.pt"), "--out", str(tmp_path / "same")], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(rescore + ["--model", str(tmp_path / "model.pt"), "--out", str(tmp_path / "same")], cwd=REPO_ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
-    same = json.loads((tmp_path / "same.json").read_text())["piles"][0]["pushes"]
+    same_report = json.loads((tmp_path / "same.json").read_text())
+    assert same_report["config"]["train_config"] == "configs/train_debug.yaml"  # the config the rescored report ran, not the default
+    same = same_report["piles"][0]["pushes"]
     assert [p["q"] for p in same] == pytest.approx([p["q"] for p in pushes], abs=1e-6)  # the reset start state, seen again
     save_model(PushFCN(network), network, tmp_path / "other.pt")  # fresh weights
-    done = subprocess.run(rescore + ["--model", str(tmp_path / "other.pt"), "--out", str(tmp_path / "other")], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(rescore + ["--model", str(tmp_path / "other.pt"), "--out", str(tmp_path / "other")], cwd=REPO_ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     other = json.loads((tmp_path / "other.json").read_text())["piles"][0]["pushes"]
     assert [p["gain"] for p in other] == [p["gain"] for p in pushes] and [p["q"] for p in other] != pytest.approx([p["q"] for p in pushes], abs=1e-6)
@@ -123,9 +144,10 @@ def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
         (tmp_path / f"{name}.json").write_text(json.dumps({**report, "piles": piles}))
     cmd = [sys.executable, "scripts/fit_ranking.py", "--train-reports", str(tmp_path / "train.json"), "--test-reports", str(tmp_path / "test.json"),
            "--train-config", "configs/train_debug.yaml", "--updates", "50", "--out", str(tmp_path / "fit")]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     fitted = json.loads((tmp_path / "fit.json").read_text())
+    assert fitted["config"]["train_config"] == "configs/train_debug.yaml" and fitted["config"]["rescore"] == [str(tmp_path / "test.json")]
     executed = [p for p in pushes if p["executed"]]
     assert fitted["fit"]["train_pushes"] == len(executed) and fitted["fit"]["train_states"] == 1 and fitted["fit"]["updates"] == 50
     assert fitted["fit"]["train_loss_after"] < fitted["fit"]["train_loss_before"]  # it fitted the pushes' rewards

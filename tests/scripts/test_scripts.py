@@ -3,28 +3,28 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from aer.preflight import REPO_ROOT
+
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 
 
 def run(*args, timeout=300):
-    out = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+    out = subprocess.run([sys.executable, *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stderr[-3000:]
     return out
 
 
 def test_demo_runs_the_learned_policy_and_writes_a_video_frames_and_the_record(tmp_path):
     from aer.learning.fcn import FCNConfig, PushFCN
-    from aer.learning.train import save_model
+    from aer.learning.model_io import save_model
 
     model = tmp_path / "model.pt"
     save_model(PushFCN(FCNConfig(width=8, groups=4)), FCNConfig(width=8, groups=4), model)
     runs = tmp_path / "runs"
-    run("scripts/demo.py", "--asset-set", "proxy", "--num-objects", "5", "--max-pushes", "1", "--video-every", "20",
+    run("scripts/demo.py", "--episode.task.asset-set", "proxy", "--episode.task.num-objects", "5", "--episode.max-pushes", "1", "--video-every", "20",
         "--model", str(model), "--runs-root", str(runs))
     (run_dir,) = runs.iterdir()
     for name in ("episode.mp4", "frames.png", "summary.json", "config.yaml", "log.txt"):

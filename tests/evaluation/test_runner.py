@@ -10,21 +10,30 @@ from pathlib import Path
 
 import pytest
 
+from aer.episode.config import EpisodeConfig
 from aer.evaluation.runner import EvalConfig, evaluate, finished_episodes
+from aer_tasks.clutter import ClutterConfig
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 FIELDS = {
     "episode", "seed", "scenes", "num_objects", "method", "success", "grasp_success", "visibility_start", "visibility_final_grasp", "pushes",
     "push_failures", "unplannable_pushes", "max_unplannable_pushes", "unplannable_radius_m", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "failure_reason", "commit",
 }
-SHORT = dict(scenes="random", episodes=2, num_objects=4, asset_set="proxy", max_pushes=1, intermediate_release=False, workers=2)
+
+
+def short_episode(num_objects: int = 4, max_pushes: int = 1) -> EpisodeConfig:
+    """A short evaluation episode on a small proxy pile."""
+    return EpisodeConfig(task=ClutterConfig(num_objects=num_objects, asset_set="proxy"), max_pushes=max_pushes, estimate_grasp_pose=True)
+
+
+SHORT = dict(scenes="random", episodes=2, episode=short_episode(), intermediate_release=False, workers=2)
 
 
 @pytest.mark.parametrize("method", ["none", "random", "heuristic", "learned"])
 def test_two_short_episodes_write_complete_records(tmp_path, method):
     from aer.learning.fcn import FCNConfig, PushFCN
-    from aer.learning.train import save_model
+    from aer.learning.model_io import save_model
 
     network = FCNConfig(width=8, groups=4)
     save_model(PushFCN(network), network, tmp_path / "model.pt")  # untrained: the wiring is under test
@@ -42,7 +51,7 @@ def test_two_short_episodes_write_complete_records(tmp_path, method):
 
 def test_killed_evaluation_resumes_without_duplicates_or_gaps(tmp_path):
     args = [sys.executable, "scripts/evaluate.py", "--method", "none", "--scenes", "random", "--episodes", "3",
-            "--num-objects", "4", "--asset-set", "proxy", "--no-intermediate-release", "--workers", "1", "--out-dir", str(tmp_path)]
+            "--episode.task.num-objects", "4", "--episode.task.asset-set", "proxy", "--no-intermediate-release", "--workers", "1", "--out-dir", str(tmp_path)]
     path = tmp_path / "none__random-4obj.jsonl"
     run = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 240
@@ -68,7 +77,7 @@ def test_an_episode_that_overruns_is_recorded_as_an_error_and_the_run_goes_on(tm
 
 def test_the_same_seed_gives_the_same_record_in_fresh_processes(tmp_path):
     """Each episode runs in a fresh worker process, so a rerun of a seed repeats its record (wall times aside)."""
-    config = dict(SHORT, episodes=1, workers=1, num_objects=8, max_pushes=2, first_seed=3)
+    config = dict(SHORT, episodes=1, workers=1, episode=short_episode(num_objects=8, max_pushes=2), first_seed=3)
     records = []
     for run in ("first", "again"):
         path = evaluate(EvalConfig(method="random", out_dir=tmp_path / run, **config), progress=False)

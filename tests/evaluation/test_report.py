@@ -1,12 +1,22 @@
 """Table 1 statistics and figures (aer.evaluation.report) on hand-made records: known intervals, grouping, files."""
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from aer.evaluation.report import gain_per_push, mean_interval, paired_rows, plot_challenging_visibility, plot_grasp_vs_visibility, table1_rows, wilson_interval, write_table1
+from aer.evaluation.report import (
+    gain_per_push,
+    mean_interval,
+    paired_rows,
+    plot_challenging_visibility,
+    plot_grasp_vs_visibility,
+    table1_rows,
+    wilson_interval,
+    write_table1,
+)
 
 
 def record(method, success, pushes=0, v0=0.5, v1=0.5, t=20.0, scenes="random", n=12, **extra):
@@ -86,3 +96,16 @@ def test_figures_are_written(tmp_path):
     plot_challenging_visibility(records, tmp_path / "fig7.png")
     plot_grasp_vs_visibility(records, tmp_path / "fig1.png")
     assert (tmp_path / "fig7.png").stat().st_size > 10_000 and (tmp_path / "fig1.png").stat().st_size > 10_000
+
+
+def test_make_table_reads_a_folder_of_records_and_refuses_an_empty_one(tmp_path):
+    from aer.config import ConfigError
+    from aer.evaluation.report import TableConfig, make_table
+
+    (tmp_path / "eval").mkdir()
+    with pytest.raises(ConfigError, match="no records in"):
+        make_table(TableConfig(eval_dir=tmp_path / "eval", out_dir=tmp_path / "out"), "cmd")
+    (tmp_path / "eval" / "none__random-12obj.jsonl").write_text("\n".join(json.dumps(record("none", i == 0, seed=i)) for i in range(3)) + "\n")
+    count, written = make_table(TableConfig(eval_dir=tmp_path / "eval", out_dir=tmp_path / "out", figures=False), "python scripts/make_table.py")
+    assert count == 3 and written == ["table1.md", "table1.csv"] and sorted(p.name for p in (tmp_path / "out").iterdir()) == written[::-1]
+    assert "Made by `python scripts/make_table.py`" in (tmp_path / "out" / "table1.md").read_text()
