@@ -44,7 +44,7 @@ class SeedRange:
             raise ValueError(f"seeds {self.first + offset}..{self.first + offset + count - 1} leave the {self.name} range {self}")
         return range(self.first + offset, self.first + offset + count)
 
-    def slice(self, index: int, parts: int) -> "SeedRange":
+    def slice(self, index: int, parts: int) -> SeedRange:
         """The ``index``-th of ``parts`` equal, disjoint sub-ranges (one per parallel worker)."""
         if not 0 <= index < parts:
             raise ValueError(f"slice {index} of {parts}: index must be in [0, {parts})")

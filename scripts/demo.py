@@ -11,10 +11,13 @@ from aer.preflight import require_repo_root
 
 if __name__ == "__main__":
     require_repo_root()
-    from aer.config import parse_cli
+    from aer.config import ConfigError, parse_cli
     from aer.evaluation.demo import DemoConfig, run_demo
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     config = parse_cli(DemoConfig, description=__doc__)
-    run_dir = run_demo(config)
+    try:
+        run_dir = run_demo(config)
+    except ConfigError as err:  # a scene file or model that does not load, refused before any work
+        raise SystemExit(f"error: {err}") from None
     print(f"demo written to {run_dir}/ (episode.mp4, frames.png, summary.json)")

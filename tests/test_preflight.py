@@ -6,8 +6,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from aer_tasks import preflight
 from aer_tasks.objects import DEFAULT_MODEL_IDS
 

@@ -66,13 +66,19 @@ class DemoConfig:
 
 
 def run_demo(config: DemoConfig) -> Path:
-    """Run the demo; returns the run folder (``episode.mp4``, ``frames.png``, ``summary.json``)."""
+    """Run the demo; returns the run folder (``episode.mp4``, ``frames.png``, ``summary.json``).
+
+    Raises :class:`ConfigError` before any work (and before the run folder exists) when the scene file or
+    the model does not load."""
     preflight(asset_set=config.episode.task.asset_set)
+    from aer.evaluation.errors import check_inputs
     from aer.evaluation.runner import run_episode
     from aer.evaluation.video import frame_strip
 
+    evaluation, spec = config.evaluation(config.runs_root)  # checks the method and the model file's presence
+    check_inputs([spec], evaluation.scenes, config.model if config.method == "learned" else None)
     run_dir = make_run_dir("demo", config.seed, config, root=config.runs_root)
-    evaluation, spec = config.evaluation(run_dir)  # checks the method and the model before any work
+    evaluation, spec = config.evaluation(run_dir)
     start = time.perf_counter()
     record = run_episode(evaluation, spec)
     video = run_dir / "episode.mp4"

@@ -10,13 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from aer_tasks.clutter import ClutterConfig
-
 from aer import seeds
 from aer.config import check
 from aer.episode.config import EpisodeConfig
 from aer.learning.exploration import ExplorationConfig
 from aer.learning.fcn import FCNConfig
+from aer_tasks.clutter import ClutterConfig
 
 VALIDATION_SCENES = 6
 """Scenes per validation round: the first of :data:`aer.seeds.VALIDATION`."""

@@ -36,15 +36,16 @@ exploration:
   anneal_transitions: 1500
   heuristic_fraction: 0.5
 episode:
-  num_objects: 12
-  asset_set: ycb
+  task:
+    num_objects: 12
+    asset_set: ycb
+    target_visibility_range:
+    - 0.01
+    - 0.9
   max_pushes: 10
   explore_below_visibility: 0.9
   done_visibility: 0.9
   change_cells: 200
-  target_visibility_range:
-  - 0.01
-  - 0.9
   skip_solved_scenes: true
   unplannable_radius_m: 0.02
   max_unplannable_pushes: 20

@@ -5,7 +5,7 @@ import json
 import shutil
 import subprocess
 import sys
-import time
+from dataclasses import replace
 
 import pytest
 
@@ -14,6 +14,7 @@ from aer.evaluation import runner
 from aer.evaluation.errors import worker_cause
 from aer.evaluation.runner import EvalConfig, evaluate
 from aer.preflight import REPO_ROOT
+from aer_tasks.clutter import ClutterConfig
 from aer_tasks.scene_sets import challenging_scene_paths
 
 
@@ -27,12 +28,25 @@ def no_episode(monkeypatch):
 
 
 def refused(config: EvalConfig, match: str) -> None:
-    """``evaluate(config)`` raises ConfigError matching ``match`` within seconds and writes no record file."""
-    start = time.perf_counter()
+    """``evaluate(config)`` raises ConfigError matching ``match`` before any episode and writes no record file."""
     with pytest.raises(ConfigError, match=match):
         evaluate(config, progress=False)
-    assert time.perf_counter() - start < 20, "refused, but not within seconds"
     assert not config.jsonl_path.exists()
+
+
+@pytest.mark.render
+def test_the_demo_refuses_a_broken_scene_file_or_model_before_making_its_run_folder(tmp_path):
+    from aer.evaluation.demo import DemoConfig, run_demo
+
+    broken = tmp_path / "broken.json"
+    broken.write_text("{not json")
+    corrupt = tmp_path / "model.pt"
+    corrupt.write_bytes(b"\x02 not a torch file")
+    with pytest.raises(ConfigError, match="broken.json is not readable JSON"):
+        run_demo(DemoConfig(method="heuristic", scene_file=broken, runs_root=tmp_path / "runs"))
+    with pytest.raises(ConfigError, match="model file .*model.pt cannot be loaded"):
+        run_demo(DemoConfig(model=corrupt, runs_root=tmp_path / "runs", episode=replace(DemoConfig().episode, task=ClutterConfig(asset_set="proxy"))))
+    assert not (tmp_path / "runs").exists()
 
 
 def test_a_scene_folder_holding_a_broken_json_file_is_refused(tmp_path, no_episode):

@@ -5,12 +5,12 @@ import functools
 
 import pytest
 import torch
-from aer_tasks.clutter import ClutterConfig
 
 from aer.diagnostics.stages import RandomValidPush
 from aer.episode.config import EpisodeConfig
 from aer.episode.env import AEReorientEnv
 from aer.episode.reward import CHANGE_BONUS, GRASP_BONUS, visibility_reward
+from aer_tasks.clutter import ClutterConfig
 
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 
