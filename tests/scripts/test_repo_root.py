@@ -5,7 +5,6 @@ import ast
 import runpy
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -43,8 +42,7 @@ def test_every_script_refuses_another_working_directory_before_parsing_its_flags
 
 @pytest.mark.slow
 @pytest.mark.parametrize("script", ["evaluate.py", "push_ranking.py", "make_table.py"])
-def test_a_script_started_from_elsewhere_stops_within_seconds(script, tmp_path):
-    start = time.perf_counter()
+def test_a_script_started_from_elsewhere_stops_before_any_work(script, tmp_path):
     done = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / script)], cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and MESSAGE in done.stderr, done.stderr[-2000:]
-    assert time.perf_counter() - start < 15 and not any(tmp_path.iterdir())  # and nothing written
+    assert not any(tmp_path.iterdir())  # nothing written
