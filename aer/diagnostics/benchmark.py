@@ -33,40 +33,79 @@ class BenchmarkConfig:
     """Environment worker processes of TorchRL's multi-process collector to compare."""
     out: Path = Path("results/benchmarks.md")
     """Report path; the JSON goes beside it."""
+    sections: tuple[str, ...] = ()
+    """Time only these sections (of perception, primitives, transition, policy, learning, collection) and
+    keep the others' rows from the report's existing JSON; empty: time every section."""
 
     def __post_init__(self):
         check(self.repeats >= 3, "repeats", "must be at least 3")
         check(self.transitions >= 3, "transitions", "must be at least 3")
         check(len(self.workers) >= 1 and min(self.workers) >= 1, "workers", "must list worker counts >= 1")
+        unknown = set(self.sections) - set(SECTIONS)
+        check(not unknown, "sections", f"unknown {sorted(unknown)}; known: {list(SECTIONS)}")
+
+
+SECTIONS = {
+    "perception": "Perception (one 12-object challenging scene)",
+    "primitives": "Primitives (a lone sugar box; robot time is simulated)",
+    "transition": "Push transition (training env: 12 YCB objects, heuristic pushes, one process)",
+    "policy": "Policy decision (one observation, 16 x 224 x 224 Q values)",
+    "learning": "Learning (prioritized replay, DQN loss, Adam)",
+    "collection": "Parallel collection (TorchRL MultiAsyncCollector, one env per worker process)",
+}
+"""Short name (for ``--sections``) -> heading of each section of the report, in report order."""
 
 
 def run_benchmark(config: BenchmarkConfig, command: str) -> None:
-    """Time every section and write the report to ``config.out``; ``command``: the command line, for the report."""
+    """Time the chosen sections and write the report to ``config.out``; ``command``: the command line, for the report."""
     from aer_tasks.scene_sets import challenging_scene_paths
 
-    if not torchvision_available():
+    chosen = config.sections or tuple(SECTIONS)
+    if "policy" in chosen and not torchvision_available():
         print(f"note: the VPG-style DenseNet-121 baseline is {MISSING_TORCHVISION}", file=sys.stderr)
-    transitions, notes = stages.transition_stages(config.transitions)
-    sections = {
-        "Perception (one 12-object challenging scene)": stages.perception_stages(challenging_scene_paths()[0], config.repeats),
-        "Primitives (a lone sugar box; robot time is simulated)": stages.primitive_stages(max(3, config.repeats // 3)),
-        "Push transition (training env: 12 YCB objects, heuristic pushes, one process)": transitions,
-        "Policy decision (one observation, 16 x 224 x 224 Q values)": stages.policy_stages(config.repeats),
-        "Learning (prioritized replay, DQN loss, Adam)": stages.learning_stages(config.repeats),
-        "Parallel collection (TorchRL MultiAsyncCollector, one env per worker process)": stages.collection_stages(config.workers, config.transitions),
+    sections, notes = _previous_report(config.out) if config.sections else ({}, {})
+    timers = {
+        "perception": lambda: stages.perception_stages(challenging_scene_paths()[0], config.repeats),
+        "primitives": lambda: stages.primitive_stages(max(3, config.repeats // 3)),
+        "policy": lambda: stages.policy_stages(config.repeats),
+        "learning": lambda: stages.learning_stages(config.repeats),
+        "collection": lambda: stages.collection_stages(config.workers, config.transitions),
     }
-    if not torchvision_available():
+    for key in chosen:
+        if key == "transition":
+            sections[SECTIONS[key]], memory = stages.transition_stages(config.transitions)
+            notes.update(memory)
+        else:
+            sections[SECTIONS[key]] = timers[key]()
+    if "policy" in chosen and not torchvision_available():
         notes["VPG-style DenseNet-121 baseline"] = MISSING_TORCHVISION
-    write_report(sections, config.out, command, notes=notes)
+    ordered = {SECTIONS[key]: sections[SECTIONS[key]] for key in SECTIONS if SECTIONS[key] in sections}
+    write_report(ordered, config.out, command, notes=notes, only=config.sections)
 
 
-def write_report(sections: dict[str, list[StageTiming]], out_md: Path, command: str, notes: dict | None = None) -> None:
-    """Write ``out_md`` (Markdown table per section, then ``notes`` as a list) and the same numbers as JSON beside it."""
+def _previous_report(out_md: Path) -> tuple[dict[str, list[StageTiming]], dict]:
+    """The sections and notes of the report's JSON at ``out_md``'s side (empty when there is none)."""
+    path = out_md.with_suffix(".json")
+    if not path.is_file():
+        return {}, {}
+    data = json.loads(path.read_text())
+    notes = data.pop("notes", {})
+    fields = set(StageTiming.__dataclass_fields__)
+    return {section: [StageTiming(**{k: v for k, v in row.items() if k in fields}) for row in rows] for section, rows in data.items()}, notes
+
+
+def write_report(
+    sections: dict[str, list[StageTiming]], out_md: Path, command: str, notes: dict | None = None, only: tuple[str, ...] = ()
+) -> None:
+    """Write ``out_md`` (Markdown table per section, then ``notes`` as a list) and the same numbers as JSON beside it;
+    ``only``: the sections ``command`` timed, when it did not time them all."""
     lines = [
         "# Benchmarks",
         "",
         f"Machine: {platform.processor() or platform.machine()}, {cpu_count()} CPU cores, Python {platform.python_version()}.",
-        f"Made by `{command}`; median and 25-75th percentile of repeated runs after one warm-up, milliseconds.",
+        f"Made by `{command}`"
+        + (f" (the {', '.join(only)} section(s); the others are kept from the report before it)" if only else "")
+        + "; median and 25-75th percentile of repeated runs after one warm-up, milliseconds.",
         "",
     ]
     for section, rows in sections.items():

@@ -15,6 +15,11 @@ from aer import seeds
 from aer.diagnostics.timing import StageTiming, cpu_count, rss_mib, summarize, time_stage
 from aer.diagnostics.vpg_baseline import VPGDenseNetFCN, torchvision_available
 
+PUSH_ROBOT_TIME_GOAL_MS = 6000.0
+"""Goal for a push's simulated robot time (issue 18), milliseconds."""
+GRASP_ROBOT_TIME_GOAL_MS = 4000.0
+"""Goal for a grasp's simulated robot time (issue 18), milliseconds."""
+
 
 def primitive_stages(repeats: int) -> list[StageTiming]:
     """Plan and execution time of a push and of a grasp of a lone box, each from a fresh scene."""
@@ -56,7 +61,8 @@ def primitive_stages(repeats: int) -> list[StageTiming]:
         ):
             rows.setdefault(key, []).append(value)
     env.close()
-    return [summarize(name, samples) for name, samples in rows.items()]
+    goals = {"push: simulated robot time": PUSH_ROBOT_TIME_GOAL_MS, "grasp: simulated robot time": GRASP_ROBOT_TIME_GOAL_MS}
+    return [summarize(name, samples, goals.get(name)) for name, samples in rows.items()]
 
 
 def perception_stages(scene_path: Path, repeats: int) -> list[StageTiming]:
@@ -257,10 +263,9 @@ def _transition_limit(steps: list[float], stages: dict[str, list[float]], resets
     reset_share_ms = 1e3 * sum(resets) / len(steps)
     return (
         f"push ({push_ms:.0f} ms) and grasp attempt ({grasp_ms:.0f} ms) take {100 * (push_ms + grasp_ms) / step_ms:.0f} % of the "
-        f"median step ({step_ms:.0f} ms), and new scenes add {reset_share_ms:.0f} ms per transition. The arm's motion is "
-        "simulated at half the joint speed and acceleration limits (MotionConfig.joint_speed_scale = 0.5), the paper's "
+        f"median step ({step_ms:.0f} ms), and new scenes add {reset_share_ms:.0f} ms per transition: the paper's "
         "reward tries a grasp after every push, and every episode rebuilds its pile; each of these changes the episodes "
-        "behind Table 1, so none was cut."
+        "behind Table 1, so neither was cut."
     )
 
 

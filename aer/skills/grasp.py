@@ -54,6 +54,9 @@ class GraspConfig:
     """The approach aims this far past the surface and stops on contact, metres."""
     lift_m: float = 0.10
     """Lift after sealing, metres."""
+    approach_speed_m_s: float = 0.1
+    """Largest TCP speed of the straight approach into contact, m/s: the cup meets the object at most this fast
+    (at 0.2 m/s a lying cracker box rocked on the impact and the cup touched an edge outside the seal angle)."""
 
     def __post_init__(self):
         check(self.edge_margin_px >= 0 and self.pixel_stride >= 1, "edge_margin_px", "margin >= 0 and stride >= 1 needed")
@@ -61,6 +64,7 @@ class GraspConfig:
         check(self.flatness_radius_px >= 1, "flatness_radius_px", "must be >= 1")
         check(self.max_plan_attempts >= 1, "max_plan_attempts", "must be >= 1")
         check(self.approach_distance_m > 0 and self.overshoot_m >= 0 and self.lift_m > 0, "approach_distance_m", "distances must be positive")
+        check(self.approach_speed_m_s > 0, "approach_speed_m_s", f"must be > 0 m/s, got {self.approach_speed_m_s}")
 
 
 @dataclass(frozen=True)
@@ -183,7 +187,7 @@ def _cup_turns(normal: np.ndarray) -> list[np.ndarray]:
 def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: int, config: GraspConfig, tried: int, planning: float) -> GraspOutcome:
     sim = planner.execute(pre).sim_time_s
     touch_goal = candidate.position - candidate.normal * config.overshoot_m
-    approach = planner.plan_straight(pose_world=np.concatenate([touch_goal, quat]))
+    approach = planner.plan_straight(pose_world=np.concatenate([touch_goal, quat]), max_tcp_speed_m_s=config.approach_speed_m_s)
     planning += approach.planning_time_s
     if not approach.ok:
         return GraspOutcome("no_plan", f"approach: {approach.reason}", None, candidate, tried, sim, planning)

@@ -23,6 +23,7 @@ import sapien
 from mani_skill.examples.motionplanning.base_motionplanner.motionplanner import BaseMotionPlanningSolver
 
 from aer.config import check
+from aer.skills.trajectory import PANDA_JOINT_ACCEL_RAD_S2, PANDA_JOINT_SPEED_RAD_S, at_control_steps, capped_tcp_speed
 from aer_tasks.agent import PandaSuction, resolved_srdf_path, resolved_urdf_path
 from aer_tasks.layout import ROBOT_BASE_XYZ
 from aer_tasks.poses import nearest_quat, quat_multiply, z_turn_quat
@@ -32,25 +33,36 @@ _VOXEL_MASK = (1 << 21) - 1
 CUP_DOWN_WXYZ = np.array([0.0, 1.0, 0.0, 0.0])
 """Orientation of the TCP with the cup axis (+z of ``suction_tip``) pointing straight down."""
 
-
 @dataclass(frozen=True)
 class MotionConfig:
     """Planning and execution settings."""
 
-    joint_speed_scale: float = 0.5
-    """Fraction of the Panda's joint velocity limits used by trajectories."""
-    joint_accel_scale: float = 0.5
-    """Fraction of the Panda's joint acceleration limits."""
+    joint_speed_limits_rad_s: tuple[float, ...] = PANDA_JOINT_SPEED_RAD_S
+    """Joint velocity limits, joints 1-7, rad/s: the Panda's rating."""
+    joint_accel_limits_rad_s2: tuple[float, ...] = PANDA_JOINT_ACCEL_RAD_S2
+    """Joint acceleration limits, joints 1-7, rad/s^2: the Panda's rating."""
+    joint_speed_scale: float = 1.0
+    """Fraction of ``joint_speed_limits_rad_s`` used by trajectories."""
+    joint_accel_scale: float = 1.0
+    """Fraction of ``joint_accel_limits_rad_s2`` used by trajectories."""
+    carrying_accel_scale: float = 1.0
+    """Further fraction of the acceleration limits for trajectories planned while the cup holds an object
+    (the finite suction hold slips under hard accelerations: limit the motion, not the suction)."""
     rrt_time_s: float = 1.0
     """Time budget of one RRTConnect query, seconds."""
     obstacle_voxel_m: float = 0.01
     """Voxel size of the obstacle point cloud, metres."""
-    settle_steps: int = 3
-    """Control steps held at a trajectory's last waypoint before it counts as done."""
+    settle_steps: int = 1
+    """Control steps held at a trajectory's last waypoint before it counts as done (with the velocity fed
+    forward the arm ends a trajectory within about 1 mrad of its last waypoint)."""
 
     def __post_init__(self):
         check(0 < self.joint_speed_scale <= 1, "joint_speed_scale", f"must be in (0, 1], got {self.joint_speed_scale}")
         check(0 < self.joint_accel_scale <= 1, "joint_accel_scale", f"must be in (0, 1], got {self.joint_accel_scale}")
+        check(0 < self.carrying_accel_scale <= 1, "carrying_accel_scale", f"must be in (0, 1], got {self.carrying_accel_scale}")
+        for key in ("joint_speed_limits_rad_s", "joint_accel_limits_rad_s2"):
+            limits = getattr(self, key)
+            check(len(limits) == 7 and min(limits) > 0, key, f"must be 7 positive limits, got {limits}")
         check(self.rrt_time_s > 0, "rrt_time_s", "must be > 0")
         check(self.obstacle_voxel_m > 0, "obstacle_voxel_m", "must be > 0")
         check(self.settle_steps >= 0, "settle_steps", "must be >= 0")
@@ -65,9 +77,11 @@ class PlanResult:
     reason: str
     """Human-readable detail of a failure ('' when ok)."""
     trajectory: np.ndarray
-    """(T, 7) float64 joint positions, one per control step, radians; (0, 7) on failure."""
+    """(T, 7) float64 joint positions at the end of each control step, radians; (0, 7) on failure."""
     planning_time_s: float
     """Wall time spent planning, seconds."""
+    velocities: np.ndarray | None = None
+    """(T, 7) float64 planned joint velocities at the same instants, rad/s (the drives' feed-forward); None: zero."""
 
     @property
     def ok(self) -> bool:
@@ -151,11 +165,10 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             vis=False,
             base_pose=sapien.Pose(p=list(ROBOT_BASE_XYZ)),
             print_env_info=False,
-            joint_vel_limits=config.joint_speed_scale,
-            joint_acc_limits=config.joint_accel_scale,
         )
         self.config, self.fast = config, fast
         self._carrying = False
+        self._set_limits(carrying=False)
         self.on_step = None
         """Optional no-argument callable run after every control step (e.g. a video frame recorder)."""
 
@@ -206,9 +219,13 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             )
         )
 
-    def plan_straight(self, *, pose_world: np.ndarray, avoid_obstacles: bool = False, start_qpos: np.ndarray | None = None) -> PlanResult:
+    def plan_straight(
+        self, *, pose_world: np.ndarray, avoid_obstacles: bool = False, start_qpos: np.ndarray | None = None,
+        max_tcp_speed_m_s: float | None = None,
+    ) -> PlanResult:
         """Straight-line TCP path (screw motion) to a world pose, from the current joints or ``start_qpos``
-        (e.g. the end of a plan not executed yet); obstacles ignored unless asked."""
+        (e.g. the end of a plan not executed yet); obstacles ignored unless asked. ``max_tcp_speed_m_s``:
+        slow the motion so that the TCP never moves faster (a motion into contact), m/s; None: joint limits only."""
         start = self.current_qpos() if start_qpos is None else np.asarray(start_qpos, np.float64)
         return self._plan(
             lambda: self.planner.plan_screw(
@@ -216,7 +233,8 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
                 start,
                 time_step=self.base_env.control_timestep,
                 use_point_cloud=avoid_obstacles and self.use_point_cloud,
-            )
+            ),
+            max_tcp_speed_m_s,
         )
 
     def tcp_position_world(self, qpos: np.ndarray) -> np.ndarray:
@@ -242,7 +260,16 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             )
         )
 
-    def _plan(self, query) -> PlanResult:
+    def _set_limits(self, *, carrying: bool) -> None:
+        """Time-parameterise the next plans at the configured fraction of the rated limits (mplib reads them at
+        planning time), with ``carrying_accel_scale`` on top while an object is held."""
+        cfg = self.config
+        accel = cfg.joint_accel_scale * (cfg.carrying_accel_scale if carrying else 1.0)
+        self.planner.joint_vel_limits = np.asarray(cfg.joint_speed_limits_rad_s, np.float64) * cfg.joint_speed_scale
+        self.planner.joint_acc_limits = np.asarray(cfg.joint_accel_limits_rad_s2, np.float64) * accel
+
+    def _plan(self, query, max_tcp_speed_m_s: float | None = None) -> PlanResult:
+        self._set_limits(carrying=self.base_env.agent.attached() is not None)
         start = time.perf_counter()
         try:
             result = query()
@@ -251,7 +278,10 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         status = result.get("status", "")
         if status != "Success":
             return _failed(*_classify(status), start)
-        return PlanResult("ok", "", np.asarray(result["position"], np.float64), time.perf_counter() - start)
+        if max_tcp_speed_m_s is not None:
+            result = capped_tcp_speed(result, self.tcp_position_world, max_tcp_speed_m_s)
+        positions, velocities = at_control_steps(result, self.base_env.control_timestep)
+        return PlanResult("ok", "", positions, time.perf_counter() - start, velocities)
 
     # ------------------------------------------------------------- execution
     def execute(self, plan: PlanResult, stop_when=None) -> ExecutionResult:
@@ -260,14 +290,28 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         ``stop_when``: an optional no-argument predicate checked after every control step (e.g. "the cup
         touches something"); when it holds, the arm stops where it is and ``stopped`` is True.
         """
-        trajectory = plan.trajectory
+        trajectory, velocities = plan.trajectory, plan.velocities
         steps = len(trajectory) + (self.config.settle_steps if len(trajectory) else 0)
-        for i in range(steps):
-            self.step(trajectory[min(i, len(trajectory) - 1)])
-            if stop_when is not None and stop_when():
-                self.hold(self.config.settle_steps)
-                return ExecutionResult(i + 1 + self.config.settle_steps, (i + 1 + self.config.settle_steps) * self.base_env.control_timestep, True)
+        try:
+            for i in range(steps):
+                moving = i < len(trajectory) and velocities is not None
+                self._feed_forward(velocities[i] if moving else None)
+                self.step(trajectory[min(i, len(trajectory) - 1)])
+                if stop_when is not None and stop_when():
+                    self._feed_forward(None)
+                    self.hold(self.config.settle_steps)
+                    return ExecutionResult(i + 1 + self.config.settle_steps, (i + 1 + self.config.settle_steps) * self.base_env.control_timestep, True)
+        finally:
+            self._feed_forward(None)  # drives at rest between motions: a saved state holds no stale velocity target
         return ExecutionResult(steps, steps * self.base_env.control_timestep)
+
+    def _feed_forward(self, qvel: np.ndarray | None) -> None:
+        """Set the arm drives' velocity targets to ``qvel`` (7,) rad/s (None: zero). ``pd_joint_pos`` sets only
+        position targets, and its damping then pulls against the motion: at the rated speeds the arm lagged
+        its plan by up to 0.18 rad without the planned velocity fed forward."""
+        arm = self.env_agent.controller.controllers["arm"]
+        target = np.zeros((1, len(arm.joints))) if qvel is None else np.asarray(qvel, np.float64)[None]
+        self.robot.set_joint_drive_velocity_targets(target, arm.joints)
 
     def hold(self, control_steps: int) -> ExecutionResult:
         """Keep the arm where it is for ``control_steps`` (e.g. to let objects settle)."""

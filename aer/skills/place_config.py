@@ -42,6 +42,8 @@ class PlaceConfig:
     """A settled pose counts as standing on a given face when its up axis is within this angle of it, degrees."""
     contact_overshoot_m: float = 0.015
     """How far below the estimated top face a regrasp descent aims (it stops on contact), metres."""
+    contact_speed_m_s: float = 0.1
+    """Largest TCP speed of the regrasp descent into contact, m/s (as ``GraspConfig.approach_speed_m_s``)."""
     carry_attached_box: bool = True
     """Check the carried object (its bounding box attached to the TCP) for collisions while planning."""
     regrasp_attempts: int = 2
@@ -57,6 +59,7 @@ class PlaceConfig:
         check(len(self.goal_yaw_offsets_deg) >= 1, "goal_yaw_offsets_deg", "must hold at least one offset")
         check(all(abs(v) < 15 for v in self.goal_yaw_offsets_deg), "goal_yaw_offsets_deg", "must lie within (-15, 15) deg")
         check(self.settle_steps >= 1, "settle_steps", "must be >= 1")
+        check(self.contact_speed_m_s > 0, "contact_speed_m_s", f"must be > 0 m/s, got {self.contact_speed_m_s}")
         check(self.max_intermediate_tries >= 0, "max_intermediate_tries", "must be >= 0")
         check(self.regrasp_attempts >= 1, "regrasp_attempts", "must be >= 1")
         check(self.max_ik_candidates >= 1, "max_ik_candidates", "must be >= 1")

@@ -152,7 +152,9 @@ def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
     if not plan.ok:
         return "regrasp_failed", f"approach: {plan.reason}"
     tally.sim_time_s += planner.execute(plan).sim_time_s
-    descend = tally.plan(planner.plan_straight(pose_world=np.concatenate([top - [0, 0, config.contact_overshoot_m], quat])))
+    descend = tally.plan(
+        planner.plan_straight(pose_world=np.concatenate([top - [0, 0, config.contact_overshoot_m], quat]), max_tcp_speed_m_s=config.contact_speed_m_s)
+    )
     if not descend.ok:
         return "regrasp_failed", f"descend: {descend.reason}"
     if not _descend_until_contact(planner, descend.trajectory, tally):

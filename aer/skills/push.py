@@ -45,12 +45,16 @@ class PushConfig:
     """Lift after the push, metres."""
     moved_threshold_m: float = 0.005
     """An object whose position changed by more than this counts as moved, metres."""
+    speed_m_s: float = 0.25
+    """Largest TCP speed along the push segment, m/s (the approach, descent, lift and return run at the
+    joint limits): pushed faster, a lone box slides on after the cup stops."""
 
     def __post_init__(self):
         check(0 < self.length_m <= 0.4, "length_m", f"must be in (0, 0.4] m, got {self.length_m}")
         check(0 < self.height_m < 0.2, "height_m", f"must be in (0, 0.2) m, got {self.height_m}")
         check(self.approach_clearance_m > 0 and self.lift_m > 0, "approach_clearance_m", "clearances must be > 0")
         check(self.moved_threshold_m > 0, "moved_threshold_m", "must be > 0")
+        check(self.speed_m_s > 0, "speed_m_s", f"must be > 0 m/s, got {self.speed_m_s}")
 
 
 @dataclass(frozen=True)
@@ -112,7 +116,7 @@ def push(
     quat = cup_down_quat(0.0)
     above = start + [0.0, 0.0, config.approach_clearance_m]
     tally = _Tally()
-    status, reason, plans = _plan_until_contact(planner, above=above, start=start, end=end, quat=quat, tally=tally)
+    status, reason, plans = _plan_until_contact(planner, above=above, start=start, end=end, quat=quat, tally=tally, speed=config.speed_m_s)
     if status == "ok":
         for name, plan in plans:
             if name == "push":
@@ -134,7 +138,7 @@ def push(
     return _outcome(status, reason, direction, start_xy, unit, tally, before, _object_positions(task), config)
 
 
-def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, quat, tally: _Tally):
+def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, quat, tally: _Tally, speed: float):
     """Plan the approach (around obstacles), the descent and the push segment, each from the planned end
     of the one before, executing nothing. Returns (status, reason, [(name, plan), ...]): 'ok' with the
     three plans, or the first step without a plan ('no_plan_approach', ...) and no plans."""
@@ -143,7 +147,9 @@ def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, qua
     tally.planning_time_s += approach.planning_time_s
     if approach.ok:
         for name, goal in (("descend", start), ("push", end)):
-            plan = planner.plan_straight(pose_world=np.concatenate([goal, quat]), start_qpos=plans[-1][1].trajectory[-1])
+            plan = planner.plan_straight(
+                pose_world=np.concatenate([goal, quat]), start_qpos=plans[-1][1].trajectory[-1], max_tcp_speed_m_s=speed if name == "push" else None
+            )
             tally.planning_time_s += plan.planning_time_s
             plans.append((name, plan))
             if not plan.ok:

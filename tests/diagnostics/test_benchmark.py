@@ -46,3 +46,20 @@ def test_without_torchvision_the_report_says_how_to_install_it(tmp_path, monkeyp
     monkeypatch.setattr(stages, "transition_stages", lambda *args: ([], {"rss_after_transitions_mib": 1000.0}))
     run_benchmark(BenchmarkConfig(out=tmp_path / "bench.md"), "python scripts/benchmark.py")
     assert "- VPG-style DenseNet-121 baseline: skipped: torchvision is not installed (pip install -e .[benchmark])" in (tmp_path / "bench.md").read_text()
+
+
+def test_sections_times_only_those_and_keeps_the_other_rows_from_the_previous_report(tmp_path, monkeypatch):
+    out = tmp_path / "bench.md"
+    old = {benchmark.SECTIONS["perception"]: [StageTiming("perceive", 15.0, 14.0, 16.0, 30, 20.0)],
+           benchmark.SECTIONS["primitives"]: [StageTiming("push: simulated robot time", 16700.0, 16700.0, 16700.0, 10)]}
+    write_report(old, out, "python scripts/benchmark.py", notes={"rss_mib": 1224.4})
+    for name in ("perception_stages", "policy_stages", "learning_stages", "collection_stages", "transition_stages"):
+        monkeypatch.setattr(stages, name, lambda *args, **kwargs: (_ for _ in ()).throw(AssertionError("timed a section not asked for")))
+    new = StageTiming("push: simulated robot time", 5000.0, 5000.0, 5000.0, 10, 6000.0)
+    monkeypatch.setattr(stages, "primitive_stages", lambda repeats: [new])
+    run_benchmark(BenchmarkConfig(out=out, sections=("primitives",)), "python scripts/benchmark.py --sections primitives")
+    text = out.read_text()
+    assert "| perceive | 15.0 | 14.0-16.0 | 30 | 20 | met |" in text and "- rss_mib: 1224" in text
+    assert "| push: simulated robot time | 5000.0 | 5000.0-5000.0 | 10 | 6000 | met |" in text and "16700" not in text
+    assert "(the primitives section(s); the others are kept from the report before it)" in text
+    assert text.index("Perception") < text.index("Primitives")

@@ -6,6 +6,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
+from aer.skills.grasp import GraspConfig
 from aer.skills.place import PlaceConfig, place
 from aer.skills.place_intermediate import top_face_tcp
 from aer.skills.place_motions import true_tcp_in_object
@@ -63,7 +64,8 @@ def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layou
 
 
 def suction(planner, tcp: np.ndarray) -> np.ndarray | None:
-    """Test-side grasp: approach ``tcp`` (4, 4) along the cup axis, stop on contact, activate, lift 10 cm.
+    """Test-side grasp: approach ``tcp`` (4, 4) along the cup axis (as fast as the grasp primitive's approach),
+    stop on contact, activate, lift 10 cm.
 
     Returns the TCP's (4, 4) world pose when the cup sealed, or None if the grasp failed."""
     task = planner.base_env
@@ -73,7 +75,7 @@ def suction(planner, tcp: np.ndarray) -> np.ndarray | None:
     if not plan.ok:
         return None
     planner.execute(plan)
-    descent = planner.plan_straight(pose_world=np.concatenate([tcp[:3, 3] + 0.015 * axis, quat]))
+    descent = planner.plan_straight(pose_world=np.concatenate([tcp[:3, 3] + 0.015 * axis, quat]), max_tcp_speed_m_s=GraspConfig().approach_speed_m_s)
     for qpos in descent.trajectory:
         planner.step(qpos)
         if task.agent.is_contacting(task.target):

@@ -118,3 +118,25 @@ def test_partly_covered_target_touched_through_the_cover_reports_wrong_object(en
     assert (outcome.status == "ok") == (task.agent.attached() is task.target)
     if outcome.status == "wrong_object":
         assert outcome.attached_index == 1 and task.agent.attached() is None
+
+
+@pytest.mark.slow
+def test_push_and_grasp_of_a_lone_box_take_the_robot_time_of_an_arm_at_rated_speed(env):
+    """The benchmark's primitives (results/benchmarks.md, "Primitives"): a push from 5 cm behind the lying
+    sugar box, then a grasp of it, within issue 18's goals of simulated robot time (6 s and 4 s; at half
+    of mplib's 1 rad/s limits they took 16.7 s and 8 s). Simulated time: deterministic, not a wall clock."""
+    from aer.diagnostics.stages import GRASP_ROBOT_TIME_GOAL_MS, PUSH_ROBOT_TIME_GOAL_MS
+
+    centre = np.array([0.45, 0.0])
+    obs, task, planner = start(env, [("004_sugar_box", [*centre, 0.0226, *FLAT])])
+    pushed = push(planner, start_xy=centre - [SUGAR_HALF_LENGTH + 0.05, 0.0], direction=0, config=PushConfig(),
+                  observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacles(obs, task))
+    moved = task.objects[0].pose.p[0, :2].numpy() - centre
+    assert pushed.status == "ok" and 0.16 <= moved[0] <= 0.18, (pushed, moved)
+    assert 0 < pushed.sim_time_s <= PUSH_ROBOT_TIME_GOAL_MS / 1e3, pushed
+    frame = CameraFrame.from_observation(task.get_obs(info={}))
+    grasped = grasp(planner, frame=frame, target_id=int(obs["extra"]["target_seg_id"]), target_index=0, config=GraspConfig(),
+                    rng=np.random.default_rng(0))
+    assert grasped.ok and task.agent.attached() is task.target, grasped
+    assert 0 < grasped.sim_time_s <= GRASP_ROBOT_TIME_GOAL_MS / 1e3, grasped
+    task.agent.release()
