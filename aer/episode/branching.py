@@ -27,12 +27,11 @@ from typing import Literal
 
 import numpy as np
 
-from aer import geometry
 from aer.config import check
 from aer.episode.config import EpisodeConfig
 from aer.episode.perception import Perceiver, Perception
 from aer.skills.motion import SuctionMotionPlanner
-from aer.skills.push import PushOutcome, push
+from aer.skills.push import PushOutcome, push_action
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.scene_file import SceneSpec
 
@@ -159,11 +158,9 @@ class Brancher:
         restore_s = self.restore(point)
         start = time.perf_counter()
         planner = SuctionMotionPlanner(self.task, self.episode.motion, seed=point.planner_seed)
-        direction, row, col = geometry.decode_action(int(action))
-        outcome = push(
-            planner, start_xy=point.perception.window.cell_to_world(np.array([row, col])), direction=int(direction),
-            config=self.episode.perception.action_mask.push, observe_qpos=self.task.agent.keyframes["observe"].qpos,
-            obstacles=obstacle_points(point.frame, self.task.robot_seg_ids),
+        outcome = push_action(
+            planner, action, point.perception.window, config=self.episode.perception.action_mask.push,
+            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(point.frame, self.task.robot_seg_ids),
         )
         visibility, changed, seen = point.visibility, 0, point.perception.target_seen
         if outcome.swept:  # an unplannable push never moved the arm: the view is the decision point's

@@ -45,7 +45,7 @@ from aer.episode.state import EpisodeState
 from aer.geometry import NUM_DIRECTIONS, ROI
 from aer.skills.grasp import GraspOutcome, grasp
 from aer.skills.motion import SuctionMotionPlanner
-from aer.skills.push import push
+from aer.skills.push import push_action
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer.vision.pose_estimation import target_pose
 
@@ -233,11 +233,9 @@ class AEReorientEnv(EnvBase):
 
     def _push(self, action: int) -> None:
         state = self.state
-        direction, row, col = geometry.decode_action(action)
-        start_xy = state.perception.window.cell_to_world(np.array([row, col]))
         with self._timed("push"):
-            outcome = push(
-                self.planner, start_xy=start_xy, direction=int(direction), config=self.config.perception.action_mask.push,
+            outcome = push_action(
+                self.planner, action, state.perception.window, config=self.config.perception.action_mask.push,
                 observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, self.task.robot_seg_ids),
             )
         state.last_push = outcome

@@ -61,8 +61,12 @@ class DemoConfig:
             method=self.method, model=self.model, scenes=scenes, episodes=1, first_seed=self.seed, episode=self.episode,
             place=self.place, out_dir=out_dir, video_episodes=(0,), video_every=self.video_every,
         )
-        spec = {"episode": 0, "seed": self.seed} if self.scene_file is None else {"episode": 0, "scene_file": str(self.scene_file)}
-        return config, spec
+        return config, self.spec
+
+    @property
+    def spec(self) -> dict:
+        """The demo's one episode, as ``aer.evaluation.runner.episode_specs`` gives episodes."""
+        return {"episode": 0, "seed": self.seed} if self.scene_file is None else {"episode": 0, "scene_file": str(self.scene_file)}
 
 
 def run_demo(config: DemoConfig) -> Path:
@@ -75,10 +79,9 @@ def run_demo(config: DemoConfig) -> Path:
     from aer.evaluation.runner import run_episode
     from aer.evaluation.video import frame_strip
 
-    evaluation, spec = config.evaluation(config.runs_root)  # checks the method and the model file's presence
-    check_inputs([spec], evaluation.scenes, config.model if config.method == "learned" else None)
+    check_inputs([config.spec], str(config.scene_file or "random"), config.model if config.method == "learned" else None)
     run_dir = make_run_dir("demo", config.seed, config, root=config.runs_root)
-    evaluation, spec = config.evaluation(run_dir)
+    evaluation, spec = config.evaluation(run_dir)  # checks the method and the model file's presence
     start = time.perf_counter()
     record = run_episode(evaluation, spec)
     video = run_dir / "episode.mp4"

@@ -96,6 +96,17 @@ class _Tally:
     push_end: np.ndarray | None = None
 
 
+def push_action(
+    planner: SuctionMotionPlanner, action: int, window: geometry.RoiWindow, *, config: PushConfig, observe_qpos: np.ndarray,
+    obstacles: np.ndarray | None,
+) -> PushOutcome:
+    """Execute the push of flat action index ``action`` (``geometry.decode_action``: direction and start
+    cell of the ROI ``window``); the keywords are :func:`push`'s."""
+    direction, row, col = geometry.decode_action(int(action))
+    start_xy = window.cell_to_world(np.array([row, col]))
+    return push(planner, start_xy=start_xy, direction=int(direction), config=config, observe_qpos=observe_qpos, obstacles=obstacles)
+
+
 def push(
     planner: SuctionMotionPlanner, *, start_xy: np.ndarray, direction: int, config: PushConfig, observe_qpos: np.ndarray,
     obstacles: np.ndarray | None,
