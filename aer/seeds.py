@@ -15,7 +15,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["SeedRange", "ALL", "TABLE1", "CHALLENGING", "TRAINING", "VALIDATION", "SOAK", "BENCHMARK", "range_of"]
+import numpy as np
+
+__all__ = ["SeedRange", "ALL", "TABLE1", "CHALLENGING", "TRAINING", "VALIDATION", "SOAK", "PUSH_DATA", "CEILING", "BENCHMARK", "decision_seed", "range_of"]
 
 
 @dataclass(frozen=True)
@@ -67,13 +69,29 @@ VALIDATION = SeedRange(
     "(300000-300029) and the fresh piles never used to choose (300100-300159).",
 )
 SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (scripts/soak.py).")
+PUSH_DATA = SeedRange(
+    "push_data", 600_000, 100_000, "training",
+    "The branching push dataset (scripts/collect_pushes.py): its piles, from 600000, each a few decision points.",
+)
+CEILING = SeedRange(
+    "ceiling", 700_000, 100_000, "measurement",
+    "Held-out occluded piles (target < 50 % visible): the push ceiling from 700000 (scripts/ceiling.py), the "
+    "lookahead's first measurement beside random pushes from 710000.",
+)
 BENCHMARK = SeedRange(
     "benchmark", 900_000, 100_000, "measurement",
     "Stage benchmarks (scripts/benchmark.py): transition timing from 900000, collection workers from 910000.",
 )
 
-ALL: tuple[SeedRange, ...] = (TABLE1, CHALLENGING, TRAINING, VALIDATION, SOAK, BENCHMARK)
+ALL: tuple[SeedRange, ...] = (TABLE1, CHALLENGING, TRAINING, VALIDATION, SOAK, PUSH_DATA, CEILING, BENCHMARK)
 """Every registered range, in seed order."""
+
+
+def decision_seed(pile_seed: int, decision: int) -> int:
+    """The planner seed of decision ``decision`` (0, 1, ...: pushes tried so far) of the episode on pile
+    ``pile_seed``: the env re-seeds the planner with it before each push, so a push from a saved decision
+    point (``aer.episode.branching``) plans exactly as the env's did. A 31-bit integer."""
+    return int(np.random.SeedSequence([int(pile_seed), int(decision)]).generate_state(1)[0] >> 1)
 
 
 def range_of(seed: int) -> SeedRange:

@@ -267,10 +267,21 @@ class ClutterEnv(BaseEnv):
     def _measure(self, indices: list[int]) -> list[VisibilityReading]:
         """Visibility of objects ``indices`` in the top view (a few segmentation pictures for all of them)."""
         self.scene.update_render(update_sensors=False, update_human_render_cameras=False)
+        return self._visibility_camera.measure([self.objects[i]._objs[0] for i in indices], [self._world_corners(i) for i in indices], self._hideable())
+
+    def object_visibilities(self, segmentation: np.ndarray, known_alone: list[int | None]) -> list[VisibilityReading]:
+        """Every object's visibility now, in object order: visible counts from ``segmentation``, the top
+        camera's (H, W) per-scene ids of the current state; ``known_alone``: each object's alone count
+        where still valid (its pose unchanged since), else None (pictures only for those)."""
+        self.scene.update_render(update_sensors=False, update_human_render_cameras=False)
+        entities, corners = [o._objs[0] for o in self.objects], [self._world_corners(i) for i in range(len(self.objects))]
+        return self._visibility_camera.measure_from(segmentation, entities, corners, self._hideable(), known_alone)
+
+    def _hideable(self) -> list:
         hideable = [o._objs[0] for o in self.objects]
         if self.agent is not None:
             hideable += [link._objs[0].entity for link in self.agent.robot.links]
-        return self._visibility_camera.measure([self.objects[i]._objs[0] for i in indices], [self._world_corners(i) for i in indices], hideable)
+        return hideable
 
     def _world_corners(self, i: int) -> np.ndarray:
         lo, hi = self._bbox[i]

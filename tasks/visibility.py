@@ -14,6 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import sapien
 
+ALONE_TILED_UP_TO = 3
+"""Up to this many targets, alone counts come from tile pictures of each target's window; beyond, from
+whole-view pictures shared by targets with disjoint windows."""
+
 
 @dataclass(frozen=True)
 class PinholeCamera:
@@ -75,8 +79,9 @@ class VisibilityCamera:
         every body that may hide a target (the other objects, the robot), shown again afterwards.
 
         One target: pictures of its window only, in ``tile`` x ``tile`` pieces (cheapest). Several: one
-        picture of the whole view gives every visible count; for the alone counts, targets whose windows do
-        not overlap share a picture (no pixel of one can fall in the other's window), and a target with no
+        picture of the whole view gives every visible count; for the alone counts (:meth:`_alone_counts`),
+        targets whose windows do not overlap share a picture (no pixel of one can fall in the other's
+        window; up to ``ALONE_TILED_UP_TO`` targets, tiles of each window), and a target with no
         visible pixel needs none (its visibility is 0 either way). The caller must have synced render
         poses (``scene.update_render()``).
         """
@@ -89,13 +94,38 @@ class VisibilityCamera:
             region = (0, 0, self.top.width, self.top.height)
         seg = self._segmentation(region)
         visible = [_count(seg, region, t.per_scene_id, w) if w else 0 for t, w in zip(targets, windows)]
-        alone = [0] * len(targets)
-        for group in _disjoint_groups([i for i, v in enumerate(visible) if v > 0], windows):
+        alone = self._alone_counts([i for i, v in enumerate(visible) if v > 0], targets, windows, hideable)
+        return [VisibilityReading(v / alone[i] if alone.get(i) else 0.0, v, alone.get(i, 0)) for i, v in enumerate(visible)]
+
+    def measure_from(
+        self, segmentation: np.ndarray, targets: list[sapien.Entity], corners: list[np.ndarray], hideable: list[sapien.Entity],
+        known_alone: list[int | None],
+    ) -> list[VisibilityReading]:
+        """As :meth:`measure`, with the visible counts read from ``segmentation``, an (H, W) per-scene-id
+        picture of the whole top view (the RGB-D camera's segmentation equals this camera's, pixel for
+        pixel), and the alone counts of ``known_alone`` reused where not None (a target whose pose has
+        not changed since they were counted): only the other visible targets need pictures."""
+        windows = [self._window(c) for c in corners]
+        full = (0, 0, self.top.width, self.top.height)
+        visible = [_count(segmentation, full, t.per_scene_id, w) if w else 0 for t, w in zip(targets, windows)]
+        alone = self._alone_counts([i for i, v in enumerate(visible) if v > 0 and known_alone[i] is None], targets, windows, hideable)
+        alone.update({i: a for i, a in enumerate(known_alone) if a is not None and visible[i] > 0})
+        return [VisibilityReading(v / alone[i] if alone.get(i) else 0.0, v, alone.get(i, 0)) for i, v in enumerate(visible)]
+
+    def _alone_counts(self, indices: list[int], targets: list, windows: list, hideable: list) -> dict[int, int]:
+        """Pixels of ``targets[i]`` (i in ``indices``) with every other body of ``hideable`` hidden: each
+        over its own window in tiles when few (a tile costs about a third of a whole-view picture), else in
+        whole-view pictures shared by targets whose windows do not overlap."""
+        full = (0, 0, self.top.width, self.top.height)
+        few = len(indices) <= ALONE_TILED_UP_TO
+        counts = {}
+        for group in [[i] for i in indices] if few else _disjoint_groups(indices, windows):
+            region = windows[group[0]] if few else full
             shown = {id(targets[i]) for i in group}
             seg = self._segmentation(region, hidden=[e for e in hideable if id(e) not in shown])
             for i in group:
-                alone[i] = _count(seg, region, targets[i].per_scene_id, windows[i])
-        return [VisibilityReading(v / a if a else 0.0, v, a) for v, a in zip(visible, alone)]
+                counts[i] = _count(seg, region, targets[i].per_scene_id, windows[i])
+        return counts
 
     def _window(self, corners: np.ndarray) -> tuple[int, int, int, int] | None:
         """Integer pixel window (u0, v0, u1, v1) of the top image covering the projected corners."""

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-STAGES = ("aer_tasks", "aer", "aer.vision", "aer.skills", "aer.episode", "aer.learning", "aer.evaluation", "aer.diagnostics")
+STAGES = ("aer_tasks", "aer", "aer.vision", "aer.skills", "aer.episode", "aer.pushdata", "aer.learning", "aer.evaluation", "aer.diagnostics")
 """Lowest first: ``aer`` is the top-level modules (config, geometry, seeds, rundir, preflight) every stage uses."""
 MAX_MODULE_LINES = 420
 MAX_SCRIPT_LINES = 45

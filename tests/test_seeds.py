@@ -17,8 +17,15 @@ def test_every_seed_belongs_to_exactly_its_range():
     assert seeds.range_of(100_002) is seeds.CHALLENGING
     assert seeds.range_of(200_000) is seeds.TRAINING
     assert seeds.range_of(300_159) is seeds.VALIDATION
+    assert seeds.range_of(600_000) is seeds.PUSH_DATA and seeds.range_of(700_000) is seeds.CEILING
     with pytest.raises(ValueError, match="no registered range"):
-        seeds.range_of(700_000)
+        seeds.range_of(800_000)
+
+
+def test_decision_seeds_differ_by_pile_and_decision_and_repeat():
+    drawn = {seeds.decision_seed(pile, d) for pile in (600_000, 600_001) for d in range(5)}
+    assert len(drawn) == 10 and all(0 <= s < 2**31 for s in drawn)
+    assert seeds.decision_seed(600_000, 3) == seeds.decision_seed(600_000, 3)
 
 
 def test_worker_slices_are_disjoint_and_inside_their_range():

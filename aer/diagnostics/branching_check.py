@@ -13,7 +13,6 @@ repeats; per method how many pushes repeated bit-identically and the restore's w
 from __future__ import annotations
 
 import platform
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +23,7 @@ from aer import seeds
 from aer.config import check
 from aer.episode.branching import Brancher, BranchingConfig, BranchOutcome, valid_actions
 from aer.episode.config import EpisodeConfig
-from aer.preflight import REPO_ROOT
+from aer.rundir import code_version
 
 METHODS = ("state_dict", "fresh_physx", "rebuild")
 
@@ -102,7 +101,7 @@ def write_report(piles: list[dict], config: BranchingCheckConfig, command: str, 
     lines = [
         "# Branching: the same push repeated from one saved state, inside one process",
         "",
-        f"Made by `{command}` at commit {_commit()} ({platform.node()}, 2 shared CPU cores, {wall_s / 60:.1f} min).",
+        f"Made by `{command}` at commit {code_version()} ({platform.node()}, 2 shared CPU cores, {wall_s / 60:.1f} min).",
         f"{len(piles)} YCB piles of {config.num_objects} objects (validation seeds from {config.first_seed}: the first that need a",
         f"push), one decision point at each pile's start, {config.pushes} uniformly drawn valid pushes, each tried {config.repeats}",
         "times per restore method (methods in the order below; the planner re-created with the pile's seed before",
@@ -138,12 +137,3 @@ def _cross_method(piles: list[dict], config: BranchingCheckConfig) -> list[str]:
         return []
     same = [pile["runs"][("fresh_physx", a)][0].summary() == pile["runs"][("rebuild", a)][0].summary() for pile in piles for a in pile["actions"]]
     return ["", f"`fresh_physx` and `rebuild` gave bit-identical outcomes for {sum(same)} of {len(same)} pushes."]
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10).stdout.strip()
-        return out.stdout.strip() + (" (with uncommitted changes)" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"

@@ -1,20 +1,17 @@
 """Branching from a saved state: save a decision point, try several pushes from it, each from an exact
-restore of the whole simulation, and get a typed outcome per branch.
+restore of the whole simulation, and get a typed outcome per branch that labels every object.
 
-Why a restore needs more than ``set_state_dict``: PhysX keeps state that ManiSkill's state dict does not
-hold (contact pairs and their caches, friction anchors, sleep and wake counters, the order in which pairs
-were found). With ``set_state_dict`` alone the same push from the same saved state differed between
-repeats by up to 3.8 visibility points and 6 mm in object positions on YCB piles, and by up to 5 points
-from the exact outcome (``results/diagnostics/branching.md``; a prototype saw 0.387 vs 0.263). Neither
-putting every body to sleep, parking the objects apart for a step, removing and re-adding the objects,
-nor PhysX's enhanced determinism removed it. What does is a *fresh PhysX scene*: every entity (robot
-links, objects, table, cameras, lights) is moved, in its original order, into a new ``sapien.Scene`` with
-a new ``PhysxCpuSystem`` and the same render system, then the state dict is set (:func:`fresh_physx`,
-5-10 ms). Its pushes are bit-identical to rebuilding the whole scene from the pile's scene file and
-setting the state dict (about 1 s a branch), in one process and across processes, whatever ran before.
+A restore is exact (``aer_tasks.physx_state``: every entity moved into a fresh PhysX scene, then the
+state dict set; 5-10 ms), and the planner is re-seeded with the decision point's seed before each branch
+(its IK restarts and RRT draws come from seeded C-level generators). The env does the same before each of
+its pushes (``AEReorientEnv.decision_seed``), so a branch from a decision point saved in an episode *is*
+the push the episode would execute there, bit for bit.
 
-The planner is re-created with the decision point's seed before each branch (its IK restarts and RRT
-draws come from seeded C-level generators). Entry point for a replay in a fresh process:
+Each branch records every object's view before and after the push (:class:`ObjectViews`: pose, visible
+and alone pixels) and the heightmap change in every object's ROI: one push labels up to N
+(state, push, target) examples (``aer.pushdata.labels``). Alone counts are re-measured only for objects
+whose pose changed; visible counts come from the RGB-D camera's segmentation, which equals the visibility
+camera's picture pixel for pixel. Entry point for a replay in a fresh process:
 ``python -m aer.episode.branching --seed S --actions K`` (prints each branch's outcome as JSON).
 """
 
@@ -30,9 +27,12 @@ import numpy as np
 from aer.config import check
 from aer.episode.config import EpisodeConfig
 from aer.episode.perception import Perceiver, Perception
-from aer.skills.motion import SuctionMotionPlanner
+from aer.geometry import RoiWindow, roi_window
+from aer.skills.grasp import GraspOutcome, grasp
+from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
 from aer.skills.push import PushOutcome, push_action
 from aer.vision.heightmap import CameraFrame, obstacle_points
+from aer_tasks.physx_state import canonical_state, restore_state
 from aer_tasks.scene_file import SceneSpec
 
 RestoreMethod = Literal["fresh_physx", "rebuild", "state_dict"]
@@ -49,9 +49,34 @@ class BranchingConfig:
     not exact: PhysX keeps contact state; for measurements only)."""
     restore_after: bool = True
     """Restore the decision point once more after the last branch, so the caller continues from it."""
+    alone_reuse_m: float = 0.001
+    """An object other than the target that moved less than this (and turned less than ``alone_reuse_deg``)
+    keeps its alone count from before the push instead of a new picture, metres (a push jostles most of
+    a pile by fractions of a millimetre; the error this makes is measured in ``results/benchmarks.md``).
+    The target's alone count is re-measured whenever its pose changed at all: its visibility is exact."""
+    alone_reuse_deg: float = 0.5
+    """See ``alone_reuse_m``, degrees."""
 
     def __post_init__(self):
         check(self.restore in ("fresh_physx", "rebuild", "state_dict"), "restore", f"unknown restore method {self.restore!r}")
+        check(self.alone_reuse_m >= 0 and self.alone_reuse_deg >= 0, "alone_reuse_m", "reuse tolerances must be >= 0")
+
+
+@dataclass(frozen=True)
+class ObjectViews:
+    """Every object of the pile as the top camera sees it at one moment (object order: ``task.objects``)."""
+
+    poses: np.ndarray
+    """(N, 7) float32: xyz metres, wxyz quaternion."""
+    visible: np.ndarray
+    """(N,) int64 pixels of each object in the top view."""
+    alone: np.ndarray
+    """(N,) int64 pixels of each object with every other body hidden (0 where ``visible`` is 0)."""
+
+    @property
+    def visibility(self) -> np.ndarray:
+        """(N,) float64 visible / alone in [0, 1] (0 where the object is out of sight), as the task's reading."""
+        return np.array([v / a if a else 0.0 for v, a in zip(self.visible.tolist(), self.alone.tolist())])
 
 
 @dataclass(frozen=True)
@@ -65,13 +90,26 @@ class DecisionPoint:
     frame: CameraFrame
     """The top camera's view at the decision point (the push's obstacles come from it)."""
     perception: Perception
-    """Heightmaps, target mask, ROI window and action mask at the decision point."""
-    visibility: float
-    """The target's visibility at the decision point, in [0, 1]."""
+    """Heightmaps, target mask, ROI window and action mask at the decision point (the episode's target)."""
+    objects: ObjectViews
+    """Every object's pose, visible and alone pixels."""
+    object_masks: np.ndarray
+    """(N, 448, 448) bool: cells whose top-most point is each object."""
+    windows: tuple[RoiWindow | None, ...]
+    """Each object's ROI (None for an object out of sight)."""
+    obstacles: np.ndarray
+    """(K, 3) world points the pushes' approach avoids (the frame's cloud without the robot), metres."""
     target_id: int
     """The target's per-scene segmentation id."""
+    target_index: int
+    """The target's index in the task's objects."""
     planner_seed: int
-    """Seed of the planner re-created before each branch."""
+    """Seed of the planner before each branch (``AEReorientEnv.decision_seed`` for an episode's decision)."""
+
+    @property
+    def visibility(self) -> float:
+        """The target's visibility at the decision point, in [0, 1]."""
+        return float(self.objects.visibility[self.target_index])
 
 
 @dataclass(frozen=True)
@@ -82,36 +120,55 @@ class BranchOutcome:
     """Flat action index (``aer.geometry.encode_action``: direction, ROI row, ROI column)."""
     push: PushOutcome
     """The push primitive's outcome: status ('ok', 'no_plan_*'), executed length, moved objects, robot time."""
-    visibility_before: float
-    visibility_after: float
-    """Target visibility after the push, in [0, 1] (before's value when the push was unplannable)."""
-    changed_cells: int
-    """Heightmap cells changed beyond the perception's threshold (``Perceiver.height_change``)."""
+    target_index: int
+    before: ObjectViews
+    after: ObjectViews
+    """Every object after the push (the decision point's views when the push was unplannable)."""
+    changed_cells: np.ndarray
+    """(N,) int64 heightmap cells changed beyond the threshold in each object's ROI
+    (``Perceiver.height_change_around``; 0 for an object out of sight before the push)."""
     target_seen: bool
     """Whether the target is still in sight after the push."""
     physics_fault: str
     """'' or what blew up (``ClutterEnv.physics_fault``)."""
-    object_poses: np.ndarray
-    """(N, 7) float32 poses of the task's objects after the push: xyz metres, wxyz quaternion."""
+    sim_state_after: dict
+    """``task.get_state_dict()`` right after the push (before any grasp)."""
+    grasp: GraspOutcome | None
+    """The grasp of the target tried after the push (``Brancher.try_push(..., then_grasp=True)``), or None."""
     restore_wall_s: float
     """Wall time of the restore before this branch, seconds."""
     push_wall_s: float
     """Wall time of the push and the look after it, seconds."""
 
     @property
+    def visibility_before(self) -> float:
+        return float(self.before.visibility[self.target_index])
+
+    @property
+    def visibility_after(self) -> float:
+        """The target's visibility after the push, in [0, 1]."""
+        return float(self.after.visibility[self.target_index])
+
+    @property
     def gain(self) -> float:
-        """Visibility gain of the push, in [-1, 1]."""
+        """The target's visibility gain, in [-1, 1]."""
         return self.visibility_after - self.visibility_before
 
+    @property
+    def object_poses(self) -> np.ndarray:
+        """(N, 7) float32 poses of the objects after the push."""
+        return self.after.poses
+
     def summary(self) -> dict:
-        """The outcome as JSON-ready values (``object_poses`` as nested lists of exact float32 values)."""
+        """The outcome as JSON-ready values (poses as nested lists of exact float32 values)."""
         return {
             "action": self.action, "status": self.push.status, "planner_reason": self.push.reason,
             "sim_time_s": self.push.sim_time_s, "executed_length_m": self.push.executed_length_m,
             "moved": list(self.push.moved), "visibility_before": self.visibility_before,
-            "visibility_after": self.visibility_after, "changed_cells": self.changed_cells,
+            "visibility_after": self.visibility_after, "visible_after": self.after.visible.tolist(),
+            "alone_after": self.after.alone.tolist(), "changed_cells": self.changed_cells.tolist(),
             "target_seen": self.target_seen, "physics_fault": self.physics_fault,
-            "object_poses": self.object_poses.tolist(),
+            "grasp": None if self.grasp is None else self.grasp.status, "object_poses": self.object_poses.tolist(),
         }
 
 
@@ -119,22 +176,27 @@ class Brancher:
     """Saves decision points of one ``AERClutter-v1`` task and tries pushes from them.
 
     ``task``: the unwrapped ManiSkill task (``AEReorientEnv.task``); ``episode``: the episode config whose
-    perception, push geometry and motion settings the branches use.
+    perception, push geometry, grasp and motion settings the branches use. The brancher plans with a
+    planner of its own (an episode's planner may film its steps).
     """
 
     def __init__(self, task, episode: EpisodeConfig, config: BranchingConfig = BranchingConfig(), perceiver: Perceiver | None = None):
         self.task, self.episode, self.config = task, episode, config
         self.perceiver = perceiver if perceiver is not None else Perceiver(episode.perception)
+        self.planner = SuctionMotionPlanner(task, episode.motion)
 
     def save(self, planner_seed: int) -> DecisionPoint:
-        """The current state as a decision point (one top-camera render, ~0.1 s). Refused while the cup
-        holds something (the hold drive is not part of the state)."""
+        """The current state as a decision point (one top-camera render and every object's alone picture,
+        ~0.5-1 s). Refused while the cup holds something (the hold drive is not part of the state)."""
         if self.task.agent.attached() is not None:
             raise RuntimeError("cannot save a decision point while the suction cup holds an object")
         frame, target_id, perception = self._look()
+        ids = [int(o._objs[0].per_scene_id) for o in self.task.objects]
+        masks = np.stack([perception.maps.mask_of(i) for i in ids])
         return DecisionPoint(
-            sim_state=copy.deepcopy(self.task.get_state_dict()), scene=self.task.current_scene(), frame=frame,
-            perception=perception, visibility=float(self.task.target_visibility().visibility), target_id=target_id,
+            sim_state=copy.deepcopy(self.task.get_state_dict()), scene=self.task.current_scene(), frame=frame, perception=perception,
+            objects=self._views(frame, [None] * len(ids)), object_masks=masks, windows=tuple(roi_window(m) for m in masks),
+            obstacles=obstacle_points(frame, self.task.robot_seg_ids), target_id=target_id, target_index=int(self.task.target_index),
             planner_seed=int(planner_seed),
         )
 
@@ -144,33 +206,42 @@ class Brancher:
         method = method or self.config.restore
         start = time.perf_counter()
         self.task.agent.release()
-        if method == "rebuild":
-            self.task.reset(options={"scene": point.scene.to_json()})
-        elif method == "fresh_physx":
-            fresh_physx(self.task)
-        self.task.set_state_dict(copy.deepcopy(point.sim_state))
+        if method == "fresh_physx":
+            restore_state(self.task, point.sim_state)
+        else:
+            if method == "rebuild":
+                self.task.reset(options={"scene": point.scene.to_json()})
+            self.task.set_state_dict(canonical_state(self.task, point.sim_state))
         return time.perf_counter() - start
 
-    def try_push(self, point: DecisionPoint, action: int) -> BranchOutcome:
-        """Restore ``point`` and execute push ``action`` (a valid index of its action mask) from it."""
+    def try_push(self, point: DecisionPoint, action: int, then_grasp: bool = False) -> BranchOutcome:
+        """Restore ``point`` and execute push ``action`` (a valid index of its action mask) from it; with
+        ``then_grasp``, try to grasp the target afterwards as the env does (the arm goes back to observe
+        if that fails), leaving the task in the state after the attempt."""
         if point.perception.action_mask is None or not point.perception.action_mask.reshape(-1)[action]:
             raise ValueError(f"action {action} is not a valid push at this decision point")
         restore_s = self.restore(point)
         start = time.perf_counter()
-        planner = SuctionMotionPlanner(self.task, self.episode.motion, seed=point.planner_seed)
+        seed_planner_rng(point.planner_seed)
         outcome = push_action(
-            planner, action, point.perception.window, config=self.episode.perception.action_mask.push,
-            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(point.frame, self.task.robot_seg_ids),
+            self.planner, action, point.perception.window, config=self.episode.perception.action_mask.push,
+            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=point.obstacles,
         )
-        visibility, changed, seen = point.visibility, 0, point.perception.target_seen
+        after, changed, seen, frame = point.objects, np.zeros(len(point.object_masks), np.int64), point.perception.target_seen, None
         if outcome.swept:  # an unplannable push never moved the arm: the view is the decision point's
-            _, _, after = self._look()
-            visibility = float(self.task.target_visibility().visibility)
-            changed, seen = self.perceiver.height_change(point.perception, after), after.target_seen
+            frame, _, perception = self._look()
+            after = self._views(frame, reusable_alone(point.objects, object_poses(self.task), point.target_index, self.config))
+            changed = np.array([
+                self.perceiver.height_change_around(point.perception.maps, mask, window, perception.maps)
+                for mask, window in zip(point.object_masks, point.windows)
+            ], np.int64)
+            seen = perception.target_seen
+        state_after, fault = copy.deepcopy(self.task.get_state_dict()), self.task.physics_fault()
+        grasped = self._grasp(point, frame) if then_grasp and frame is not None and seen and not fault else None
         return BranchOutcome(
-            action=int(action), push=outcome, visibility_before=point.visibility, visibility_after=visibility,
-            changed_cells=int(changed), target_seen=bool(seen), physics_fault=self.task.physics_fault(),
-            object_poses=object_poses(self.task), restore_wall_s=restore_s, push_wall_s=time.perf_counter() - start,
+            action=int(action), push=outcome, target_index=point.target_index, before=point.objects, after=after,
+            changed_cells=changed, target_seen=bool(seen), physics_fault=fault, sim_state_after=state_after, grasp=grasped,
+            restore_wall_s=restore_s, push_wall_s=time.perf_counter() - start,
         )
 
     def branch(self, point: DecisionPoint, actions: list[int]) -> list[BranchOutcome]:
@@ -181,42 +252,41 @@ class Brancher:
             self.restore(point)
         return outcomes
 
+    def _grasp(self, point: DecisionPoint, frame: CameraFrame) -> GraspOutcome:
+        outcome = grasp(
+            self.planner, frame=frame, target_id=point.target_id, target_index=point.target_index, config=self.episode.grasp,
+            rng=np.random.default_rng(point.planner_seed),
+        )
+        if not outcome.ok:
+            back = self.planner.plan_to_qpos(qpos=self.task.agent.keyframes["observe"].qpos, avoid_obstacles=False)
+            if back.ok:
+                self.planner.execute(back)
+        return outcome
+
     def _look(self) -> tuple[CameraFrame, int, Perception]:
         obs = self.task.get_obs(info={})
         frame = CameraFrame.from_observation(obs)
         target_id = int(obs["extra"]["target_seg_id"])
         return frame, target_id, self.perceiver.perceive(frame, target_id)
 
+    def _views(self, frame: CameraFrame, known_alone: list[int | None]) -> ObjectViews:
+        readings = self.task.object_visibilities(frame.segmentation, known_alone)
+        return ObjectViews(
+            poses=object_poses(self.task), visible=np.array([r.visible_pixels for r in readings], np.int64),
+            alone=np.array([r.alone_pixels for r in readings], np.int64),
+        )
 
-def fresh_physx(task) -> None:
-    """Move every entity of ``task``'s (CPU, single) scene, in order, into a new ``sapien.Scene`` with a
-    new ``PhysxCpuSystem`` (same timestep, the global PhysX config ManiSkill set) and the old render system.
 
-    PhysX state that no state dict holds (contact pairs, caches, friction anchors, sleep state) is gone;
-    per-scene ids, segmentation ids and render bodies stay. The caller sets the state dict afterwards
-    (poses and velocities are those of the moment of the move). Refused while a hold drive exists.
-    """
-    import sapien
-    from sapien import physx
-
-    if task.scene.gpu_sim_enabled or len(task.scene.sub_scenes) != 1:
-        raise NotImplementedError("fresh_physx needs the CPU sim with one scene")
-    if task.agent.attached() is not None:
-        raise RuntimeError("release the held object before a fresh PhysX scene (its drive is not moved)")
-    old = task.scene.sub_scenes[0]
-    entities = list(old.entities)
-    ids = [e.per_scene_id for e in entities]
-    for entity in entities:
-        entity.remove_from_scene()
-    system = physx.PhysxCpuSystem()
-    system.timestep = old.physx_system.timestep
-    new = sapien.Scene([system, old.render_system])
-    for entity in entities:
-        new.add_entity(entity)
-    if [e.per_scene_id for e in entities] != ids:
-        raise RuntimeError("moving the entities to a fresh PhysX scene changed their per-scene ids")
-    task.scene.sub_scenes[0] = new
-    task.scene.px = system
+def reusable_alone(before: ObjectViews, now: np.ndarray, target_index: int, config: BranchingConfig) -> list[int | None]:
+    """Each object's alone count of ``before`` where it still holds for poses ``now`` (N, 7), else None:
+    the target's only when its pose is bit-identical, the others' within the config's tolerances."""
+    moved_m = np.linalg.norm(now[:, :3].astype(np.float64) - before.poses[:, :3], axis=1)
+    dots = np.abs(np.sum(now[:, 3:].astype(np.float64) * before.poses[:, 3:], axis=1))
+    turned_deg = np.degrees(2 * np.arccos(np.clip(dots, 0.0, 1.0)))
+    same = np.all(now == before.poses, axis=1)
+    close = (moved_m < config.alone_reuse_m) & (turned_deg < config.alone_reuse_deg)
+    close[target_index] = same[target_index]
+    return [int(a) if (ok and a > 0) else None for ok, a in zip(close | same, before.alone)]
 
 
 def object_poses(task) -> np.ndarray:
@@ -224,9 +294,10 @@ def object_poses(task) -> np.ndarray:
     return np.stack([o.pose.raw_pose[0].numpy() for o in task.objects]).astype(np.float32)
 
 
-def valid_actions(point: DecisionPoint, count: int, rng: np.random.Generator) -> list[int]:
-    """``count`` distinct valid pushes of ``point`` drawn uniformly (fewer if fewer are valid)."""
-    valid = np.flatnonzero(point.perception.action_mask.reshape(-1))
+def valid_actions(point: DecisionPoint, count: int, rng: np.random.Generator, mask: np.ndarray | None = None) -> list[int]:
+    """``count`` distinct valid pushes of ``point`` (or of ``mask``, a flat bool subset of its action mask)
+    drawn uniformly (fewer if fewer are valid)."""
+    valid = np.flatnonzero(point.perception.action_mask.reshape(-1) if mask is None else np.asarray(mask).reshape(-1))
     return [int(a) for a in rng.choice(valid, size=min(count, len(valid)), replace=False)]
 
 
@@ -243,7 +314,7 @@ def replay(seed: int, *, actions: int = 2, repeat_first: bool = True, num_object
     try:
         env.reset()
         brancher = Brancher(env.task, config, BranchingConfig(restore=restore), env.perceiver)
-        point = brancher.save(planner_seed=seed)
+        point = brancher.save(planner_seed=env.decision_seed())
         chosen = valid_actions(point, actions, np.random.default_rng(seed))
         return [o.summary() for o in brancher.branch(point, chosen + chosen[:1] * repeat_first)]
     finally:

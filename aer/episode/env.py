@@ -37,17 +37,18 @@ from tensordict import TensorDict
 from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from aer import geometry
+from aer import geometry, seeds
 from aer.episode.config import EpisodeConfig
 from aer.episode.perception import Perceiver, Perception
 from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
 from aer.episode.state import EpisodeState
 from aer.geometry import NUM_DIRECTIONS, ROI
 from aer.skills.grasp import GraspOutcome, grasp
-from aer.skills.motion import SuctionMotionPlanner
+from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
 from aer.skills.push import push_action
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer.vision.pose_estimation import target_pose
+from aer_tasks.physx_state import restore_state
 
 NUM_ACTIONS = NUM_DIRECTIONS * ROI * ROI
 
@@ -202,6 +203,7 @@ class AEReorientEnv(EnvBase):
             obs, _ = self.gym_env.reset(seed=self._next_seed)
             self._next_seed += 1
         self.planner = SuctionMotionPlanner(self.gym_env, self.config.motion, seed=planner_seed)
+        self._pile_seed = planner_seed
         self.planner.on_step = self.on_robot_step
         self.state = EpisodeState(perception=None, visibility=0.0)
         self.state.wall_s["scene"] = time.perf_counter() - start
@@ -231,8 +233,17 @@ class AEReorientEnv(EnvBase):
         finally:
             self.state.wall_s[stage] = self.state.wall_s.get(stage, 0.0) + time.perf_counter() - start
 
+    def decision_seed(self) -> int:
+        """The planner seed of the coming push (``aer.seeds.decision_seed`` of this pile and the pushes tried)."""
+        return seeds.decision_seed(self._pile_seed, self.state.pushes + self.state.unplannable_pushes)
+
     def _push(self, action: int) -> None:
+        """Execute push ``action`` from an exact restore of the current state and a planner seeded for this
+        decision (``aer_tasks.physx_state``, ``decision_seed``): what follows depends on the state dict and the
+        action alone, so a push tried from a saved decision point (``aer.episode.branching``) is this one."""
         state = self.state
+        restore_state(self.task, self.task.get_state_dict())
+        seed_planner_rng(self.decision_seed())
         with self._timed("push"):
             outcome = push_action(
                 self.planner, action, state.perception.window, config=self.config.perception.action_mask.push,

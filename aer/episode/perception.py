@@ -89,11 +89,16 @@ class Perceiver:
 
     def height_change(self, before: Perception, after: Perception) -> int:
         """Cells changed by more than the threshold between two frames, in ``before``'s ROI or near its target."""
-        if before.window is None:
+        return self.height_change_around(before.maps, before.target_mask, before.window, after.maps)
+
+    def height_change_around(self, before: HeightMaps, target_mask: np.ndarray, window: RoiWindow | None, after: HeightMaps) -> int:
+        """As :meth:`height_change` for any object: ``target_mask`` (448, 448) bool and its ROI ``window``
+        in the ``before`` maps (0 when ``window`` is None: the object is out of sight)."""
+        if window is None:
             return 0
         if self.config.change_region == "roi":
-            return height_change(before.roi(before.maps.height), before.roi(after.maps.height), self.config.change_threshold_m)
+            return height_change(window.crop(before.height), window.crop(after.height), self.config.change_threshold_m)
         radius = int(np.ceil(self.config.target_neighbourhood_m / CELL_M))
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-        region = cv2.dilate(before.target_mask.astype(np.uint8), disk) > 0
-        return height_change(before.maps.height, after.maps.height, self.config.change_threshold_m, region)
+        region = cv2.dilate(target_mask.astype(np.uint8), disk) > 0
+        return height_change(before.height, after.height, self.config.change_threshold_m, region)

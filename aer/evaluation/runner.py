@@ -19,6 +19,7 @@ from typing import Literal
 from aer import seeds
 from aer.config import check
 from aer.episode.config import EpisodeConfig
+from aer.rundir import code_version
 from aer.skills.place import PlaceConfig
 
 METHODS = ("none", "random", "heuristic", "learned")
@@ -132,7 +133,7 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Path:
     _drop_torn_line(path)
     done = finished_episodes(path)
     pending = [spec for spec in episode_specs(config) if spec["episode"] not in done]
-    commit = _code_version()
+    commit = code_version()
     with ThreadPoolExecutor(config.workers) as threads, path.open("a") as out:
         futures = [threads.submit(_run_episode_process, config, spec) for spec in pending]
         for future in tqdm(as_completed(futures), total=len(pending), desc=f"{config.method} on {config.scenes}", unit="episode", disable=not progress):
@@ -171,22 +172,6 @@ def _error_record(config: EvalConfig, spec: dict, error: str, detail: str) -> di
         log.write(f"episode {spec}: {error}\n{detail}\n")
     return {**spec, "scenes": config.scenes_label, "num_objects": config.episode.task.num_objects, "method": config.method,
             "success": False, "grasp_success": False, "error": error, "failure_reason": f"error: {error}"}
-
-
-def _code_version() -> str:
-    """The git commit of the code that runs (``unknown`` outside a checkout); '+' marks uncommitted changes
-    outside ``results/``."""
-    import subprocess
-
-    from aer.preflight import REPO_ROOT
-
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, check=True).stdout.strip()
-        # results/ is what runs write (these records among them): changes there say nothing of the code
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results"], cwd=REPO_ROOT, capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return commit + ("+" if dirty else "")
 
 
 _RECORD_PREFIX = "AER-RECORD "

@@ -7,7 +7,7 @@ import pytest
 
 from aer.config import ConfigError
 from aer.diagnostics.branching_check import BranchingCheckConfig, spread, write_report
-from aer.episode.branching import BranchOutcome
+from aer.episode.branching import BranchOutcome, ObjectViews
 from aer.skills.push import PushOutcome
 
 
@@ -16,7 +16,12 @@ def outcome(visibility: float, shift_m: float = 0.0, restore_s: float = 0.005) -
     poses[:, 3] = 1.0
     poses[0, 0] = shift_m
     push = PushOutcome("ok", "", 3, (0.1, 0.2), 0.18, 0.001, (0,), 5.1, 0.4)
-    return BranchOutcome(7, push, 0.2, visibility, 300, True, "", poses, restore_s, 1.5)
+    before = ObjectViews(np.zeros((3, 7), np.float32), np.array([20, 50, 50]), np.array([100, 50, 50]))
+    after = ObjectViews(poses, np.array([round(100 * visibility), 50, 50]), np.array([100, 50, 50]))
+    return BranchOutcome(
+        action=7, push=push, target_index=0, before=before, after=after, changed_cells=np.array([300, 0, 0]), target_seen=True,
+        physics_fault="", sim_state_after={}, grasp=None, restore_wall_s=restore_s, push_wall_s=1.5,
+    )
 
 
 def test_spread_measures_the_visibility_range_and_the_largest_position_difference():

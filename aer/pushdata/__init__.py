@@ -1,0 +1,1 @@
+"""The push data engine: the branching collector, its dataset in git (states and outcomes), every push relabelled for every object, and the loader that regenerates observations into TensorDicts."""

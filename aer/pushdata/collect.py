@@ -1,0 +1,207 @@
+"""The branching collector: many pushes tried from each saved state, every object's outcome recorded.
+
+Per pile (a seed of ``aer.seeds.PUSH_DATA``): reset the episode; then at up to ``decisions_per_pile``
+decision points, save the state, try ``pushes_per_decision`` valid pushes drawn uniformly, each from an
+exact restore, and continue the episode from the last of them, after a real grasp of the target tried as
+the env does (a pile ends when that grasp holds, the target leaves sight, nothing is valid to push or the
+physics faults). Each pile is one record (``aer.pushdata.store``) written atomically, so a killed run
+resumes where it stopped: piles with a record are skipped. Workers are separate processes, each with its
+own env, taking every ``workers``-th pile. ``manifest.json`` (command, commits, seeds, counts, wall time)
+is rewritten from the records after each run.
+
+Entry point: ``scripts/collect_pushes.py`` (``--config configs/collect.yaml``).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from aer import seeds
+from aer.config import check, to_dict
+from aer.episode.branching import Brancher, BranchingConfig, BranchOutcome, DecisionPoint, valid_actions
+from aer.episode.config import EpisodeConfig
+from aer.pushdata.store import PileRecord, flatten_state, load_pile, pile_path, save_pile
+from aer.rundir import code_version
+from aer_tasks.clutter import ClutterConfig
+
+
+def _training_episode() -> EpisodeConfig:
+    return EpisodeConfig(task=ClutterConfig(num_objects=12, asset_set="ycb", target_visibility_range=(0.01, 0.9)))
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """One collection run (``configs/collect.yaml`` holds these defaults)."""
+
+    name: str = "collect"
+    out_dir: str = "results/push_data"
+    """The dataset folder: ``piles/<seed>.npz`` and ``manifest.json``."""
+    first_seed: int = seeds.PUSH_DATA.first
+    """First pile seed (a registered training range: ``aer.seeds.PUSH_DATA``)."""
+    piles: int = 400
+    """Piles to collect (seeds ``first_seed`` ... ``first_seed + piles - 1``)."""
+    decisions_per_pile: int = 3
+    """Decision points per pile at most (the start, then after each continuation push)."""
+    pushes_per_decision: int = 10
+    """Valid pushes tried from each decision point (the last one is the one the episode continues from)."""
+    workers: int = 2
+    """Worker processes (each ~1 GiB)."""
+    episode: EpisodeConfig = field(default_factory=_training_episode)
+    """Scenes, perception, skills: training's (12 YCB objects, target visibility in (0.01, 0.9))."""
+    branching: BranchingConfig = field(default_factory=BranchingConfig)
+
+    def __post_init__(self):
+        check(self.piles >= 1 and self.decisions_per_pile >= 1, "piles", "piles and decisions_per_pile must be >= 1")
+        check(self.pushes_per_decision >= 1, "pushes_per_decision", "must be >= 1")
+        check(self.workers >= 1, "workers", "must be >= 1")
+        last = self.first_seed + self.piles - 1
+        check(seeds.range_of(self.first_seed) is seeds.range_of(last) and seeds.range_of(last).role == "training",
+              "first_seed", f"piles {self.first_seed}-{last} must lie in one registered training range (aer.seeds.PUSH_DATA)")
+
+    @property
+    def pile_seeds(self) -> range:
+        return range(self.first_seed, self.first_seed + self.piles)
+
+
+def collect_pile(env, config: CollectConfig, seed: int) -> PileRecord:
+    """Collect pile ``seed`` with ``env`` (an ``AEReorientEnv`` built with ``config.episode``)."""
+    start = time.perf_counter()
+    env.set_seed(seed)
+    first = env.reset()
+    task = env.task
+    meta = {"seed": seed, "scene": task.current_scene().to_json(), "commit": code_version(), "skipped": ""}
+    points, pushes = [], []
+    if bool(first["done"]):
+        meta["skipped"] = env.state.end_reason
+    else:
+        brancher = Brancher(task, config.episode, BranchingConfig(**{**to_dict(config.branching), "restore_after": False}), env.perceiver)
+        rng = np.random.default_rng(seed)
+        for d in range(config.decisions_per_pile):
+            point = brancher.save(seeds.decision_seed(seed, d))
+            if not point.perception.any_valid_push:
+                break
+            actions = valid_actions(point, config.pushes_per_decision, rng)
+            outcomes = [brancher.try_push(point, a, then_grasp=(i == len(actions) - 1)) for i, a in enumerate(actions)]
+            points.append(point)
+            pushes += [(len(points) - 1, o) for o in outcomes]
+            last = outcomes[-1]
+            if (last.grasp is not None and last.grasp.ok) or not last.target_seen or last.physics_fault or task.agent.attached() is not None:
+                break
+    meta["wall_s"] = time.perf_counter() - start
+    return _record(points, pushes, meta)
+
+
+def _record(points: list[DecisionPoint], pushes: list[tuple[int, BranchOutcome]], meta: dict) -> PileRecord:
+    """The arrays of ``aer.pushdata.store`` from decision points and their outcomes."""
+    n = len(meta["scene"]["objects"])
+    layout = flatten_state(points[0].sim_state)[1] if points else []
+    meta = {**meta, "state_layout": layout}
+    flat = lambda state: flatten_state(state)[0]  # noqa: E731
+    windows = [[(-1, -1) if w is None else (w.row0, w.col0) for w in p.windows] for p in points]
+    outcomes = [o for _, o in pushes]
+    arrays = {
+        "decision_state": np.array([flat(p.sim_state) for p in points], np.float32).reshape(len(points), -1),
+        "decision_poses": np.array([p.objects.poses for p in points], np.float32).reshape(len(points), n, 7),
+        "decision_visible": np.array([p.objects.visible for p in points], np.int32).reshape(len(points), n),
+        "decision_alone": np.array([p.objects.alone for p in points], np.int32).reshape(len(points), n),
+        "decision_windows": np.array(windows, np.int16).reshape(len(points), n, 2),
+        "decision_seed": np.array([p.planner_seed for p in points], np.int64),
+        "push_decision": np.array([d for d, _ in pushes], np.int32),
+        "push_action": np.array([o.action for o in outcomes], np.int64),
+        "push_direction": np.array([o.push.direction for o in outcomes], np.int8),
+        "push_start_xy": np.array([o.push.start_xy for o in outcomes], np.float64).reshape(len(outcomes), 2),
+        "push_status": np.array([o.push.status for o in outcomes], str),
+        "push_sim_time_s": np.array([o.push.sim_time_s for o in outcomes], np.float32),
+        "push_wall_s": np.array([o.restore_wall_s + o.push_wall_s for o in outcomes], np.float32),
+        "push_visible": np.array([o.after.visible for o in outcomes], np.int32).reshape(len(outcomes), n),
+        "push_alone": np.array([o.after.alone for o in outcomes], np.int32).reshape(len(outcomes), n),
+        "push_changed_cells": np.array([o.changed_cells for o in outcomes], np.int32).reshape(len(outcomes), n),
+        "push_state": np.array([flat(o.sim_state_after) for o in outcomes], np.float32).reshape(len(outcomes), -1),
+        "push_grasp": np.array(["" if o.grasp is None else o.grasp.status for o in outcomes], str),
+        "push_fault": np.array([o.physics_fault for o in outcomes], str),
+    }
+    return PileRecord(arrays, meta)
+
+
+def collect(config: CollectConfig, command: str = "", progress: bool = True) -> Path:
+    """Collect every pile of ``config`` without a record yet, in ``config.workers`` processes; then
+    rewrite the manifest. Returns the dataset folder."""
+    import subprocess
+
+    from tqdm import tqdm
+
+    folder = Path(config.out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    pending = [s for s in config.pile_seeds if not pile_path(folder, s).is_file()]
+    start = time.perf_counter()
+    job = lambda i: json.dumps({"config": to_dict(config), "seeds": pending[i :: config.workers]})  # noqa: E731
+    log = (folder / "errors.log").open("a")
+    workers = [subprocess.Popen([sys.executable, "-m", "aer.pushdata.collect", job(i)], stdout=subprocess.DEVNULL, stderr=log) for i in range(min(config.workers, len(pending)))]
+    with tqdm(total=len(pending), desc="piles", unit="pile", disable=not progress) as bar:
+        while any(w.poll() is None for w in workers):
+            time.sleep(2.0)
+            bar.update(sum(pile_path(folder, s).is_file() for s in pending) - bar.n)
+        bar.update(sum(pile_path(folder, s).is_file() for s in pending) - bar.n)
+    log.close()
+    failed = [w.returncode for w in workers if w.returncode != 0]
+    write_manifest(config, command, time.perf_counter() - start)
+    if failed:
+        raise RuntimeError(f"{len(failed)} collector worker(s) failed (exit codes {failed}): see {folder / 'errors.log'}")
+    return folder
+
+
+def write_manifest(config: CollectConfig, command: str, run_wall_s: float) -> dict:
+    """Rewrite ``manifest.json`` from the dataset's pile records (their counts and commits), adding this
+    run's command and wall time to the runs listed."""
+    from aer.pushdata.labels import pile_examples
+
+    folder = Path(config.out_dir)
+    path = folder / "manifest.json"
+    old = json.loads(path.read_text()) if path.is_file() else {"runs": []}
+    records = [load_pile(p) for p in sorted((folder / "piles").glob("*.npz"))]
+    examples = sum(len(pile_examples(r, config.episode.change_cells, "none", None)["action"]) for r in records)
+    manifest = {
+        "dataset": "branching push data (aer.pushdata): states and outcomes, no images",
+        "config": to_dict(config),
+        "seeds": {"range": str(seeds.range_of(config.first_seed)), "first": config.first_seed, "piles": config.piles,
+                  "collected": sorted(int(r.meta["seed"]) for r in records)},
+        "commits": sorted({r.meta["commit"] for r in records}),
+        "piles": len(records), "piles_skipped": sum(bool(r.meta["skipped"]) for r in records),
+        "decision_points": sum(r.num_decisions for r in records), "pushes": sum(r.num_pushes for r in records),
+        "executed_pushes": int(sum(r.executed.sum() for r in records)),
+        "grasp_attempts": int(sum((r.arrays["push_grasp"] != "").sum() for r in records)),
+        "labelled_examples": examples,
+        "pile_wall_s": sum(r.meta["wall_s"] for r in records),
+        "runs": old["runs"] + [{"command": command, "commit": code_version(), "wall_s": run_wall_s, "workers": config.workers}],
+    }
+    path.write_text(json.dumps(manifest, indent=1) + "\n")
+    return manifest
+
+
+def _worker(job: dict) -> None:
+    """Collect the piles ``job['seeds']`` one after another with one env (a failing pile is logged to
+    stderr and skipped: it has no record, so the next run tries it again)."""
+    import traceback
+
+    from aer.config import from_dict
+    from aer.episode.env import AEReorientEnv
+
+    config = from_dict(CollectConfig, job["config"])
+    env = None
+    for seed in job["seeds"]:
+        try:
+            env = env or AEReorientEnv(config.episode, seed=seed)
+            save_pile(collect_pile(env, config, seed), pile_path(Path(config.out_dir), seed))
+        except Exception:  # a bug, not a failure of the world: report it and go on with the next pile
+            print(f"pile {seed} failed:\n{traceback.format_exc()}", file=sys.stderr, flush=True)
+            env = None
+
+
+if __name__ == "__main__":
+    _worker(json.loads(sys.argv[1]))

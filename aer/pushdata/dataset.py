@@ -1,0 +1,135 @@
+"""The push dataset as a learner sees it: examples, regenerated observations and TensorDict batches.
+
+``PushDataset(folder)`` reads every pile record of a collected folder (``aer.pushdata.collect``).
+``examples()`` relabels every push for every object (``aer.pushdata.labels``). Observations are not
+stored: :class:`ObservationCache` regenerates each decision point's heightmaps from its stored state
+(the pile rebuilt from its scene file, the state restored exactly, one top-camera render) into a local
+cache folder, once. ``batch(indices, cache)`` gives (B,) transitions in the env's layout
+(``aer.episode.env``: ``height``, ``target_mask``, ``action_mask``, ``visibility``, ``action``, and under
+``next`` the reward and done flags), ready for ``aer.learning.replay.compact`` and the TorchRL replay
+buffer. They are one-step labels: ``next/done`` is True and the next observation is zeros (a learner
+that bootstraps regenerates ``push_state`` rows instead).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from aer.episode.action_mask import push_action_mask
+from aer.episode.config import EpisodeConfig
+from aer.episode.perception import Perceiver
+from aer.geometry import GRID, RoiWindow
+from aer.pushdata.labels import GraspCurve, GraspTerm, grasp_attempts, pile_examples, visibilities
+from aer.pushdata.store import PileRecord, load_pile
+from aer.vision.heightmap import CameraFrame, make_heightmaps
+
+
+class PushDataset:
+    """Every pile record of a dataset folder (``piles/*.npz``), by seed."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        paths = sorted((self.folder / "piles").glob("*.npz"))
+        if not paths:
+            raise FileNotFoundError(f"no pile records in {self.folder / 'piles'}: collect some with scripts/collect_pushes.py")
+        self.piles: dict[int, PileRecord] = {int(p.stem): load_pile(p) for p in paths}
+
+    def grasp_curve(self) -> GraspCurve:
+        """The visibility-to-grasp-success curve fitted to every real grasp attempt of the dataset."""
+        parts = [grasp_attempts(r) for r in self.piles.values()]
+        return GraspCurve.fit(np.concatenate([v for v, _ in parts]), np.concatenate([s for _, s in parts]))
+
+    def examples(self, change_cells: int = EpisodeConfig.change_cells, grasp_term: GraspTerm = "curve") -> dict[str, np.ndarray]:
+        """Every (state, push, target) example of the dataset: :func:`aer.pushdata.labels.pile_examples`'s
+        arrays plus ``pile`` (the seed), concatenated over piles in seed order."""
+        curve = self.grasp_curve() if grasp_term == "curve" else None
+        parts = []
+        for seed, record in self.piles.items():
+            part = pile_examples(record, change_cells, grasp_term, curve)
+            parts.append({**part, "pile": np.full(len(part["action"]), seed, np.int64)})
+        return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+    def batch(self, examples: dict[str, np.ndarray], indices: np.ndarray, cache: ObservationCache) -> TensorDict:
+        """(B,) transitions of ``examples[indices]`` in the env's layout (see the module docstring)."""
+        rows = []
+        for i in np.asarray(indices).reshape(-1):
+            seed, d, t = int(examples["pile"][i]), int(examples["decision"][i]), int(examples["target"][i])
+            rows.append(cache.observation(self.piles[seed], seed, d, t))
+        obs = {key: torch.stack([r[key] for r in rows]) for key in rows[0]}
+        b = len(rows)
+        take = lambda key, dtype: torch.as_tensor(examples[key][np.asarray(indices).reshape(-1)], dtype=dtype)  # noqa: E731
+        done = torch.ones(b, 1, dtype=torch.bool)
+        return TensorDict({
+            **obs, "action": take("action", torch.int64),
+            "next": {**{k: torch.zeros_like(v) for k, v in obs.items()}, "reward": take("reward", torch.float32)[:, None],
+                     "done": done, "terminated": done.clone(), "truncated": torch.zeros(b, 1, dtype=torch.bool)},
+        }, batch_size=[b])
+
+
+class ObservationCache:
+    """Heightmaps of every decision point, regenerated from the stored states into ``cache_dir``
+    (``<seed>.npz``: ``height`` (D, 448, 448) float32 metres, ``top`` (D, 448, 448) int8 index of the object
+    whose point is top-most in each cell, -1 for none); ``env`` renders (an ``AEReorientEnv`` built with the
+    dataset's episode config) and is needed only for piles not cached yet."""
+
+    def __init__(self, cache_dir: str | Path, episode: EpisodeConfig, env=None):
+        self.dir, self.env, self.episode = Path(cache_dir), env, episode
+        self.perceiver = Perceiver(episode.perception)
+        self._loaded: dict[int, dict[str, np.ndarray]] = {}
+
+    def maps(self, record: PileRecord, seed: int) -> dict[str, np.ndarray]:
+        """The pile's cached ``height`` and ``top`` arrays (regenerated first if not cached)."""
+        if seed not in self._loaded:
+            path = self.dir / f"{seed}.npz"
+            if not path.is_file():
+                self.dir.mkdir(parents=True, exist_ok=True)
+                np.savez_compressed(path, **regenerate(self._env(), record, record.arrays["decision_state"]))
+            with np.load(path) as data:
+                self._loaded[seed] = {k: data[k] for k in data.files}
+        return self._loaded[seed]
+
+    def observation(self, record: PileRecord, seed: int, decision: int, target: int) -> dict[str, torch.Tensor]:
+        """The env's observation keys at decision point ``decision`` with object ``target`` as the target."""
+        maps = self.maps(record, seed)
+        height, mask = maps["height"][decision], maps["top"][decision] == target
+        row0, col0 = record.arrays["decision_windows"][decision, target]
+        if row0 < 0:
+            raise ValueError(f"object {target} is out of sight at decision {decision} of pile {seed}: it labels nothing")
+        window = RoiWindow(int(row0), int(col0))
+        actions = push_action_mask(height, mask, window, self.perceiver.reach, self.episode.perception.action_mask)
+        visibility = visibilities(record.arrays["decision_visible"][decision], record.arrays["decision_alone"][decision])[target]
+        return {
+            "height": torch.from_numpy(np.ascontiguousarray(window.crop(height)))[None],
+            "target_mask": torch.from_numpy(np.ascontiguousarray(window.crop(mask)).astype(np.float32))[None],
+            "action_mask": torch.from_numpy(np.ascontiguousarray(actions.reshape(-1))),
+            "visibility": torch.tensor([visibility], dtype=torch.float32),
+        }
+
+    def _env(self):
+        if self.env is None:
+            from aer.episode.env import AEReorientEnv
+
+            self.env = AEReorientEnv(self.episode)
+        return self.env
+
+
+def regenerate(env, record: PileRecord, states: np.ndarray) -> dict[str, np.ndarray]:
+    """Rebuild ``record``'s pile in ``env`` and render each of ``states`` (K, S) flat states: ``height``
+    (K, 448, 448) float32 metres and ``top`` (K, 448, 448) int8 object indices (-1: no object on top)."""
+    from aer_tasks.physx_state import restore_state
+
+    task = env.task
+    task.reset(options={"scene": record.meta["scene"]})
+    heights, tops = np.zeros((len(states), GRID, GRID), np.float32), np.full((len(states), GRID, GRID), -1, np.int8)
+    for k, flat in enumerate(states):
+        restore_state(task, record.state_dict(flat))
+        maps = make_heightmaps(CameraFrame.from_observation(task.get_obs(info={})))
+        heights[k] = maps.height
+        for i, obj in enumerate(task.objects):
+            tops[k][maps.mask_of(int(obj._objs[0].per_scene_id))] = i
+    return {"height": heights, "top": tops}
+

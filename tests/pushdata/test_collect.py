@@ -1,0 +1,80 @@
+"""The data engine on the real simulator (proxy piles): a branch is the env's own push, relabelling
+gives the env's reward for the episode's target, a collected pile regenerates the observations it was
+labelled from, and its examples load as the env's TensorDicts."""
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from aer.episode.config import EpisodeConfig
+from aer.episode.reward import GRASP_BONUS, grasped_from_reward
+from aer.pushdata.collect import CollectConfig, _record, collect_pile
+from aer.pushdata.labels import pile_examples
+from aer_tasks.clutter import ClutterConfig
+
+pytestmark = pytest.mark.render
+
+PROXY = EpisodeConfig(task=ClutterConfig(num_objects=6, asset_set="proxy", target_visibility_range=(0.01, 0.9)))
+
+
+@pytest.fixture(scope="module")
+def env():
+    from aer.episode.env import AEReorientEnv
+
+    env = AEReorientEnv(PROXY, seed=11)
+    yield env
+    env.close()
+
+
+def test_a_branch_is_the_envs_push_and_relabelling_gives_the_envs_reward(env):
+    from aer.episode.branching import Brancher, valid_actions
+
+    env.set_seed(11)
+    env.reset()
+    brancher = Brancher(env.task, PROXY, perceiver=env.perceiver)
+    point = brancher.save(env.decision_seed())
+    outcome = next(o for o in (brancher.try_push(point, a) for a in valid_actions(point, 8, np.random.default_rng(0))) if o.push.swept)
+    brancher.restore(point)
+    step = env.step(TensorDict({"action": torch.tensor(outcome.action)}, []))
+    reward = float(step["next", "reward"])
+    assert env.state.last_push.moved == outcome.push.moved and env.state.visibility == outcome.visibility_after
+    record = _record([point], [(0, outcome)], {"seed": 11, "scene": point.scene.to_json(), "commit": "", "skipped": ""})
+    labels = pile_examples(record, PROXY.change_cells, "none", None)
+    own = labels["reward"][labels["own"]]
+    assert len(own) == 1 and own[0] == pytest.approx(reward - GRASP_BONUS * grasped_from_reward(reward), abs=1e-6)
+    assert labels["target"].tolist() == sorted(labels["target"].tolist()) and len(labels["target"]) >= 2  # other objects too
+
+
+@pytest.mark.slow
+def test_a_collected_pile_regenerates_its_observations_and_loads_as_env_tensordicts(env, tmp_path):
+    from aer.learning.replay import compact, expand
+    from aer.pushdata.dataset import ObservationCache, PushDataset, regenerate
+    from aer.pushdata.store import load_pile, pile_path, save_pile
+
+    config = CollectConfig(out_dir=str(tmp_path), piles=1, decisions_per_pile=2, pushes_per_decision=3, episode=PROXY)
+    seed = config.first_seed
+    record = collect_pile(env, config, seed)
+    assert not record.meta["skipped"] and record.num_decisions >= 1 and record.executed.sum() >= 2
+    assert (record.arrays["push_grasp"] != "").sum() == record.num_decisions  # one real grasp per decision point
+    save_pile(record, pile_path(tmp_path, seed))
+    stored = load_pile(pile_path(tmp_path, seed))
+
+    env.set_seed(seed)
+    first = env.reset()  # the pile's start, live: what decision point 0 was labelled from
+    live = env.state.perception
+    regenerated = regenerate(env, stored, stored.arrays["decision_state"][:1])
+    assert np.abs(regenerated["height"][0] - live.maps.height).max() <= 1e-3
+    for i, obj in enumerate(env.task.objects):
+        assert np.array_equal(regenerated["top"][0] == i, live.maps.mask_of(int(obj._objs[0].per_scene_id)))
+
+    dataset = PushDataset(tmp_path)
+    examples = dataset.examples(PROXY.change_cells, grasp_term="none")
+    own_start = np.flatnonzero(examples["own"] & (examples["decision"] == 0))[:2]
+    batch = dataset.batch(examples, own_start, ObservationCache(tmp_path / "cache", PROXY, env))
+    assert batch.batch_size == torch.Size([len(own_start)])
+    for key in ("height", "target_mask", "action_mask", "visibility"):
+        assert torch.allclose(batch[key][0].float(), first[key].float(), atol=1e-3), key
+    assert torch.equal(batch["action"], torch.as_tensor(examples["action"][own_start]))
+    assert torch.equal(batch["next", "reward"][:, 0], torch.as_tensor(examples["reward"][own_start]))
+    assert torch.equal(expand(compact(batch))["action_mask"], batch["action_mask"])  # the replay buffer's stored form
