@@ -107,15 +107,16 @@ CONFIGS = Path(__file__).parents[1] / "configs"
 
 
 def preset_class(path: Path) -> type:
-    """The dataclass a preset in configs/ fills, from its name: train*, demo*, eval*."""
+    """The dataclass a preset in configs/ fills, from its name: train*, demo*, eval*, collect*."""
     from aer.evaluation.demo import DemoConfig
     from aer.evaluation.runner import EvalConfig
     from aer.learning.train_config import TrainConfig
+    from aer.pushdata.collect import CollectConfig
 
-    for prefix, cls in (("train", TrainConfig), ("demo", DemoConfig), ("eval", EvalConfig)):
+    for prefix, cls in (("train", TrainConfig), ("demo", DemoConfig), ("eval", EvalConfig), ("collect", CollectConfig)):
         if path.name.startswith(prefix):
             return cls
-    raise AssertionError(f"{path.name}: no dataclass for this preset; name it train*, demo* or eval* (tests/test_config.py:preset_class)")
+    raise AssertionError(f"{path.name}: no dataclass for this preset; name it train*, demo*, eval* or collect* (tests/test_config.py:preset_class)")
 
 
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("*")), ids=lambda p: p.name)
@@ -125,7 +126,7 @@ def test_every_shipped_preset_loads_with_its_dataclass(path):
     assert isinstance(load_config(cls, path), cls)
 
 
-@pytest.mark.parametrize("name", ["demo.yaml", "eval.yaml"])
+@pytest.mark.parametrize("name", ["demo.yaml", "eval.yaml", "collect.yaml"])
 def test_the_demo_and_evaluation_presets_are_their_dataclass_defaults(name):
     path = CONFIGS / name
     assert load_config(preset_class(path), path) == preset_class(path)()

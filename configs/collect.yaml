@@ -1,0 +1,18 @@
+# The branching push dataset (fields: aer/pushdata/collect.py:CollectConfig, whose defaults are these values).
+# python scripts/collect_pushes.py --config configs/collect.yaml  (resumable: run it again to continue)
+name: collect
+out_dir: results/push_data
+first_seed: 600000  # aer.seeds.PUSH_DATA, a training range
+piles: 400
+decisions_per_pile: 3
+pushes_per_decision: 10
+workers: 2
+episode:  # aer/episode/config.py:EpisodeConfig: training's scenes
+  task:
+    num_objects: 12
+    asset_set: ycb
+    target_visibility_range: [0.01, 0.9]
+branching:  # aer/episode/branching.py:BranchingConfig
+  restore: fresh_physx
+  alone_reuse_m: 0.001
+  alone_reuse_deg: 0.5
