@@ -17,6 +17,8 @@ episode:  # aer/episode/config.py:EpisodeConfig; a section set here starts from 
 place:  # aer/skills/place_config.py:PlaceConfig
   intermediate_clearance_m: 0.01
 intermediate_release: true
+lookahead:  # aer/episode/lookahead.py:LookaheadConfig (method: lookahead, privileged)
+  candidates: 8
 model: results/learned/model.pt
 out_dir: results/eval
 video_episodes: []

@@ -28,7 +28,7 @@ import numpy as np
 
 from aer.config import check
 
-METHOD_ORDER = ("none", "random", "heuristic", "learned")
+METHOD_ORDER = ("none", "random", "heuristic", "learned", "lookahead")
 PAPER_REFERENCE = (
     "| Setting | Method | Success | Final grasp visibility | Execution time |\n"
     "|---|---|---|---|---|\n"
@@ -187,6 +187,13 @@ def _commit_counts(records: list[dict]) -> dict[str, int]:
     return counts
 
 
+def method_label(method: str) -> str:
+    """A method's name in the tables; a privileged one (the simulator as a model) says so."""
+    from aer.evaluation.runner import PRIVILEGED
+
+    return f"{method} (privileged: simulator lookahead)" if method in PRIVILEGED else method
+
+
 def _method_rank(method: str) -> int:
     return METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
 
@@ -209,7 +216,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
     ]
     for row in rows:
         lines.append(
-            f"| {row['setting']} | {row['method']} | {row['episodes']} | {row['errors']} "
+            f"| {row['setting']} | {method_label(row['method'])} | {row['episodes']} | {row['errors']} "
             f"| {row['success'].text(100, ' %')} ({round(row['success'].value * row['episodes'])}/{row['episodes']}) "
             f"| {row['grasp_success'].text(100, ' %')} "
             f"| {row['visibility_final_grasp'].text(100, ' %')} "
@@ -252,7 +259,7 @@ def _paired_lines(paired: list[dict]) -> list[str]:
     ]
     for row in paired:
         lines.append(
-            f"| {row['setting']} | {row['method']} | {row['scenes']} "
+            f"| {row['setting']} | {method_label(row['method'])} | {row['scenes']} "
             f"| {row['success_difference'].text(100, ' pts')} | {row['only_method']} / {row['only_baseline']} "
             f"| {row['gain_difference'].text(100, ' pts', 2)} (n={row['gain_difference'].count}) |"
         )

@@ -19,20 +19,24 @@ from typing import Literal
 from aer import seeds
 from aer.config import check
 from aer.episode.config import EpisodeConfig
+from aer.episode.lookahead import LookaheadConfig
 from aer.rundir import code_version
 from aer.skills.place import PlaceConfig
 
-METHODS = ("none", "random", "heuristic", "learned")
-"""The compared methods (the paper's Table 1 rows)."""
+METHODS = ("none", "random", "heuristic", "learned", "lookahead")
+"""The compared methods (the paper's Table 1 rows, and the privileged lookahead: ``aer.episode.lookahead``)."""
+PRIVILEGED = ("lookahead",)
+"""Methods that use the simulator as a model (a real robot cannot): their records and table rows say so."""
 
 
 @dataclass(frozen=True)
 class EvalConfig:
     """What to evaluate, on which scenes, and where the records go."""
 
-    method: Literal["none", "random", "heuristic", "learned"] = "none"
+    method: Literal["none", "random", "heuristic", "learned", "lookahead"] = "none"
     """'none' (ReorientBot-style: grasp, reorient, place); 'random', 'heuristic' or 'learned' (the FCN in
-    ``model``) pushes when the grasp fails."""
+    ``model``) pushes when the grasp fails; 'lookahead' (PRIVILEGED: the simulator as a model) tries
+    ``lookahead.candidates`` pushes from each saved state and executes the best."""
     scenes: str = "random"
     """'random' (``episodes`` seeds from ``first_seed``), 'challenging' (the 6 shipped scene files), or a
     folder of scene files."""
@@ -49,6 +53,8 @@ class EvalConfig:
     """Reorientation and place of the grasped target."""
     intermediate_release: bool = True
     """Allow the place's intermediate release (needs the class's settle table, built once and cached)."""
+    lookahead: LookaheadConfig = field(default_factory=LookaheadConfig)
+    """Candidates per decision of ``method: lookahead``."""
     model: Path = Path("results/learned/model.pt")
     """The trained FCN (``model.pt`` of a training run) for ``method: learned``."""
     out_dir: Path = Path("results/eval")
@@ -200,18 +206,20 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     rng = np.random.default_rng(spec.get("seed", spec["episode"]))
     try:
         td = env.reset()
-        _explore(env, td, config, rng, recorder)
+        cost = _explore(env, td, config, rng, recorder)
         placed = _place_held_target(env, config)
         if recorder is not None:
             recorder.capture()
             recorder.write(config.video_path(spec["episode"]))
-        return _record(env, config, spec, placed)
+        return {**_record(env, config, spec, placed), **_lookahead_cost(cost)}
     finally:
         env.close()
 
 
-def _explore(env, td, config: EvalConfig, rng, recorder) -> None:
-    """Push as ``config.method`` says until the episode ends (``none``: the one grasp attempt only)."""
+def _explore(env, td, config: EvalConfig, rng, recorder):
+    """Push as ``config.method`` says until the episode ends (``none``: the one grasp attempt only);
+    returns the lookahead's cost (``aer.episode.lookahead.LookaheadCost``) for ``lookahead``, else None."""
+    from aer.episode.lookahead import Lookahead
     from aer.learning.policies import heuristic_push, learned_push, random_push
 
     method, state = config.method, env.state
@@ -219,6 +227,7 @@ def _explore(env, td, config: EvalConfig, rng, recorder) -> None:
         from aer.learning.model_io import load_model
 
         net = load_model(config.model)
+    lookahead = Lookahead(env, config.lookahead, rng) if method == "lookahead" else None
     _show_decision(env, recorder, None, f"start: visibility {state.visibility:.0%}")
     if method == "none" and state.last_grasp is None and state.perception.target_seen:
         env.grasp_now()  # no pushes: the one grasp attempt, if the reset did not make it (also when no push is valid)
@@ -227,11 +236,24 @@ def _explore(env, td, config: EvalConfig, rng, recorder) -> None:
             action = random_push(td["action_mask"], rng)
         elif method == "learned":
             action = learned_push(net, td["height"], td["target_mask"], td["action_mask"])
+        elif method == "lookahead":
+            action = lookahead(td["action_mask"].numpy())
         else:
             action = heuristic_push(td["height"], td["target_mask"], td["action_mask"], rng)
         _show_decision(env, recorder, int(action), f"push {state.pushes + 1}: visibility {state.visibility:.0%}")
         td["action"] = action
         td = env.step(td)["next"]
+    return None if lookahead is None else lookahead.cost
+
+
+def _lookahead_cost(cost) -> dict:
+    """The record's fields for the lookahead's cost (none for the other methods)."""
+    if cost is None:
+        return {}
+    per_decision = cost.wall_s / cost.decisions if cost.decisions else 0.0
+    return {"privileged": True, "lookahead_decisions": cost.decisions, "lookahead_branches": cost.branches,
+            "lookahead_wall_s": round(cost.wall_s, 2), "lookahead_wall_s_per_decision": round(per_decision, 2),
+            "lookahead_sim_time_s": round(cost.sim_time_s, 2)}
 
 
 def _show_decision(env, recorder, action: int | None, caption: str) -> None:

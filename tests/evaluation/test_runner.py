@@ -30,7 +30,10 @@ def short_episode(num_objects: int = 4, max_pushes: int = 1) -> EpisodeConfig:
 SHORT = dict(scenes="random", episodes=2, episode=short_episode(), intermediate_release=False, workers=2)
 
 
-@pytest.mark.parametrize("method", ["none", "random", "heuristic", "learned"])
+LOOKAHEAD_FIELDS = {"privileged", "lookahead_decisions", "lookahead_branches", "lookahead_wall_s", "lookahead_wall_s_per_decision", "lookahead_sim_time_s"}
+
+
+@pytest.mark.parametrize("method", ["none", "random", "heuristic", "learned", "lookahead"])
 def test_two_short_episodes_write_complete_records(tmp_path, method):
     from aer.learning.fcn import FCNConfig, PushFCN
     from aer.learning.model_io import save_model
@@ -41,12 +44,16 @@ def test_two_short_episodes_write_complete_records(tmp_path, method):
     records = [json.loads(line) for line in path.read_text().splitlines()]
     assert sorted(r["episode"] for r in records) == [0, 1]
     for record in records:
-        assert set(record) == FIELDS | ({"model"} if method == "learned" else set()) and record["method"] == method
+        extra = {"model"} if method == "learned" else (LOOKAHEAD_FIELDS if method == "lookahead" else set())
+        assert set(record) == FIELDS | extra and record["method"] == method
         assert record["scenes"] == "random" and record["num_objects"] == 4
         assert 0.0 <= record["visibility_start"] <= 1.0 and 0 <= record["pushes"] <= 1
         assert record["success"] == (record["failure_reason"] == "")
         if method == "none":
             assert record["pushes"] == 0
+        if method == "lookahead":  # the candidates' cost, per decision it made
+            assert record["privileged"] and record["lookahead_branches"] <= 8 * record["lookahead_decisions"]
+            assert record["lookahead_decisions"] >= record["pushes"] and record["lookahead_wall_s"] >= 0
 
 
 def test_killed_evaluation_resumes_without_duplicates_or_gaps(tmp_path):
