@@ -139,6 +139,8 @@ class BranchOutcome:
     """Wall time of the restore before this branch, seconds."""
     push_wall_s: float
     """Wall time of the push and the look after it, seconds."""
+    look_wall_s: float = 0.0
+    """Of ``push_wall_s``, the look after the push: render, perception, every object's view and change, seconds."""
 
     @property
     def visibility_before(self) -> float:
@@ -228,6 +230,7 @@ class Brancher:
             observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=point.obstacles,
         )
         after, changed, seen, frame = point.objects, np.zeros(len(point.object_masks), np.int64), point.perception.target_seen, None
+        looked = time.perf_counter()
         if outcome.swept:  # an unplannable push never moved the arm: the view is the decision point's
             frame, _, perception = self._look()
             after = self._views(frame, reusable_alone(point.objects, object_poses(self.task), point.target_index, self.config))
@@ -236,12 +239,15 @@ class Brancher:
                 for mask, window in zip(point.object_masks, point.windows)
             ], np.int64)
             seen = perception.target_seen
+        look_s = time.perf_counter() - looked
         state_after, fault = copy.deepcopy(self.task.get_state_dict()), self.task.physics_fault()
+        grasp_start = time.perf_counter()
         grasped = self._grasp(point, frame) if then_grasp and frame is not None and seen and not fault else None
+        grasp_s = time.perf_counter() - grasp_start
         return BranchOutcome(
             action=int(action), push=outcome, target_index=point.target_index, before=point.objects, after=after,
             changed_cells=changed, target_seen=bool(seen), physics_fault=fault, sim_state_after=state_after, grasp=grasped,
-            restore_wall_s=restore_s, push_wall_s=time.perf_counter() - start,
+            restore_wall_s=restore_s, push_wall_s=time.perf_counter() - start - (grasp_s if grasped is not None else 0.0), look_wall_s=look_s,
         )
 
     def branch(self, point: DecisionPoint, actions: list[int]) -> list[BranchOutcome]:

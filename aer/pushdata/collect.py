@@ -71,7 +71,7 @@ class CollectConfig:
 
 def collect_pile(env, config: CollectConfig, seed: int) -> PileRecord:
     """Collect pile ``seed`` with ``env`` (an ``AEReorientEnv`` built with ``config.episode``)."""
-    start = time.perf_counter()
+    start, started = time.perf_counter(), time.time()
     env.set_seed(seed)
     first = env.reset()
     task = env.task
@@ -93,7 +93,7 @@ def collect_pile(env, config: CollectConfig, seed: int) -> PileRecord:
             last = outcomes[-1]
             if (last.grasp is not None and last.grasp.ok) or not last.target_seen or last.physics_fault or task.agent.attached() is not None:
                 break
-    meta["wall_s"] = time.perf_counter() - start
+    meta.update(wall_s=time.perf_counter() - start, started=started, finished=time.time())
     return _record(points, pushes, meta)
 
 
@@ -119,6 +119,8 @@ def _record(points: list[DecisionPoint], pushes: list[tuple[int, BranchOutcome]]
         "push_status": np.array([o.push.status for o in outcomes], str),
         "push_sim_time_s": np.array([o.push.sim_time_s for o in outcomes], np.float32),
         "push_wall_s": np.array([o.restore_wall_s + o.push_wall_s for o in outcomes], np.float32),
+        "push_timing_s": np.array([(o.restore_wall_s, o.push.planning_time_s, o.push_wall_s - o.look_wall_s, o.look_wall_s) for o in outcomes],
+                                  np.float32).reshape(len(outcomes), 4),
         "push_visible": np.array([o.after.visible for o in outcomes], np.int32).reshape(len(outcomes), n),
         "push_alone": np.array([o.after.alone for o in outcomes], np.int32).reshape(len(outcomes), n),
         "push_changed_cells": np.array([o.changed_cells for o in outcomes], np.int32).reshape(len(outcomes), n),

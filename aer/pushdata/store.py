@@ -13,12 +13,14 @@ Array names and shapes (D decision points, P pushes, N objects, S state floats):
   object in the 448 x 448 grid (-1 when out of sight), ``decision_seed`` (D,) int64 planner seeds;
 - ``push_decision`` (P,) int32 index of the decision point, ``push_action`` (P,) int64 flat action in the
   episode target's ROI, ``push_direction`` (P,) int8, ``push_start_xy`` (P, 2) float64 world metres,
-  ``push_status`` (P,) str, ``push_sim_time_s`` (P,) float32, ``push_wall_s`` (P,) float32,
+  ``push_status`` (P,) str, ``push_sim_time_s`` (P,) float32, ``push_wall_s`` (P,) float32 (restore,
+  push, look and labels; the grasp excluded), ``push_timing_s`` (P, 4) float32 seconds of its restore,
+  planning, whole primitive (planning included) and look,
   ``push_visible`` / ``push_alone`` / ``push_changed_cells`` (P, N) int32, ``push_state`` (P, S) float32
   (right after the push), ``push_grasp`` (P,) str ('' when no grasp was tried, else its status),
   ``push_fault`` (P,) str;
-- ``meta``: a JSON string with the scene file, the state layout, the seed, the commit, the episode config
-  and the pile's wall time.
+- ``meta``: a JSON string with the scene file, the state layout, the seed, the commit, and the pile's wall
+  time (``wall_s``) and its start and end (``started``, ``finished``: Unix time).
 """
 
 from __future__ import annotations
