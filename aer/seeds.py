@@ -71,7 +71,8 @@ VALIDATION = SeedRange(
 SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (scripts/soak.py).")
 PUSH_DATA = SeedRange(
     "push_data", 600_000, 100_000, "training",
-    "The branching push dataset (scripts/collect_pushes.py): its piles, from 600000, each a few decision points.",
+    "The branching push dataset (scripts/collect_pushes.py): its piles from 600000, each a few decision points; "
+    "the collector's benchmark from 690000.",
 )
 CEILING = SeedRange(
     "ceiling", 700_000, 100_000, "measurement",

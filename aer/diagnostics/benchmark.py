@@ -17,6 +17,7 @@ from pathlib import Path
 
 from aer.config import check
 from aer.diagnostics import stages
+from aer.diagnostics.collector_rate import branching_stages
 from aer.diagnostics.timing import StageTiming, cpu_count
 from aer.diagnostics.vpg_baseline import MISSING_TORCHVISION, torchvision_available
 
@@ -33,8 +34,10 @@ class BenchmarkConfig:
     """Environment worker processes of TorchRL's multi-process collector to compare."""
     out: Path = Path("results/benchmarks.md")
     """Report path; the JSON goes beside it."""
+    branching_piles: int = 2
+    """Piles per worker of each branching-collector run (about a minute each on this machine)."""
     sections: tuple[str, ...] = ()
-    """Time only these sections (of perception, primitives, transition, policy, learning, collection) and
+    """Time only these sections (of perception, primitives, transition, policy, learning, collection, branching) and
     keep the others' rows from the report's existing JSON; empty: time every section."""
 
     def __post_init__(self):
@@ -52,6 +55,7 @@ SECTIONS = {
     "policy": "Policy decision (one observation, 16 x 224 x 224 Q values)",
     "learning": "Learning (prioritized replay, DQN loss, Adam)",
     "collection": "Parallel collection (TorchRL MultiAsyncCollector, one env per worker process)",
+    "branching": "Branching collector (aer.pushdata.collect: pushes tried from saved states, every object labelled)",
 }
 """Short name (for ``--sections``) -> heading of each section of the report, in report order."""
 
@@ -70,6 +74,7 @@ def run_benchmark(config: BenchmarkConfig, command: str) -> None:
         "policy": lambda: stages.policy_stages(config.repeats),
         "learning": lambda: stages.learning_stages(config.repeats),
         "collection": lambda: stages.collection_stages(config.workers, config.transitions),
+        "branching": lambda: branching_stages(config.workers, config.branching_piles),
     }
     for key in chosen:
         if key == "transition":
