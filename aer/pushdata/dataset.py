@@ -13,6 +13,7 @@ that bootstraps regenerates ``push_state`` rows instead).
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,17 @@ class PushDataset:
         if not paths:
             raise FileNotFoundError(f"no pile records in {self.folder / 'piles'}: collect some with scripts/collect_pushes.py")
         self.piles: dict[int, PileRecord] = {int(p.stem): load_pile(p) for p in paths}
+
+    @property
+    def episode(self) -> EpisodeConfig:
+        """The episode config the piles were collected with (``manifest.json``'s; what regenerates them)."""
+        from aer.config import from_dict
+        from aer.pushdata.collect import CollectConfig
+
+        path = self.folder / "manifest.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"no {path}: scripts/collect_pushes.py writes it after each run")
+        return from_dict(CollectConfig, json.loads(path.read_text())["config"], source=str(path)).episode
 
     def grasp_curve(self) -> GraspCurve:
         """The visibility-to-grasp-success curve fitted to every real grasp attempt of the dataset."""

@@ -9,7 +9,7 @@ from tensordict import TensorDict
 
 from aer.episode.config import EpisodeConfig
 from aer.episode.reward import GRASP_BONUS, grasped_from_reward
-from aer.pushdata.collect import CollectConfig, _record, collect_pile
+from aer.pushdata.collect import CollectConfig, _record, collect_pile, write_manifest
 from aer.pushdata.labels import pile_examples
 from aer_tasks.clutter import ClutterConfig
 
@@ -68,8 +68,12 @@ def test_a_collected_pile_regenerates_its_observations_and_loads_as_env_tensordi
     for i, obj in enumerate(env.task.objects):
         assert np.array_equal(regenerated["top"][0] == i, live.maps.mask_of(int(obj._objs[0].per_scene_id)))
 
+    manifest = write_manifest(config, "pytest", 0.0)
+    assert (manifest["piles"], manifest["pushes"], manifest["executed_pushes"]) == (1, record.num_pushes, int(record.executed.sum()))
     dataset = PushDataset(tmp_path)
+    assert dataset.episode == PROXY  # what regenerates the observations, from the manifest
     examples = dataset.examples(PROXY.change_cells, grasp_term="none")
+    assert len(examples["action"]) == manifest["labelled_examples"]
     own_start = np.flatnonzero(examples["own"] & (examples["decision"] == 0))[:2]
     batch = dataset.batch(examples, own_start, ObservationCache(tmp_path / "cache", PROXY, env))
     assert batch.batch_size == torch.Size([len(own_start)])
