@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 import sapien
 
-ALONE_TILED_UP_TO = 3
-"""Up to this many targets, alone counts come from tile pictures of each target's window; beyond, from
-whole-view pictures shared by targets with disjoint windows."""
+FULL_VIEW_TILES = 3.0
+"""A whole-view segmentation picture (640 x 480) costs about this many 256 x 256 tile pictures on lavapipe
+(measured on this machine: ~200 vs ~65 ms)."""
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class VisibilityCamera:
         One target: pictures of its window only, in ``tile`` x ``tile`` pieces (cheapest). Several: one
         picture of the whole view gives every visible count; for the alone counts (:meth:`_alone_counts`),
         targets whose windows do not overlap share a picture (no pixel of one can fall in the other's
-        window; up to ``ALONE_TILED_UP_TO`` targets, tiles of each window), and a target with no
+        window; or tiles of each window, when fewer pictures), and a target with no
         visible pixel needs none (its visibility is 0 either way). The caller must have synced render
         poses (``scene.update_render()``).
         """
@@ -113,19 +113,27 @@ class VisibilityCamera:
         return [VisibilityReading(v / alone[i] if alone.get(i) else 0.0, v, alone.get(i, 0)) for i, v in enumerate(visible)]
 
     def _alone_counts(self, indices: list[int], targets: list, windows: list, hideable: list) -> dict[int, int]:
-        """Pixels of ``targets[i]`` (i in ``indices``) with every other body of ``hideable`` hidden: each
-        over its own window in tiles when few (a tile costs about a third of a whole-view picture), else in
-        whole-view pictures shared by targets whose windows do not overlap."""
+        """Pixels of ``targets[i]`` (i in ``indices``) with every other body of ``hideable`` hidden, the
+        cheaper of two ways (the counts are the same): each target over its own window in tiles, or
+        whole-view pictures shared by targets whose windows do not overlap (one costs about
+        ``FULL_VIEW_TILES`` tiles)."""
         full = (0, 0, self.top.width, self.top.height)
-        few = len(indices) <= ALONE_TILED_UP_TO
+        groups = _disjoint_groups(indices, windows)
+        tiles = sum(self._tiles(windows[i]) for i in indices)
+        tiled = tiles <= FULL_VIEW_TILES * len(groups)
         counts = {}
-        for group in [[i] for i in indices] if few else _disjoint_groups(indices, windows):
-            region = windows[group[0]] if few else full
+        for group in [[i] for i in indices] if tiled else groups:
+            region = windows[group[0]] if tiled else full
             shown = {id(targets[i]) for i in group}
             seg = self._segmentation(region, hidden=[e for e in hideable if id(e) not in shown])
             for i in group:
                 counts[i] = _count(seg, region, targets[i].per_scene_id, windows[i])
         return counts
+
+    def _tiles(self, window: tuple[int, int, int, int]) -> int:
+        """Tile pictures that cover ``window``."""
+        u0, v0, u1, v1 = window
+        return -(-(u1 - u0) // self.tile) * -(-(v1 - v0) // self.tile)
 
     def _window(self, corners: np.ndarray) -> tuple[int, int, int, int] | None:
         """Integer pixel window (u0, v0, u1, v1) of the top image covering the projected corners."""
