@@ -310,8 +310,9 @@ def valid_actions(point: DecisionPoint, count: int, rng: np.random.Generator, ma
 def replay(seed: int, *, actions: int = 2, repeat_first: bool = True, num_objects: int = 6, asset_set: str = "proxy",
            restore: RestoreMethod = "fresh_physx") -> list[dict]:
     """A fresh env on pile ``seed`` (the first that needs a push from there), one decision point at its
-    start, ``actions`` valid pushes drawn with ``numpy.random.default_rng(seed)`` tried from it (the first
-    once more at the end with ``repeat_first``). Returns each branch's :meth:`BranchOutcome.summary`."""
+    start, ``actions`` valid pushes drawn with ``numpy.random.default_rng(seed)`` tried from it (with
+    ``repeat_first``, the first of them that swept is tried once more at the end). Returns each branch's
+    :meth:`BranchOutcome.summary`."""
     from aer.episode.env import AEReorientEnv
     from aer_tasks.clutter import ClutterConfig
 
@@ -321,8 +322,9 @@ def replay(seed: int, *, actions: int = 2, repeat_first: bool = True, num_object
         env.reset()
         brancher = Brancher(env.task, config, BranchingConfig(restore=restore), env.perceiver)
         point = brancher.save(planner_seed=env.decision_seed())
-        chosen = valid_actions(point, actions, np.random.default_rng(seed))
-        return [o.summary() for o in brancher.branch(point, chosen + chosen[:1] * repeat_first)]
+        outcomes = brancher.branch(point, valid_actions(point, actions, np.random.default_rng(seed)))
+        swept = [o.action for o in outcomes if o.push.swept][:1] * repeat_first
+        return [o.summary() for o in outcomes + brancher.branch(point, swept)]
     finally:
         env.close()
 

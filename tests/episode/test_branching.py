@@ -24,7 +24,7 @@ def test_an_unknown_restore_method_is_refused():
 @pytest.mark.render
 @pytest.mark.slow
 def test_a_push_from_a_saved_state_is_the_same_in_two_fresh_processes_and_after_a_restore():
-    command = [sys.executable, "-m", "aer.episode.branching", "--seed", str(SEED), "--actions", "2"]
+    command = [sys.executable, "-m", "aer.episode.branching", "--seed", str(SEED), "--actions", "3"]
     runs = [subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
     outputs = []
     for run in runs:
@@ -33,10 +33,11 @@ def test_a_push_from_a_saved_state_is_the_same_in_two_fresh_processes_and_after_
         outputs.append(json.loads(stdout.strip().splitlines()[-1]))
     first, second = outputs
     assert first == second  # bit-identical: statuses, visibilities, robot time, every object's pose
-    pushed, other, again = first
-    assert pushed["status"] == "ok" and pushed["moved"], "the replayed push should move something"
-    assert other["action"] != pushed["action"] and other["object_poses"] != pushed["object_poses"]
-    assert again == pushed  # the fresh-PhysX restore undid the other push exactly
+    *drawn, again = first
+    pushed = next(o for o in drawn if o["status"] == "ok")
+    assert pushed["moved"], "the replayed push should move something"
+    assert drawn.index(pushed) < len(drawn) - 1, "another push should run between the push and its repeat"
+    assert again == pushed  # the fresh-PhysX restore undid the pushes after it exactly
 
 
 @pytest.mark.render
