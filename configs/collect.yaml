@@ -3,7 +3,7 @@
 name: collect
 out_dir: results/push_data
 first_seed: 600000  # aer.seeds.PUSH_DATA, a training range
-piles: 400
+piles: 750  # about 1.4 decision points a pile (most end in a grasp): ~1,000 start states, ~10,000 pushes
 decisions_per_pile: 3
 pushes_per_decision: 10
 workers: 2

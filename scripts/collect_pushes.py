@@ -1,7 +1,7 @@
 """Collect the branching push dataset: many pushes tried from each saved state of training piles, every
 object's outcome recorded (states and outcomes, no images). Resumable: run it again to continue.
 
-    python scripts/collect_pushes.py                           # configs/collect.yaml: 400 piles, 2 workers
+    python scripts/collect_pushes.py                           # configs/collect.yaml: 750 piles, 2 workers
     python scripts/collect_pushes.py --piles 4 --out-dir /tmp/push_data
 
 Writes results/push_data/piles/<seed>.npz and results/push_data/manifest.json. What is collected:

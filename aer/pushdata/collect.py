@@ -44,8 +44,9 @@ class CollectConfig:
     """The dataset folder: ``piles/<seed>.npz`` and ``manifest.json``."""
     first_seed: int = seeds.PUSH_DATA.first
     """First pile seed (a registered training range: ``aer.seeds.PUSH_DATA``)."""
-    piles: int = 400
-    """Piles to collect (seeds ``first_seed`` ... ``first_seed + piles - 1``)."""
+    piles: int = 750
+    """Piles to collect (seeds ``first_seed`` ... ``first_seed + piles - 1``); most end after one or two
+    decision points (the continuation's grasp holds), so 750 piles give about 1,000 decision points."""
     decisions_per_pile: int = 3
     """Decision points per pile at most (the start, then after each continuation push)."""
     pushes_per_decision: int = 10
