@@ -52,7 +52,8 @@ class BranchingConfig:
     alone_reuse_m: float = 0.001
     """An object other than the target that moved less than this (and turned less than ``alone_reuse_deg``)
     keeps its alone count from before the push instead of a new picture, metres (a push jostles most of
-    a pile by fractions of a millimetre; the error this makes is measured in ``results/benchmarks.md``).
+    a pile by fractions of a millimetre; the error this makes in the relabelled visibilities is not
+    measured yet).
     The target's alone count is re-measured whenever its pose changed at all: its visibility is exact."""
     alone_reuse_deg: float = 0.5
     """See ``alone_reuse_m``, degrees."""
@@ -76,7 +77,7 @@ class ObjectViews:
     @property
     def visibility(self) -> np.ndarray:
         """(N,) float64 visible / alone in [0, 1] (0 where the object is out of sight), as the task's reading."""
-        return np.array([v / a if a else 0.0 for v, a in zip(self.visible.tolist(), self.alone.tolist())])
+        return visibilities(self.visible, self.alone)
 
 
 @dataclass(frozen=True)
@@ -281,6 +282,12 @@ class Brancher:
             poses=object_poses(self.task), visible=np.array([r.visible_pixels for r in readings], np.int64),
             alone=np.array([r.alone_pixels for r in readings], np.int64),
         )
+
+
+def visibilities(visible: np.ndarray, alone: np.ndarray) -> np.ndarray:
+    """(..., N) visible and alone pixels -> (..., N) float64 visibility (0 where alone is 0), as the task's."""
+    visible, alone = np.asarray(visible, np.float64), np.asarray(alone, np.float64)
+    return np.divide(visible, alone, out=np.zeros_like(visible), where=alone > 0)
 
 
 def reusable_alone(before: ObjectViews, now: np.ndarray, target_index: int, config: BranchingConfig) -> list[int | None]:

@@ -21,10 +21,11 @@ import torch
 from tensordict import TensorDict
 
 from aer.episode.action_mask import push_action_mask
+from aer.episode.branching import visibilities
 from aer.episode.config import EpisodeConfig
 from aer.episode.perception import Perceiver
 from aer.geometry import GRID, RoiWindow
-from aer.pushdata.labels import GraspCurve, GraspTerm, grasp_attempts, pile_examples, visibilities
+from aer.pushdata.labels import GraspCurve, GraspTerm, grasp_attempts, pile_examples
 from aer.pushdata.store import PileRecord, load_pile
 from aer.vision.heightmap import CameraFrame, make_heightmaps
 

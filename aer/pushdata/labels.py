@@ -22,6 +22,7 @@ from typing import Literal
 
 import numpy as np
 
+from aer.episode.branching import visibilities
 from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
 from aer.geometry import ROI, decode_action, encode_action
 from aer.pushdata.store import PileRecord
@@ -59,12 +60,6 @@ class GraspCurve:
             hessian = (x * (p * (1 - p))[:, None]).T @ x + ridge * np.eye(2)
             w -= np.linalg.solve(hessian, gradient)
         return cls(float(w[0]), float(w[1]), int(len(y)))
-
-
-def visibilities(visible: np.ndarray, alone: np.ndarray) -> np.ndarray:
-    """(..., N) visible and alone pixels -> (..., N) float64 visibility (0 where alone is 0), as the task's."""
-    visible, alone = np.asarray(visible, np.float64), np.asarray(alone, np.float64)
-    return np.divide(visible, alone, out=np.zeros_like(visible), where=alone > 0)
 
 
 def action_in_roi(action: int, own_origin: np.ndarray, other_origin: np.ndarray) -> int | None:
