@@ -168,13 +168,21 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         )
         self.config, self.fast = config, fast
         self._carrying = False
+        self._obstacle_source = None
         self._set_limits(carrying=False)
         self.on_step = None
         """Optional no-argument callable run after every control step (e.g. a video frame recorder)."""
 
     # ------------------------------------------------------------- obstacles
     def set_obstacles(self, points_world: np.ndarray | None) -> int:
-        """Use these (N, 3) world points (metres) as obstacles, voxelised; None clears them. Returns the count."""
+        """Use these (N, 3) world points (metres) as obstacles, voxelised; None clears them. Returns the count.
+
+        The same array object as the last call's is not voxelised again (pushes branched from one saved
+        state share their obstacles: this saves ~85 ms a branch); do not modify an array after passing it."""
+        if points_world is not None and points_world is self._obstacle_source:
+            self.use_point_cloud = True
+            return len(self.all_collision_pts)
+        self._obstacle_source = points_world
         if points_world is None or len(points_world) == 0:
             self.clear_collisions()
             return 0
@@ -309,9 +317,10 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         """Set the arm drives' velocity targets to ``qvel`` (7,) rad/s (None: zero). ``pd_joint_pos`` sets only
         position targets, and its damping then pulls against the motion: at the rated speeds the arm lagged
         its plan by up to 0.18 rad without the planned velocity fed forward."""
-        arm = self.env_agent.controller.controllers["arm"]
-        target = np.zeros((1, len(arm.joints))) if qvel is None else np.asarray(qvel, np.float64)[None]
-        self.robot.set_joint_drive_velocity_targets(target, arm.joints)
+        joints = self.env_agent.controller.controllers["arm"].joints
+        target = np.zeros(len(joints), np.float32) if qvel is None else np.asarray(qvel, np.float32)
+        for joint, velocity in zip(joints, target):  # the PhysX joint itself: ManiSkill's setter costs ~0.6 ms a step
+            joint._objs[0].set_drive_velocity_target(velocity[None])
 
     def hold(self, control_steps: int) -> ExecutionResult:
         """Keep the arm where it is for ``control_steps`` (e.g. to let objects settle)."""
