@@ -82,3 +82,14 @@ def test_a_collected_pile_regenerates_its_observations_and_loads_as_env_tensordi
     assert torch.equal(batch["action"], torch.as_tensor(examples["action"][own_start]))
     assert torch.equal(batch["next", "reward"][:, 0], torch.as_tensor(examples["reward"][own_start]))
     assert torch.equal(expand(compact(batch))["action_mask"], batch["action_mask"])  # the replay buffer's stored form
+
+
+def test_workers_share_the_cores_out(monkeypatch):
+    """Each of k workers gets cores // k renderer and math threads, never 0."""
+    from aer.diagnostics import timing
+    from aer.pushdata.collect import worker_environment
+
+    monkeypatch.setattr(timing, "cpu_count", lambda: 2)
+    assert worker_environment(1)["LP_NUM_THREADS"] == "2"
+    assert worker_environment(2)["OMP_NUM_THREADS"] == "1"
+    assert worker_environment(3)["LP_NUM_THREADS"] == "1"
