@@ -43,7 +43,7 @@ from aer.episode.perception import Perceiver, Perception
 from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
 from aer.episode.state import EpisodeState
 from aer.geometry import NUM_DIRECTIONS, ROI
-from aer.skills.grasp import GraspOutcome, grasp
+from aer.skills.grasp import GraspOutcome, grasp, look_again_in_cup
 from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
 from aer.skills.push import push_action
 from aer.vision.heightmap import CameraFrame, obstacle_points
@@ -284,21 +284,29 @@ class AEReorientEnv(EnvBase):
 
     def _grasp_or_back(self) -> GraspOutcome:
         state = self.state
-        object_pose = None
+        estimate = None
         if self.config.estimate_grasp_pose:
-            model_id = self.task.model_ids[self.task.target_index]
-            estimate = target_pose(self.config.pose_estimation, self._frame, self._target_id, model_id, self.config.task.asset_set)
-            object_pose = estimate.matrix if estimate.ok else None
+            estimate = target_pose(self.config.pose_estimation, self._frame, self._target_id, self._target_model, self.config.task.asset_set)
+            estimate = estimate if estimate.ok else None
         outcome = grasp(
             self.planner, frame=self._frame, target_id=self._target_id, target_index=self.task.target_index,
-            config=self.config.grasp, rng=self._rng, object_pose=object_pose,
+            config=self.config.grasp, rng=self._rng, object_pose=None if estimate is None else estimate.matrix,
         )
+        state.pose_appearance = "" if estimate is None else estimate.appearance
+        if outcome.ok and state.pose_appearance == "ambiguous":
+            outcome, state.pose_appearance = look_again_in_cup(
+                self.task, outcome, estimate.matrix, self.config.pose_estimation, self._target_id, self.config.task.asset_set
+            )
         if not outcome.ok:
             self._back_to_observe()
         state.last_grasp = outcome
         state.sim_time_s += outcome.sim_time_s
         state.planning_time_s += outcome.planning_time_s
         return outcome
+
+    @property
+    def _target_model(self) -> str:
+        return self.task.model_ids[self.task.target_index]
 
     def _back_to_observe(self) -> None:
         plan = self.planner.plan_to_qpos(qpos=self.task.agent.keyframes["observe"].qpos, avoid_obstacles=False)

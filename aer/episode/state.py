@@ -21,6 +21,9 @@ class EpisodeState:
     last_push: PushOutcome | None = None
     last_grasp: GraspOutcome | None = None
     end_reason: str = ""
+    pose_appearance: str = ""
+    """How colour decided the target's up or down for the last grasp (``PoseEstimate.appearance``, or
+    'resolved_after_lift' when a second look in the cup decided it); '' without a pose estimate."""
     scenes_skipped: int = 0
     sim_time_s: float = 0.0
     planning_time_s: float = 0.0

@@ -303,6 +303,7 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "end_reason": state.end_reason or (grasp.status if grasp else ""),
         "grasp_status": grasp.status if grasp else None,
         "place_status": placed.status if placed else None,
+        "pose_appearance": state.pose_appearance,
         "failure_reason": "" if success else (placed.reason if placed else (state.end_reason or (grasp.status if grasp else "no_grasp"))),
     }
 

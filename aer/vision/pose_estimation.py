@@ -8,6 +8,8 @@ This module owns the 6-DoF pose of the target as the method perceives it:
   that faces the camera (point-to-point dominated: wide basin), the best few refined to convergence
   (point-to-plane dominated: no sampling noise) and the lowest-RMSE one kept; a pose that puts the object
   into the table (z < 0) is lifted out of it at every ICP step;
+- up or down by colour: the estimate's geometric twins (the class's symmetries) are told apart by the
+  observed RGB against the model's colours (:mod:`aer.vision.appearance`);
 - the ``oracle`` alternative (the simulator's true pose) behind the same config.
 
 The error of an estimate, modulo each class's symmetries, is :mod:`aer.vision.pose_error`.
@@ -31,7 +33,9 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from aer.config import check
+from aer.vision.appearance import Verdict, choose_twin, chromaticity, face_colours, has_colour_cue
 from aer.vision.heightmap import CameraFrame, depth_to_world
+from aer.vision.pose_error import symmetry_rotations
 from aer_tasks.objects import CATALOGUE, AssetSet, bbox_min_max
 from aer_tasks.poses import rotvec_to_rotation
 
@@ -42,6 +46,7 @@ __all__ = [
     "model_normals",
     "model_points",
     "target_pose",
+    "twin_closest_to",
 ]
 
 _MODEL_SEED = 0
@@ -80,6 +85,12 @@ class PoseEstimationConfig:
     """An observed point within this distance of the registered model is an inlier, metres."""
     max_rmse_m: float = 0.01
     """An estimate whose RMSE exceeds this is flagged as failed (``ok=False``), metres."""
+    twin_tolerance: float = 1.5
+    """A geometric twin of the estimate (turned by a symmetry of its class) is a candidate for the colour
+    test when its mean squared distance is at most this times the best twin's plus (1 mm)^2."""
+    appearance_margin: float = 0.005
+    """The colour test's winner must beat every different-looking twin by this much mean squared
+    chromaticity error (:mod:`aer.vision.appearance`; the wrong twin of a cracker box standing on its top costs 0.029)."""
 
     def __post_init__(self):
         check(self.method in ("icp", "oracle"), "method", f"must be 'icp' or 'oracle', got {self.method!r}")
@@ -97,6 +108,8 @@ class PoseEstimationConfig:
         check(self.min_points >= 6, "min_points", f"must be at least 6 (a rigid fit needs 3), got {self.min_points}")
         check(self.inlier_threshold_m > 0, "inlier_threshold_m", f"must be > 0, got {self.inlier_threshold_m}")
         check(self.max_rmse_m > 0, "max_rmse_m", f"must be > 0, got {self.max_rmse_m}")
+        check(self.twin_tolerance >= 1, "twin_tolerance", f"must be >= 1, got {self.twin_tolerance}")
+        check(self.appearance_margin > 0, "appearance_margin", f"must be > 0, got {self.appearance_margin}")
 
 
 @dataclass(frozen=True)
@@ -117,6 +130,8 @@ class PoseEstimate:
     """Root mean square distance of the observed points to the registered model, metres (NaN if none)."""
     inlier_fraction: float
     """Fraction of observed points within ``inlier_threshold_m`` of the registered model, in [0, 1]."""
+    appearance: Verdict = "none"
+    """How colour decided among the geometric twins ('resolved', 'ambiguous': look again, 'none')."""
 
 
 # ---------------------------------------------------------------- models
@@ -131,17 +146,21 @@ def model_normals(model_id: str, asset_set: AssetSet, count: int = 2000) -> np.n
 
 
 @lru_cache(maxsize=32)
-def _model_samples(model_id: str, asset_set: AssetSet, count: int) -> tuple[np.ndarray, np.ndarray, cKDTree]:
-    """Surface samples (count, 3), their outward normals (count, 3) and a KD-tree over the samples."""
+def _model_samples(model_id: str, asset_set: AssetSet, count: int) -> tuple[np.ndarray, np.ndarray, cKDTree, np.ndarray | None]:
+    """Surface samples (count, 3), their outward normals (count, 3), a KD-tree over the samples and their
+    (count, 3) chromaticity (None for a model without colours)."""
     mesh = _model_mesh(model_id, asset_set)
     points, faces = trimesh.sample.sample_surface_even(mesh, count, seed=_MODEL_SEED)
     if len(points) < count:  # the even sampler may return fewer; top up with plain area-uniform samples
         extra, extra_faces = trimesh.sample.sample_surface(mesh, count - len(points), seed=_MODEL_SEED)
         points, faces = np.concatenate([points, extra]), np.concatenate([faces, extra_faces])
     points, normals = np.asarray(points, np.float64), np.asarray(mesh.face_normals[faces], np.float64)
-    points.setflags(write=False)
-    normals.setflags(write=False)
-    return points, normals, cKDTree(points)
+    colours = face_colours(mesh)
+    chroma = None if colours is None else chromaticity(colours[faces])
+    for array in (points, normals, chroma):
+        if array is not None:
+            array.setflags(write=False)
+    return points, normals, cKDTree(points), chroma
 
 
 def _model_mesh(model_id: str, asset_set: AssetSet) -> trimesh.Trimesh:
@@ -169,19 +188,22 @@ def estimate_pose(
     asset_set: AssetSet,
     config: PoseEstimationConfig = PoseEstimationConfig(),
     camera_position: np.ndarray | None = None,
+    colours: np.ndarray | None = None,
 ) -> PoseEstimate:
     """Register the model to an observed partial cloud of one object.
 
     ``points_world``: (N, 3) world points of the object's visible surface, metres. ``camera_position``:
     (3,) world position of the camera the points were seen from, metres; None means far overhead (only
-    upward-facing model surface is matched). Returns an estimate flagged ``ok=False`` (never raises) when
+    upward-facing model surface is matched). ``colours``: (N, 3) rgb of the same points (any scale), for
+    choosing between geometric twins (up or down); None: geometry only. Returns an estimate flagged ``ok=False`` (never raises) when
     fewer than ``config.min_points`` points are given or the best fit's RMSE exceeds ``config.max_rmse_m``.
     """
     points_world = np.asarray(points_world, np.float64).reshape(-1, 3)
     if len(points_world) < config.min_points:
         return _failed(len(points_world), f"{len(points_world)} visible points, fewer than min_points={config.min_points}")
     rng = np.random.default_rng(_MODEL_SEED)
-    observed = points_world[rng.permutation(len(points_world))[: config.max_points]]
+    kept = rng.permutation(len(points_world))[: config.max_points]
+    observed = points_world[kept]
     matcher = _Matcher(model_id, asset_set, config.model_point_count, camera_position)
     few = observed[: config.hypothesis_points]
     coarse = [
@@ -194,6 +216,9 @@ def estimate_pose(
         for start in coarse[: config.candidates]
     ]
     matrix = min(refined, key=lambda fit: _mean_square(matcher, observed, fit))
+    appearance: Verdict = "none"
+    if colours is not None and has_colour_cue(matcher.chroma):
+        matrix, appearance = _by_appearance(matrix, observed, np.asarray(colours)[kept], matcher, model_id, asset_set, config)
     distances = matcher.match(observed, matrix)[0]
     rmse = float(np.sqrt(np.mean(distances**2)))
     ok = rmse <= config.max_rmse_m
@@ -205,7 +230,31 @@ def estimate_pose(
         num_points=len(points_world),
         rmse_m=rmse,
         inlier_fraction=float(np.mean(distances <= config.inlier_threshold_m)),
+        appearance=appearance,
     )
+
+
+def _by_appearance(
+    matrix: np.ndarray, observed: np.ndarray, colours: np.ndarray, matcher: _Matcher, model_id: str, asset_set: AssetSet,
+    config: PoseEstimationConfig,
+) -> tuple[np.ndarray, Verdict]:
+    """The twin of ``matrix`` (turned by a symmetry of the class) that the observed ``colours`` (N, 3) of
+    ``observed`` (N, 3) support (:func:`aer.vision.appearance.choose_twin`), refined by ICP when it is
+    not ``matrix`` itself, and the verdict."""
+    twins = []
+    for rotation in symmetry_rotations(model_id, asset_set)[0]:
+        twin = matrix.copy()
+        twin[:3, :3] = matrix[:3, :3] @ rotation
+        twins.append(twin)
+    errors = np.array([_mean_square(matcher, observed, t) for t in twins])
+    plausible = [i for i in range(len(twins)) if errors[i] <= config.twin_tolerance * errors.min() + 1e-6]
+    predicted = [matcher.chroma[matcher.match(observed, twins[i])[1]] for i in plausible]
+    geometric = int(np.argmin(errors[plausible]))
+    choice = choose_twin(predicted, chromaticity(colours), geometric, config.appearance_margin)
+    chosen = plausible[choice.index]
+    if chosen == 0:
+        return matrix, choice.verdict
+    return _icp(observed, matcher, twins[chosen], config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT), choice.verdict
 
 
 def target_pose(
@@ -230,7 +279,18 @@ def target_pose(
         matrix = np.asarray(true_pose, np.float64).reshape(4, 4)
         return PoseEstimate(matrix, True, "", "oracle", count, 0.0, 1.0)
     points = depth_to_world(frame.depth_m, frame.intrinsic, frame.world_to_cam)[mask]
-    return estimate_pose(points, model_id, asset_set, config, camera_position=_camera_centre(frame.world_to_cam))
+    return estimate_pose(points, model_id, asset_set, config, camera_position=_camera_centre(frame.world_to_cam), colours=frame.rgb[mask])
+
+
+def twin_closest_to(matrix: np.ndarray, reference: np.ndarray, model_id: str, asset_set: AssetSet) -> np.ndarray:
+    """The twin of ``matrix`` (4, 4) (turned by a symmetry of the class's geometry) whose rotation is closest
+    to ``reference`` (4, 4)'s: e.g. a second look, after lifting, decides an ambiguous up or down."""
+    twins = []
+    for rotation in symmetry_rotations(model_id, asset_set)[0]:
+        twin = matrix.copy()
+        twin[:3, :3] = matrix[:3, :3] @ rotation
+        twins.append(twin)
+    return max(twins, key=lambda t: float(np.trace(reference[:3, :3].T @ t[:3, :3])))
 
 
 def _camera_centre(world_to_cam: np.ndarray) -> np.ndarray:
@@ -252,7 +312,7 @@ class _Matcher:
     """
 
     def __init__(self, model_id: str, asset_set: AssetSet, count: int, camera_position: np.ndarray | None):
-        self.points, self.normals, self.tree = _model_samples(model_id, asset_set, count)
+        self.points, self.normals, self.tree, self.chroma = _model_samples(model_id, asset_set, count)
         self.camera = None if camera_position is None else np.asarray(camera_position, np.float64)
 
     def match(self, observed: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -19,6 +19,7 @@ from aer.vision.pose_estimation import (
 )
 from aer_tasks import layout
 from aer_tasks.envs import TASK_ID
+from aer_tasks.objects import bbox_min_max
 from aer_tasks.poses import pose_matrix, quat_multiply, sim_pose_matrix, z_turn_quat
 
 TOLERANCE_M, TOLERANCE_DEG = 0.01, 5.0
@@ -51,6 +52,29 @@ def test_icp_recovers_a_synthetic_upper_half_with_1mm_noise(model_id, asset_set,
     assert estimate.ok and estimate.method == "icp", estimate.reason
     assert translation < TOLERANCE_M and rotation < TOLERANCE_DEG, (translation, rotation)
     assert estimate.rmse_m < 0.003 and estimate.inlier_fraction > 0.9
+
+
+def test_colour_decides_up_or_down_where_the_geometry_is_symmetric():
+    """A lying box's upward faces mirrored through its mid-plane: the cloud is the same upside down, so
+    geometry alone must guess, and does guess wrong in some poses. The colours, rendered greyish (half
+    mixed with grey, as white light does), decide: every pose right side up, each 'resolved'."""
+    from aer.vision.pose_estimation import _model_samples
+
+    wrong = {"depth only": 0, "depth and colour": 0}
+    for model_id, z in (("003_cracker_box", 0.0359), ("004_sugar_box", 0.0232)):
+        points, normals, _, chroma = _model_samples(model_id, "ycb", 4000)
+        top, bottom = chroma[points[:, 2] > 0.01].mean(0), chroma[points[:, 2] < -0.01].mean(0)
+        for k, yaw in enumerate(np.linspace(-3.0, 3.0, 8)):
+            true_pose = pose_matrix(np.array([0.55, -0.05, z]), quat_multiply(z_turn_quat(yaw), LYING_FLAT))
+            seen = points[normals @ true_pose[2, :3] > 0]
+            seen = np.concatenate([seen, seen * [1.0, 1.0, -1.0]])
+            cloud = seen @ true_pose[:3, :3].T + true_pose[:3, 3] + np.random.default_rng(k).normal(scale=0.001, size=seen.shape)
+            rgb = 255 * (0.5 / 3 + 0.5 * np.where(seen[:, 2:] > 0, top, bottom))
+            for label, colours in (("depth only", None), ("depth and colour", rgb)):
+                estimate = estimate_pose(cloud, model_id, "ycb", colours=colours)
+                wrong[label] += int(estimate.matrix[:3, 2] @ true_pose[:3, 2] < 0)
+                assert colours is None or estimate.appearance == "resolved", (model_id, yaw, estimate.appearance)
+    assert wrong["depth only"] > 0 and wrong["depth and colour"] == 0, wrong
 
 
 def test_too_few_points_is_a_failed_estimate_not_an_error():
@@ -157,3 +181,35 @@ def test_icp_recovers_a_lone_object_seen_by_the_top_camera(env, model_id, positi
           f"rmse {estimate.rmse_m * 1e3:.2f} mm, {elapsed * 1e3:.0f} ms")
     assert estimate.ok, estimate.reason
     assert translation < TOLERANCE_M and rotation < TOLERANCE_DEG, (translation, rotation)
+
+
+FACE_DOWN = {
+    "big face, top to +x": (0.0, 90.0), "big face, top to -x": (0.0, -90.0), "narrow side, top to -y": (90.0, 0.0),
+    "narrow side, top to +y": (-90.0, 0.0), "on its top": (180.0, 0.0),
+}
+"""A box's five resting poses with its top (model +z) not up: (turn about x, turn about y), degrees."""
+
+
+@pytest.mark.render
+@pytest.mark.slow
+@pytest.mark.parametrize("model_id", ["003_cracker_box", "004_sugar_box"])
+def test_colour_tells_a_box_top_from_its_bottom_in_every_face_down_pose(env, model_id):
+    """The box's geometry is the same upside down; its two-tone print is not. In each pose (and turned
+    about z by a seeded yaw) the estimate's up axis must agree with the truth's, and the estimate must say
+    colour decided ('resolved') or that geometry alone already did ('none')."""
+    from scipy.spatial.transform import Rotation
+
+    lo, hi = bbox_min_max(model_id, "ycb")
+    rng = np.random.default_rng(7)
+    verdicts = []
+    for name, (about_x, about_y) in FACE_DOWN.items():
+        rotation = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi)) * Rotation.from_euler("xy", [about_x, about_y], degrees=True)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        position = [rng.uniform(0.42, 0.55), rng.uniform(-0.08, 0.08), 0.002 - rotation.apply(corners)[:, 2].min()]
+        obs, _ = env.reset(options={"scene": lone_object(model_id, [*position, *rotation.as_quat(scalar_first=True)])})
+        true_pose = sim_pose_matrix(env.unwrapped.objects[0].pose)
+        estimate = target_pose(PoseEstimationConfig(), CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"]), model_id, "ycb")
+        verdicts.append((name, estimate.appearance, round(float(estimate.matrix[:3, 2] @ true_pose[:3, 2]), 3)))
+    print(model_id, verdicts)
+    assert all(up > 0.95 for *_, up in verdicts), verdicts
+    assert all(appearance in ("resolved", "none") for _, appearance, _ in verdicts), verdicts
