@@ -66,8 +66,10 @@ TRAINING = SeedRange("training", 200_000, 100_000, "training", "Training scenes 
 VALIDATION = SeedRange(
     "validation", 300_000, 100_000, "validation",
     "Model and preset selection: training's validation rounds (300000-300005), push-ranking piles "
-    "(300000-300029) and the fresh piles never used to choose (300100-300159).",
+    "(300000-300029), the fresh piles never used to choose (300100-300159) and the place chain's piles (300200-300299).",
 )
+PLACE_CHAIN_FIRST = VALIDATION.first + 200
+"""First of the place chain's 100 validation piles (scripts/place_chain.py: the downstream chain's losses)."""
 SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (scripts/soak.py).")
 PUSH_DATA = SeedRange(
     "push_data", 600_000, 100_000, "training",

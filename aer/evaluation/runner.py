@@ -304,6 +304,8 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "grasp_status": grasp.status if grasp else None,
         "place_status": placed.status if placed else None,
         "pose_appearance": state.pose_appearance,
+        "goal_distance_m": round(placed.goal_distance_m, 4) if placed else None,
+        "goal_angle_deg": round(placed.goal_angle_deg, 1) if placed else None,
         "failure_reason": "" if success else (placed.reason if placed else (state.end_reason or (grasp.status if grasp else "no_grasp"))),
     }
 

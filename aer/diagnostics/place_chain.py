@@ -1,0 +1,81 @@
+"""What the downstream chain loses (``results/diagnostics/place_chain.md``): of the targets grasped, how
+many are placed within the task's 2 cm / 15 deg; of the targets that reached 90 % visibility, how many
+were grasped; each with a Wilson interval, and every loss by its reason. One section per evaluation
+folder (e.g. before and after a change, on the same piles), the command that made each beside it.
+
+A failed place is named by what its record says: the place primitive's status, and for a target that was
+released but missed the goal ('placed_off_goal'), how: upside down (more than 135 deg off), tilted
+(more than 15 deg), or off the goal (more than 2 cm away). Records made before the goal error had its own
+fields carry it in their reason text ("goal error 0.146 m, 91.7 deg"), read from there.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from pathlib import Path
+
+from aer.evaluation.report import Estimate, load_records, wilson_interval
+
+VISIBLE = 0.9
+"""A target at least this visible at its final grasp attempt should be grasped (issue 19)."""
+PLACED_GOAL = GRASPED_GOAL = 0.95
+"""Goals: the share of grasped targets placed, and of visible targets grasped."""
+_GOAL_ERROR = re.compile(r"goal error ([0-9.]+) m, ([0-9.]+) deg")
+
+
+def place_loss(record: dict) -> str:
+    """Why a grasped target was not placed: the place status, or for 'placed_off_goal' how it missed."""
+    status = record["place_status"] or "not_placed"
+    if status != "placed_off_goal":
+        return status
+    distance, angle = record.get("goal_distance_m"), record.get("goal_angle_deg")
+    if distance is None:
+        distance, angle = (float(v) for v in _GOAL_ERROR.search(record["failure_reason"]).groups())
+    if angle > 135:
+        return "placed upside down"
+    if angle > 15:
+        return "placed tilted"
+    return "placed off the goal (> 2 cm)" if distance > 0.02 else "placed_off_goal"
+
+
+def chain_summary(records: list[dict]) -> dict:
+    """Rates (Wilson intervals) and loss counts of one evaluation's records."""
+    grasped = [r for r in records if r["grasp_success"]]
+    visible = [r for r in records if r["visibility_final_grasp"] >= VISIBLE]
+    return {
+        "episodes": len(records),
+        "placed_of_grasped": wilson_interval(sum(r["success"] for r in grasped), len(grasped)),
+        "grasped_of_visible": wilson_interval(sum(r["grasp_success"] for r in visible), len(visible)),
+        "place_losses": Counter(place_loss(r) for r in grasped if not r["success"]),
+        "grasp_losses": Counter(r["grasp_status"] or r["end_reason"] or "no_attempt" for r in visible if not r["grasp_success"]),
+        "commits": sorted({r.get("commit", "?") for r in records}),
+    }
+
+
+def _rate(estimate: Estimate, goal: float) -> str:
+    if estimate.count == 0:
+        return "n/a"
+    verdict = "met" if estimate.value >= goal else "NOT met"
+    return f"{round(estimate.value * estimate.count)}/{estimate.count} = {estimate.text(100, ' %')} (goal {goal:.0%}: {verdict})"
+
+
+def write_report(sections: list[tuple[str, Path, str]], path: Path) -> str:
+    """``sections``: (label, evaluation folder, command) each; writes and returns the markdown."""
+    lines = ["# The downstream chain: grasped targets placed, visible targets grasped", "",
+             f"Made by `python scripts/place_chain.py` from the evaluation records below. Placed: within 2 cm / 15 deg of the goal "
+             f"(the task's success). Visible: at least {VISIBLE:.0%} of the target visible at its final grasp attempt. "
+             "Intervals: Wilson 95 %.", ""]
+    for label, folder, command in sections:
+        s = chain_summary(load_records(folder))
+        lines += [f"## {label}", "", f"`{command}` ({s['episodes']} episodes, commit {', '.join(s['commits'])}; records: `{folder}`)", "",
+                  f"- grasped targets placed: {_rate(s['placed_of_grasped'], PLACED_GOAL)}",
+                  f"- targets >= {VISIBLE:.0%} visible that were grasped: {_rate(s['grasped_of_visible'], GRASPED_GOAL)}", "",
+                  "| grasped but not placed: reason | count |", "|---|---:|",
+                  *[f"| {k} | {v} |" for k, v in s["place_losses"].most_common()], "",
+                  f"| >= {VISIBLE:.0%} visible but not grasped: reason | count |", "|---|---:|",
+                  *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], ""]
+    text = "\n".join(lines)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(text)
+    return text

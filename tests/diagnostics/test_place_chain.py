@@ -1,0 +1,31 @@
+"""The place-chain report (aer.diagnostics.place_chain) on hand-made records."""
+
+from aer.diagnostics.place_chain import chain_summary, place_loss, write_report
+
+
+def record(success, grasped, visibility, place_status=None, grasp_status="ok", reason="", **extra):
+    return {"success": success, "grasp_success": grasped, "visibility_final_grasp": visibility, "place_status": place_status,
+            "grasp_status": grasp_status, "end_reason": "", "failure_reason": reason, "commit": "abc1234", **extra}
+
+
+def test_a_missed_place_is_named_by_how_it_missed_also_from_old_reason_texts():
+    assert place_loss(record(False, True, 0.5, "placed_off_goal", goal_distance_m=0.01, goal_angle_deg=178.0)) == "placed upside down"
+    assert place_loss(record(False, True, 0.5, "placed_off_goal", reason="goal error 0.012 m, 91.7 deg")) == "placed tilted"
+    assert place_loss(record(False, True, 0.5, "placed_off_goal", reason="goal error 0.146 m, 3.0 deg")) == "placed off the goal (> 2 cm)"
+    assert place_loss(record(False, True, 0.5, "dropped")) == "dropped"
+
+
+def test_rates_count_grasped_targets_and_visible_targets(tmp_path):
+    records = [
+        record(True, True, 0.95, "ok"), record(True, True, 0.5, "ok"), record(False, True, 0.92, "dropped"),
+        record(False, False, 0.97, None, "no_seal"), record(False, False, 0.3, None, "no_plan"),
+    ]
+    s = chain_summary(records)
+    assert (s["placed_of_grasped"].count, round(s["placed_of_grasped"].value, 3)) == (3, 0.667)
+    assert (s["grasped_of_visible"].count, round(s["grasped_of_visible"].value, 3)) == (3, 0.667)
+    assert s["place_losses"] == {"dropped": 1} and s["grasp_losses"] == {"no_seal": 1}
+    folder = tmp_path / "after"
+    folder.mkdir()
+    (folder / "random.jsonl").write_text("\n".join(__import__("json").dumps(r) for r in records) + "\n")
+    text = write_report([("after", folder, "python scripts/evaluate.py ...")], tmp_path / "place_chain.md")
+    assert "2/3 = 66.7 %" in text and "NOT met" in text and "| dropped | 1 |" in text and "| no_seal | 1 |" in text
