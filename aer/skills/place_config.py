@@ -31,13 +31,20 @@ class PlaceConfig:
     """Intermediate releases tried at most before giving up."""
     max_ik_candidates: int = 60
     """IK checks spent at most on intermediate release candidates per try."""
-    area_xy: tuple[tuple[float, float], ...] = (
-        (0.45, -0.38), (0.33, -0.38), (0.57, -0.38), (0.45, 0.38), (0.33, 0.38), (0.57, 0.38), (0.33, 0.48), (0.45, 0.48)
-    )
-    """Candidate release spots of the reorientation area, tried in this order (beside the pile, reachable with
-    the cup vertical, in the camera's view, away from the goal pad), world metres."""
+    spot_step_m: float = 0.04
+    """Grid step of the release spots searched on the table, metres."""
+    spot_reach_m: tuple[float, float] = (0.30, 0.68)
+    """Horizontal distance from the robot base a release spot lies in, metres (a vertical cup reaches the table
+    up to ~0.75 m, a held object's release a little less; nearer, the arm folds onto itself)."""
+    goal_clearance_m: float = 0.15
+    """A release spot stays this far from the goal, metres (the object must not block its own place)."""
+    max_spots: int = 8
+    """Free spots tried at most, best first, each at least ``spot_spacing_m`` from the ones before."""
+    spot_spacing_m: float = 0.10
+    """Least distance between two spots tried, metres (so that a failed try is not repeated next door)."""
     free_radius_m: float = 0.13
-    """A spot is free when no obstacle point higher than 1 cm lies within this distance of it, metres."""
+    """A spot is free when no obstacle point higher than 1 cm lies within this distance of it, metres (the
+    camera's cloud, target and robot excluded: the free table the heightmap shows)."""
     upright_tolerance_deg: float = 15.0
     """A settled pose counts as standing on a given face when its up axis is within this angle of it, degrees."""
     contact_overshoot_m: float = 0.015
@@ -63,5 +70,8 @@ class PlaceConfig:
         check(self.max_intermediate_tries >= 0, "max_intermediate_tries", "must be >= 0")
         check(self.regrasp_attempts >= 1, "regrasp_attempts", "must be >= 1")
         check(self.max_ik_candidates >= 1, "max_ik_candidates", "must be >= 1")
-        check(len(self.area_xy) >= 1, "area_xy", "must hold at least one spot")
+        check(0 < self.spot_step_m <= 0.2, "spot_step_m", f"must be in (0, 0.2] m, got {self.spot_step_m}")
+        check(0 <= self.spot_reach_m[0] < self.spot_reach_m[1], "spot_reach_m", f"must be (near, far) with near < far, got {self.spot_reach_m}")
+        check(self.goal_clearance_m >= 0 and self.spot_spacing_m >= 0, "goal_clearance_m", "clearances must be >= 0")
+        check(self.max_spots >= 1, "max_spots", "must be >= 1")
         check(0 < self.upright_tolerance_deg < 90, "upright_tolerance_deg", "must be in (0, 90) deg")

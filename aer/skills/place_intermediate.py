@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from aer.skills.motion import cup_down_quat
 from aer.skills.place_config import PlaceConfig
@@ -31,6 +32,7 @@ from aer.skills.place_motions import (
 from aer.skills.settle import SettleTable, lowest_z, release_rotation
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_estimation import target_pose
+from aer_tasks import layout
 from aer_tasks.layout import ROBOT_BASE_XYZ
 from aer_tasks.objects import bbox_min_max
 from aer_tasks.poses import pose7, pose_from_rotation, quat_to_rotation, sim_pose_matrix, yaw_rotation
@@ -133,10 +135,34 @@ def _stands(rotation: np.ndarray, config: PlaceConfig) -> bool:
 
 
 def free_spots(planner: SuctionMotionPlanner, config: PlaceConfig) -> list[tuple[float, float]]:
-    """Spots of ``area_xy`` with no obstacle point above 1 cm within ``free_radius_m`` (world metres)."""
+    """The free release spots of the table now (:func:`free_spots_in` of the planner's obstacle cloud)."""
     cloud = np.asarray(planner.all_collision_pts) + np.asarray(ROBOT_BASE_XYZ) if planner.use_point_cloud else np.zeros((0, 3))
-    tall = cloud[cloud[:, 2] > 0.01]
-    return [xy for xy in config.area_xy if not np.any(np.linalg.norm(tall[:, :2] - np.asarray(xy), axis=1) < config.free_radius_m)]
+    return free_spots_in(cloud, planner.base_env.goal_pose()[0][:2], config)
+
+
+def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceConfig) -> list[tuple[float, float]]:
+    """Release spots (x, y), world metres, best first: points of a ``spot_step_m`` grid over the workspace
+    (``free_radius_m`` inside its edges, so that the camera sees the released object), within
+    ``spot_reach_m`` of the robot base and ``goal_clearance_m`` or more from the goal, with no point of
+    ``cloud_world`` (N, 3) higher than 1 cm within ``free_radius_m``. Ranked nearest the goal first (the
+    shortest carry after the regrasp), at most ``max_spots``, each ``spot_spacing_m`` from those before."""
+    (x0, x1), (y0, y1) = layout.WORKSPACE_BOUNDS + np.array([[1.0, -1.0]]) * config.free_radius_m
+    xs, ys = np.arange(x0, x1 + 1e-9, config.spot_step_m), np.arange(y0, y1 + 1e-9, config.spot_step_m)
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+    reach = np.linalg.norm(grid - np.asarray(ROBOT_BASE_XYZ[:2]), axis=1)
+    to_goal = np.linalg.norm(grid - np.asarray(goal_xy)[:2], axis=1)
+    usable = (reach >= config.spot_reach_m[0]) & (reach <= config.spot_reach_m[1]) & (to_goal >= config.goal_clearance_m)
+    tall = np.asarray(cloud_world).reshape(-1, 3)
+    tall = tall[tall[:, 2] > 0.01, :2]
+    if len(tall):
+        usable &= np.isinf(cKDTree(tall).query(grid, distance_upper_bound=config.free_radius_m)[0])
+    kept: list[np.ndarray] = []
+    for xy in grid[usable][np.argsort(to_goal[usable], kind="stable")]:
+        if len(kept) == config.max_spots:
+            break
+        if all(np.linalg.norm(xy - k) >= config.spot_spacing_m for k in kept):
+            kept.append(xy)
+    return [(float(x), float(y)) for x, y in kept]
 
 
 def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:

@@ -190,3 +190,25 @@ def test_place_config_rejects_out_of_range_values():
         PlaceConfig(goal_yaw_offsets_deg=(20.0,))
     with pytest.raises(ConfigError):
         PlaceConfig(approach_m=0.0)
+
+
+def test_free_spots_are_searched_on_the_table_away_from_clutter_and_goal():
+    """A pile at the pile centre and one box elsewhere: every spot returned is clear of both by the free
+    radius, within reach, away from the goal, spaced out; nearest the goal first; a crowded table has none."""
+    from aer.skills.place_intermediate import free_spots_in
+
+    config = PlaceConfig()
+    rng = np.random.default_rng(0)
+    pile = np.column_stack([rng.uniform(0.30, 0.60, 3000), rng.uniform(-0.15, 0.15, 3000), rng.uniform(0.0, 0.15, 3000)])
+    box = np.column_stack([rng.uniform(0.28, 0.36, 300), rng.uniform(0.35, 0.45, 300), np.full(300, 0.05)])
+    goal = np.array(layout.GOAL_PAD_XY)
+    spots = np.array(free_spots_in(np.concatenate([pile, box]), goal, config))
+    assert 1 <= len(spots) <= config.max_spots
+    for cloud in (pile, box):
+        assert np.min(np.linalg.norm(spots[:, None] - cloud[None, :, :2], axis=2)) >= config.free_radius_m
+    reach, to_goal = np.linalg.norm(spots, axis=1), np.linalg.norm(spots - goal, axis=1)
+    assert np.all((reach >= config.spot_reach_m[0]) & (reach <= config.spot_reach_m[1])) and np.all(to_goal >= config.goal_clearance_m)
+    assert np.all(np.diff(to_goal) >= -1e-9)
+    assert min(np.linalg.norm(a - b) for i, a in enumerate(spots) for b in spots[i + 1 :]) >= config.spot_spacing_m
+    everywhere = np.column_stack([rng.uniform(-0.2, 1.1, 20000), rng.uniform(-0.6, 0.6, 20000), np.full(20000, 0.05)])
+    assert free_spots_in(everywhere, goal, config) == []
