@@ -33,9 +33,11 @@ class PlaceConfig:
     """IK checks spent at most on intermediate release candidates per try."""
     spot_step_m: float = 0.04
     """Grid step of the release spots searched on the table, metres."""
-    spot_reach_m: tuple[float, float] = (0.30, 0.68)
+    spot_reach_m: tuple[float, float] = (0.45, 0.68)
     """Horizontal distance from the robot base a release spot lies in, metres (a vertical cup reaches the table
-    up to ~0.75 m, a held object's release a little less; nearer, the arm folds onto itself)."""
+    up to ~0.75 m, a held object's release a little less). Nearer, a box held by its base with the cup
+    horizontal reaches back to the arm's own links: at a spot 0.445 m out the arm stalled against it, 30 cm
+    from its plan, and let the box fall behind the robot."""
     goal_clearance_m: float = 0.15
     """A release spot stays this far from the goal, metres (the object must not block its own place)."""
     max_spots: int = 8

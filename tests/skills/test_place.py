@@ -133,7 +133,7 @@ def test_lying_box_grasped_on_top_is_placed_upright_for_4_of_5_seeds(env, config
 def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, config):
     """Held by its base (cup horizontal), with ReorientBot's ideal suction weld: this test is about the
     choice of release and the regrasp. No direct place exists (the cup would point up at the goal), so
-    every success went through a release and a regrasp. Measured: 5/5."""
+    every success went through a release and a regrasp, 5 of 5."""
     model_id = "003_cracker_box"
     outcomes = []
     for seed in SEEDS:
@@ -144,7 +144,7 @@ def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, con
     env.unwrapped.agent.configure_suction(SuctionConfig())
     print(model_id, "base grasp", [(o.status, o.tries, round(o.sim_time_s, 1), round(o.goal_distance_m, 4), round(o.goal_angle_deg, 1), o.reason) for o in outcomes])
     successes = [o for o in outcomes if o.status == "ok"]
-    assert len(successes) >= 4, outcomes
+    assert len(successes) == 5, outcomes
     assert all(o.used_intermediate and o.tries >= 1 for o in successes)
     assert all(o.goal_distance_m <= 0.02 and o.goal_angle_deg <= 15 for o in successes)
     assert all(o.status in PLACE_STATUSES for o in outcomes)
