@@ -47,6 +47,11 @@ class GraspConfig:
     """Neighbourhood whose normals must agree for a patch to count as flat, pixels."""
     max_plan_attempts: int = 8
     """Candidates tried for a plan to the pre-grasp pose before giving up."""
+    seal_attempts: int = 3
+    """Candidates the cup goes to at most: after a touch without a seal, or no touch, it backs off to that
+    candidate's pre-grasp pose and tries the next planned one. A lying cracker box's central candidate
+    sits on the seam of its collision pieces (the model's mid-plane), where the contact normals fall
+    outside the seal angle: with one attempt that grasp failed although its neighbours seal."""
     min_spacing_m: float = 0.015
     """Candidates tried one after another are at least this far apart, metres."""
     approach_distance_m: float = 0.06
@@ -64,6 +69,7 @@ class GraspConfig:
         check(0 < self.max_normal_angle_deg <= 90, "max_normal_angle_deg", "must be in (0, 90]")
         check(self.flatness_radius_px >= 1, "flatness_radius_px", "must be >= 1")
         check(self.max_plan_attempts >= 1, "max_plan_attempts", "must be >= 1")
+        check(self.seal_attempts >= 1, "seal_attempts", "must be >= 1")
         check(self.approach_distance_m > 0 and self.overshoot_m >= 0 and self.lift_m > 0, "approach_distance_m", "distances must be positive")
         check(self.approach_speed_m_s > 0, "approach_speed_m_s", f"must be > 0 m/s, got {self.approach_speed_m_s}")
 
@@ -149,7 +155,7 @@ def grasp(
     if not candidates:
         return GraspOutcome("no_candidate", "no graspable target pixel in view", None, None, 0, 0.0, 0.0)
     planner.set_obstacles(obstacle_points(frame, task.robot_seg_ids))
-    planning, tried, reason = 0.0, 0, "no candidate passed IK"
+    planning, sim, tried, executed, reason, missed = 0.0, 0.0, 0, 0, "no candidate passed IK", None
     for candidate in _spread(candidates, config.min_spacing_m)[: config.max_plan_attempts]:
         tried += 1
         pre_position = candidate.position + candidate.normal * config.approach_distance_m
@@ -162,11 +168,28 @@ def grasp(
                 continue
             pre = planner.plan_to_pose(pose_world=pose)
             planning += pre.planning_time_s
-            if pre.ok:
-                outcome = _execute(planner, task, candidate, quat, pre, target_index, config, tried, planning)
+            if not pre.ok:
+                reason = pre.reason
+                continue
+            outcome = _execute(planner, task, candidate, quat, pre, target_index, config, tried, planning)
+            outcome = dataclasses.replace(outcome, sim_time_s=outcome.sim_time_s + sim)
+            executed += 1
+            if outcome.status not in ("no_seal", "no_contact") or executed == config.seal_attempts:
                 return _in_object_frame(outcome, object_pose)
-            reason = pre.reason
-    return GraspOutcome("no_plan", reason, None, None, tried, 0.0, planning)
+            back_sim, back_planning = _back_off(planner, pose)
+            missed, sim, planning = outcome, outcome.sim_time_s + back_sim, outcome.planning_time_s + back_planning
+            break  # the next candidate
+    if missed is not None:  # the last executed candidate's failure, with every attempt's time
+        return dataclasses.replace(missed, candidates_tried=tried, sim_time_s=sim, planning_time_s=planning)
+    return GraspOutcome("no_plan", reason, None, None, tried, sim, planning)
+
+
+def _back_off(planner: SuctionMotionPlanner, pre_pose: np.ndarray) -> tuple[float, float]:
+    """Back the cup straight off to the pre-grasp pose ``pre_pose`` [x, y, z, qw, qx, qy, qz] after a missed
+    seal; returns (robot time, planning wall time), seconds (no move when no straight plan exists: the next
+    approach starts where the cup is)."""
+    back = planner.plan_straight(pose_world=pre_pose)
+    return (planner.execute(back).sim_time_s if back.ok else 0.0), back.planning_time_s
 
 
 def _spread(candidates: list[GraspCandidate], spacing_m: float) -> list[GraspCandidate]:

@@ -73,8 +73,10 @@ class PoseEstimationConfig:
     """Observed points kept while scoring the 24 PCA hypotheses (a subset of ``max_points``)."""
     hypothesis_iterations: int = 3
     """ICP iterations per PCA hypothesis before they are ranked."""
-    candidates: int = 3
-    """Best-ranked hypotheses refined on ``max_points``; the one with the lowest RMSE is the estimate."""
+    candidates: int = 12
+    """Best-ranked hypotheses refined on ``max_points``; the one with the lowest RMSE is the estimate. With
+    3, a sugar box lying on a narrow side came out 45-80 deg off (RMSE 3.8-4.7 mm against 1.5 mm for the
+    right fit, which the coarse ranking had not kept); 12 found it (about 2x the time of 3)."""
     refine_iterations: int = 25
     """ICP iterations per refined candidate (stops earlier once the step is below ``tolerance_m``)."""
     tolerance_m: float = 1.0e-5

@@ -1,16 +1,20 @@
-"""Reorientation and placement (aer.skills.place) on the real simulator: a lone box lying on its side is placed
-upright at the goal, directly or through an intermediate release; an unreachable goal is an outcome."""
+"""Reorientation and placement (aer.skills.place) on the real simulator: a lone box in each pose with its top
+not up is placed upright at the goal from its pose estimate, directly or through an intermediate release;
+an unreachable goal is an outcome."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
-from aer.skills.grasp import GraspConfig
+from aer.skills.grasp import GraspConfig, grasp, look_again_in_cup
 from aer.skills.place import PlaceConfig, place
 from aer.skills.place_intermediate import top_face_tcp
-from aer.skills.place_motions import true_tcp_in_object
+from aer.skills.place_motions import seg_id, true_tcp_in_object
 from aer.skills.settle import settle_table
+from aer.vision.heightmap import CameraFrame
+from aer.vision.pose_estimation import PoseEstimationConfig
+from aer.vision.pose_estimation import target_pose as estimate_target_pose
 from aer_tasks import layout
 from aer_tasks.agent import SuctionConfig
 from aer_tasks.objects import bbox_min_max
@@ -20,6 +24,14 @@ ON_BIG_FACE = Rotation.from_euler("y", 90, degrees=True)
 """Model z -> world x: a box lying on its largest face."""
 ON_NARROW_FACE = Rotation.from_euler("x", 90, degrees=True)
 """Model z -> world -y: a box lying on a narrow side, its base facing +y."""
+FACE_DOWN = {
+    "big face, top to +x": Rotation.from_euler("y", 90, degrees=True),
+    "big face, top to -x": Rotation.from_euler("y", -90, degrees=True),
+    "narrow side, top to -y": Rotation.from_euler("x", 90, degrees=True),
+    "narrow side, top to +y": Rotation.from_euler("x", -90, degrees=True),
+    "on its top": Rotation.from_euler("x", 180, degrees=True),
+}
+"""A box's five resting poses with its top (model +z) not up."""
 CLASSES = ("003_cracker_box", "004_sugar_box")
 PLACE_STATUSES = {"ok", "no_grasp", "goal_unreachable", "no_intermediate", "regrasp_failed", "pose_estimation_failed", "dropped", "placed_off_goal"}
 SEEDS = range(5)
@@ -90,8 +102,7 @@ def suction(planner, tcp: np.ndarray) -> np.ndarray | None:
 
 def grasp_oracle(planner, tcp: np.ndarray) -> np.ndarray:
     """Grasp at ``tcp`` and return the grasp in the target's frame from the simulator's true pose (the
-    oracle). With ICP's estimate instead, a flat-coloured box can come out upside down: its geometry
-    is symmetric under a half turn about a horizontal axis (see the session notes)."""
+    oracle): for the tests about the release and the regrasp, not about the estimate (``grasp_estimated``)."""
     assert suction(planner, tcp) is not None, "test grasp failed"
     return true_tcp_in_object(planner.base_env)
 
@@ -113,19 +124,39 @@ def base_face_tcp(task) -> np.ndarray:
     return tcp
 
 
+def grasp_estimated(planner, model_id: str, seed: int) -> tuple[np.ndarray, str]:
+    """Grasp the box as the method does: estimate its pose from the top camera (ICP and colour), grasp it
+    with the grasp primitive and, when colour could not tell up from down, look again in the cup. Returns
+    the grasp in the estimated object frame and how up or down was decided."""
+    task = planner.base_env
+    frame = CameraFrame.from_observation(task.get_obs())
+    estimate = estimate_target_pose(PoseEstimationConfig(), frame, seg_id(task.target), model_id, "ycb")
+    assert estimate.ok, estimate.reason
+    outcome = grasp(planner, frame=frame, target_id=seg_id(task.target), target_index=0, config=GraspConfig(),
+                    rng=np.random.default_rng(seed), object_pose=estimate.matrix)
+    assert outcome.ok, outcome
+    if estimate.appearance == "ambiguous":
+        outcome, appearance = look_again_in_cup(task, outcome, estimate.matrix, PoseEstimationConfig(), seg_id(task.target), "ycb")
+        return outcome.tcp_in_object, appearance
+    return outcome.tcp_in_object, estimate.appearance
+
+
 @pytest.mark.render
 @pytest.mark.slow
 @pytest.mark.parametrize("model_id", CLASSES)
-def test_lying_box_grasped_on_top_is_placed_upright_for_4_of_5_seeds(env, config, model_id):
+def test_a_face_down_box_is_placed_upright_from_its_pose_estimate_in_each_pose(env, config, model_id):
+    """Every pose with the box's top not up (4 sides, and on its top), the grasp from the pose estimate:
+    the two-tone print must tell its top from its bottom, which its geometry cannot, and the grasp is the
+    grasp primitive's."""
     outcomes = []
-    for seed in SEEDS:
-        planner = reset_lone_box(env, model_id, ON_BIG_FACE if seed % 2 else ON_NARROW_FACE, seed)
-        tcp_in_object = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
-        outcomes.append(place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m)))
-    successes = [o for o in outcomes if o.status == "ok"]
-    print(model_id, [(o.status, o.used_intermediate, round(o.sim_time_s, 1), round(o.goal_distance_m, 4), round(o.goal_angle_deg, 1)) for o in outcomes])
-    assert len(successes) >= 4, outcomes
-    assert all(o.goal_distance_m <= 0.02 and o.goal_angle_deg <= 15 for o in successes)
+    for seed, (name, lying) in enumerate(FACE_DOWN.items()):
+        planner = reset_lone_box(env, model_id, lying, seed)
+        tcp_in_object, appearance = grasp_estimated(planner, model_id, seed)
+        outcome = place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
+        outcomes.append((name, appearance, outcome.status, outcome.used_intermediate, round(outcome.goal_distance_m, 4), round(outcome.goal_angle_deg, 1), outcome.reason))
+    print(model_id, outcomes)
+    assert all(status == "ok" for _, _, status, *_ in outcomes), outcomes
+    assert all(distance <= 0.02 and angle <= 15 for *_, distance, angle, _ in outcomes)
 
 
 @pytest.mark.render
