@@ -3,6 +3,7 @@ that order, all in seconds)."""
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -37,3 +38,8 @@ def preflight(asset_set: str = "ycb", model_ids: tuple[str, ...] = DEFAULT_MODEL
         print(f"error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
     return report
+
+
+def cpu_count() -> int:
+    """CPU cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()

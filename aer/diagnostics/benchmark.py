@@ -18,8 +18,9 @@ from pathlib import Path
 from aer.config import check
 from aer.diagnostics import stages
 from aer.diagnostics.collector_rate import branching_stages
-from aer.diagnostics.timing import StageTiming, cpu_count
+from aer.diagnostics.timing import StageTiming
 from aer.diagnostics.vpg_baseline import MISSING_TORCHVISION, torchvision_available
+from aer.preflight import cpu_count
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from aer import seeds
-from aer.diagnostics.timing import StageTiming, cpu_count
+from aer.diagnostics.timing import StageTiming
+from aer.preflight import cpu_count
 from aer.pushdata.collect import CollectConfig, collect
 from aer.pushdata.labels import pile_examples
 from aer.pushdata.store import load_pile

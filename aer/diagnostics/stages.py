@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from aer import seeds
-from aer.diagnostics.timing import StageTiming, cpu_count, rss_mib, summarize, time_stage
+from aer.diagnostics.timing import StageTiming, rss_mib, summarize, time_stage
 from aer.diagnostics.vpg_baseline import VPGDenseNetFCN, torchvision_available
+from aer.preflight import cpu_count
 
 PUSH_ROBOT_TIME_GOAL_MS = 6000.0
 """Goal for a push's simulated robot time (issue 18), milliseconds."""

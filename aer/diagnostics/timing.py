@@ -71,8 +71,3 @@ def memory_mib(pid: int) -> dict[str, float]:
 def rss_mib() -> float:
     """This process's resident memory, MiB."""
     return memory_mib(os.getpid()).get("rss", float("nan"))
-
-
-def cpu_count() -> int:
-    """CPU cores this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()

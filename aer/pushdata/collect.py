@@ -168,7 +168,7 @@ def worker_environment(workers: int) -> dict[str, str]:
     minute (70 vs 83 on the same 8 piles). The threads change no result (renders and sims are the same)."""
     import os
 
-    from aer.diagnostics.timing import cpu_count
+    from aer.preflight import cpu_count
 
     threads = str(max(1, cpu_count() // workers))
     return {**os.environ, "LP_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}

@@ -22,7 +22,6 @@ metres; the table top is z = 0.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -36,8 +35,8 @@ from aer.config import check
 from aer.vision.appearance import Verdict, choose_twin, chromaticity, face_colours, has_colour_cue
 from aer.vision.heightmap import CameraFrame, depth_to_world
 from aer.vision.pose_error import symmetry_rotations
+from aer.vision.registration import Matcher, icp, mean_square, pca_hypotheses
 from aer_tasks.objects import CATALOGUE, AssetSet, bbox_min_max
-from aer_tasks.poses import rotvec_to_rotation
 
 __all__ = [
     "PoseEstimate",
@@ -55,8 +54,6 @@ _COARSE_POINT_WEIGHT = 1.0
 """Weight of point-to-point against point-to-plane residuals while ranking hypotheses (wide basin)."""
 _FINE_POINT_WEIGHT = 0.05
 """The same weight in the refinement: mostly point-to-plane, free of the model's sampling noise."""
-_NEIGHBOURS = 6
-"""Nearest model samples searched for one that faces the camera."""
 
 
 @dataclass(frozen=True)
@@ -206,18 +203,18 @@ def estimate_pose(
     rng = np.random.default_rng(_MODEL_SEED)
     kept = rng.permutation(len(points_world))[: config.max_points]
     observed = points_world[kept]
-    matcher = _Matcher(model_id, asset_set, config.model_point_count, camera_position)
+    matcher = Matcher(*_model_samples(model_id, asset_set, config.model_point_count), camera_position)
     few = observed[: config.hypothesis_points]
     coarse = [
-        _icp(few, matcher, start, config.hypothesis_iterations, config.tolerance_m, _COARSE_POINT_WEIGHT)
-        for start in _pca_hypotheses(observed, matcher)
+        icp(few, matcher, start, config.hypothesis_iterations, config.tolerance_m, _COARSE_POINT_WEIGHT)
+        for start in pca_hypotheses(observed, matcher)
     ]
-    coarse.sort(key=lambda fit: _mean_square(matcher, few, fit))
+    coarse.sort(key=lambda fit: mean_square(matcher, few, fit))
     refined = [
-        _icp(observed, matcher, start, config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT)
+        icp(observed, matcher, start, config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT)
         for start in coarse[: config.candidates]
     ]
-    matrix = min(refined, key=lambda fit: _mean_square(matcher, observed, fit))
+    matrix = min(refined, key=lambda fit: mean_square(matcher, observed, fit))
     appearance: Verdict = "none"
     if colours is not None and has_colour_cue(matcher.chroma):
         matrix, appearance = _by_appearance(matrix, observed, np.asarray(colours)[kept], matcher, model_id, asset_set, config)
@@ -237,7 +234,7 @@ def estimate_pose(
 
 
 def _by_appearance(
-    matrix: np.ndarray, observed: np.ndarray, colours: np.ndarray, matcher: _Matcher, model_id: str, asset_set: AssetSet,
+    matrix: np.ndarray, observed: np.ndarray, colours: np.ndarray, matcher: Matcher, model_id: str, asset_set: AssetSet,
     config: PoseEstimationConfig,
 ) -> tuple[np.ndarray, Verdict]:
     """The twin of ``matrix`` (turned by a symmetry of the class) that the observed ``colours`` (N, 3) of
@@ -248,7 +245,7 @@ def _by_appearance(
         twin = matrix.copy()
         twin[:3, :3] = matrix[:3, :3] @ rotation
         twins.append(twin)
-    errors = np.array([_mean_square(matcher, observed, t) for t in twins])
+    errors = np.array([mean_square(matcher, observed, t) for t in twins])
     plausible = [i for i in range(len(twins)) if errors[i] <= config.twin_tolerance * errors.min() + 1e-6]
     predicted = [matcher.chroma[matcher.match(observed, twins[i])[1]] for i in plausible]
     geometric = int(np.argmin(errors[plausible]))
@@ -256,7 +253,7 @@ def _by_appearance(
     chosen = plausible[choice.index]
     if chosen == 0:
         return matrix, choice.verdict
-    return _icp(observed, matcher, twins[chosen], config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT), choice.verdict
+    return icp(observed, matcher, twins[chosen], config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT), choice.verdict
 
 
 def target_pose(
@@ -303,123 +300,3 @@ def _camera_centre(world_to_cam: np.ndarray) -> np.ndarray:
 
 def _failed(num_points: int, reason: str) -> PoseEstimate:
     return PoseEstimate(np.full((4, 4), np.nan), False, reason, "icp", num_points, float("nan"), 0.0)
-
-
-class _Matcher:
-    """Nearest camera-facing model point of each observed point (back-face test; self-occlusion ignored).
-
-    One KD-tree over the model in its canonical frame (cached per model): observed points are brought into
-    the model frame and matched to the nearest of their ``_NEIGHBOURS`` nearest samples whose posed normal
-    points at the camera (the nearest one outright if none does).
-    """
-
-    def __init__(self, model_id: str, asset_set: AssetSet, count: int, camera_position: np.ndarray | None):
-        self.points, self.normals, self.tree, self.chroma = _model_samples(model_id, asset_set, count)
-        self.camera = None if camera_position is None else np.asarray(camera_position, np.float64)
-
-    def match(self, observed: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(N,) distances, metres, and (N,) indices of the matched model samples for observed (N, 3) world."""
-        rotation, translation = matrix[:3, :3], matrix[:3, 3]
-        local = (observed - translation) @ rotation
-        distance, index = self.tree.query(local, k=_NEIGHBOURS)
-        if self.camera is None:
-            to_camera = np.broadcast_to(rotation[2], (len(observed), 3))[:, None, :]
-        else:
-            to_camera = (self.camera - translation) @ rotation - self.points[index]
-        facing = np.einsum("nkj,nkj->nk", self.normals[index], np.broadcast_to(to_camera, index.shape + (3,))) > 0
-        first = np.where(facing.any(axis=1), facing.argmax(axis=1), 0)
-        rows = np.arange(len(observed))
-        return distance[rows, first], index[rows, first]
-
-
-def _pca_hypotheses(observed: np.ndarray, matcher: _Matcher):
-    """Yield a (4, 4) starting pose per proper matching of the clouds' principal axes (24 of them).
-
-    The translation suits a view from above: the posed model's bounding-box centre over the observed xy
-    centroid, and its top at the observed top (the top-most surface is the one the camera sees).
-    """
-    observed_axes = _principal_axes(observed)
-    model_axes = _principal_axes(matcher.points)
-    centroid_xy, top = observed[:, :2].mean(axis=0), observed[:, 2].max()
-    low, high = matcher.points.min(axis=0), matcher.points.max(axis=0)
-    corners = np.array(list(itertools.product(*zip(low, high))))  # (8, 3) bounding box of the model
-    for order in itertools.permutations(range(3)):
-        for signs in itertools.product((1.0, -1.0), repeat=2):
-            flipped = observed_axes[:, order] * np.array([*signs, 1.0])
-            if np.linalg.det(flipped) < 0:
-                flipped[:, 2] *= -1
-            rotation = flipped @ model_axes.T  # model principal axis k -> observed axis order[k]
-            posed = corners @ rotation.T
-            low, high = posed.min(axis=0), posed.max(axis=0)
-            pose = np.eye(4)
-            pose[:3, :3] = rotation
-            pose[:3, 3] = [*(centroid_xy - (low[:2] + high[:2]) / 2), top - high[2]]
-            yield pose
-
-
-def _principal_axes(points: np.ndarray) -> np.ndarray:
-    """(3, 3) right-handed orthonormal columns: principal axes of ``points`` by decreasing variance."""
-    centred = points - points.mean(axis=0)
-    _, vectors = np.linalg.eigh(centred.T @ centred)
-    axes = vectors[:, ::-1]
-    if np.linalg.det(axes) < 0:
-        axes[:, 2] *= -1
-    return axes
-
-
-def _icp(
-    observed: np.ndarray, matcher: _Matcher, start: np.ndarray, iterations: int, tolerance_m: float, point_weight: float
-) -> np.ndarray:
-    """ICP from ``start``, observed (N, 3) world -> camera-facing model; returns the (4, 4) model -> world pose.
-
-    Each iteration matches every observed point to its nearest camera-facing model sample, takes one
-    linearised least-squares step on point-to-plane residuals plus ``point_weight`` x point-to-point ones,
-    then lifts the model out of the table if it dipped in. Point-to-plane removes the sampling noise along
-    flat faces (fast convergence); the point-to-point term keeps a lone visible face from sliding. Stops
-    when the mean distance changes by less than ``tolerance_m``.
-    """
-    matrix, previous = start, np.inf
-    for _ in range(iterations):
-        distance, index = matcher.match(observed, matrix)
-        posed = matcher.points[index] @ matrix[:3, :3].T + matrix[:3, 3]
-        normals = matcher.normals[index] @ matrix[:3, :3].T
-        matrix = _step(posed, normals, observed, point_weight) @ matrix
-        matrix[2, 3] += max(_below_table(matcher.points, matrix), 0.0)  # the object cannot be in the table
-        mean = float(distance.mean())
-        if abs(previous - mean) < tolerance_m:
-            break
-        previous = mean
-    return matrix
-
-
-def _mean_square(matcher: _Matcher, observed: np.ndarray, matrix: np.ndarray) -> float:
-    """Mean squared distance of observed (N, 3) world points to the camera-facing model under ``matrix``, m^2."""
-    return float(np.mean(matcher.match(observed, matrix)[0] ** 2))
-
-
-def _step(model: np.ndarray, normals: np.ndarray, observed: np.ndarray, point_weight: float) -> np.ndarray:
-    """(4, 4) small rigid motion of the matched model points (N, 3) onto the observed (N, 3), world, metres.
-
-    Linearised about the observed centroid: unknowns rotation vector w and translation t, residuals
-    n . (q + w x q + t - p) per pair and ``point_weight`` (q + w x q + t - p).
-    """
-    centre = observed.mean(axis=0)
-    q, p = model - centre, observed - centre
-    n = len(q)
-    plane = np.hstack([np.cross(q, normals), normals])
-    skew = np.zeros((n, 3, 3))
-    skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = q[:, 2], -q[:, 1], q[:, 0]
-    skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = -q[:, 2], q[:, 1], -q[:, 0]
-    point = np.concatenate([skew, np.broadcast_to(np.eye(3), (n, 3, 3))], axis=2).reshape(3 * n, 6)  # w x q = -[q]x w
-    a = np.vstack([plane, point_weight * point])
-    b = np.concatenate([np.einsum("ij,ij->i", normals, p - q), point_weight * (p - q).reshape(-1)])
-    x = np.linalg.lstsq(a, b, rcond=None)[0]
-    rotation = rotvec_to_rotation(x[:3])
-    step = np.eye(4)
-    step[:3, :3], step[:3, 3] = rotation, centre + x[3:] - rotation @ centre
-    return step
-
-
-def _below_table(model: np.ndarray, matrix: np.ndarray) -> float:
-    """How far the posed model's lowest point lies below the table top (z = 0), metres (<= 0: above)."""
-    return float(-(model @ matrix[2, :3] + matrix[2, 3]).min())

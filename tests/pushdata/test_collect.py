@@ -86,10 +86,10 @@ def test_a_collected_pile_regenerates_its_observations_and_loads_as_env_tensordi
 
 def test_workers_share_the_cores_out(monkeypatch):
     """Each of k workers gets cores // k renderer and math threads, never 0."""
-    from aer.diagnostics import timing
+    from aer import preflight
     from aer.pushdata.collect import worker_environment
 
-    monkeypatch.setattr(timing, "cpu_count", lambda: 2)
+    monkeypatch.setattr(preflight, "cpu_count", lambda: 2)
     assert worker_environment(1)["LP_NUM_THREADS"] == "2"
     assert worker_environment(2)["OMP_NUM_THREADS"] == "1"
     assert worker_environment(3)["LP_NUM_THREADS"] == "1"

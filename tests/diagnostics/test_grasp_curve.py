@@ -1,10 +1,10 @@
-"""The grasp curve's held-out calibration (aer.pushdata.calibration) on pile records with known odds."""
+"""The grasp curve's held-out calibration (aer.diagnostics.grasp_curve) on pile records with known odds."""
 
 from types import SimpleNamespace
 
 import numpy as np
 
-from aer.pushdata.calibration import calibration, split_attempts
+from aer.diagnostics.grasp_curve import calibration, split_attempts
 from aer.pushdata.store import PileRecord
 
 
