@@ -35,8 +35,9 @@ class BenchmarkConfig:
     """Environment worker processes of TorchRL's multi-process collector to compare."""
     out: Path = Path("results/benchmarks.md")
     """Report path; the JSON goes beside it."""
-    branching_piles: int = 2
-    """Piles per worker of each branching-collector run (about a minute each on this machine)."""
+    branching_piles: int = 4
+    """Piles per worker of each branching-collector run (about two minutes each on this machine; with 2 a
+    run's span ended with one worker idle, and the 2-worker rate was 69 in one run and 77 in another)."""
     sections: tuple[str, ...] = ()
     """Time only these sections (of perception, primitives, transition, policy, learning, collection, branching) and
     keep the others' rows from the report's existing JSON; empty: time every section."""
