@@ -286,7 +286,7 @@ class AEReorientEnv(EnvBase):
         state = self.state
         estimate = None
         if self.config.estimate_grasp_pose:
-            estimate = target_pose(self.config.pose_estimation, self._frame, self._target_id, self._target_model, self.config.task.asset_set)
+            estimate = target_pose(self.config.pose_estimation, self._frame, self._target_id, self.task.model_ids[self.task.target_index], self.config.task.asset_set)
             estimate = estimate if estimate.ok else None
         outcome = grasp(
             self.planner, frame=self._frame, target_id=self._target_id, target_index=self.task.target_index,
@@ -303,10 +303,6 @@ class AEReorientEnv(EnvBase):
         state.sim_time_s += outcome.sim_time_s
         state.planning_time_s += outcome.planning_time_s
         return outcome
-
-    @property
-    def _target_model(self) -> str:
-        return self.task.model_ids[self.task.target_index]
 
     def _back_to_observe(self) -> None:
         plan = self.planner.plan_to_qpos(qpos=self.task.agent.keyframes["observe"].qpos, avoid_obstacles=False)

@@ -240,11 +240,7 @@ def _by_appearance(
     """The twin of ``matrix`` (turned by a symmetry of the class) that the observed ``colours`` (N, 3) of
     ``observed`` (N, 3) support (:func:`aer.vision.appearance.choose_twin`), refined by ICP when it is
     not ``matrix`` itself, and the verdict."""
-    twins = []
-    for rotation in symmetry_rotations(model_id, asset_set)[0]:
-        twin = matrix.copy()
-        twin[:3, :3] = matrix[:3, :3] @ rotation
-        twins.append(twin)
+    twins = geometric_twins(matrix, model_id, asset_set)
     errors = np.array([mean_square(matcher, observed, t) for t in twins])
     plausible = [i for i in range(len(twins)) if errors[i] <= config.twin_tolerance * errors.min() + 1e-6]
     predicted = [matcher.chroma[matcher.match(observed, twins[i])[1]] for i in plausible]
@@ -281,14 +277,21 @@ def target_pose(
     return estimate_pose(points, model_id, asset_set, config, camera_position=_camera_centre(frame.world_to_cam), colours=frame.rgb[mask])
 
 
-def twin_closest_to(matrix: np.ndarray, reference: np.ndarray, model_id: str, asset_set: AssetSet) -> np.ndarray:
-    """The twin of ``matrix`` (4, 4) (turned by a symmetry of the class's geometry) whose rotation is closest
-    to ``reference`` (4, 4)'s: e.g. a second look, after lifting, decides an ambiguous up or down."""
+def geometric_twins(matrix: np.ndarray, model_id: str, asset_set: AssetSet) -> list[np.ndarray]:
+    """(4, 4) poses that put the class's geometry where ``matrix`` does: ``matrix`` turned by each of its
+    symmetry rotations in the model frame (:func:`aer.vision.pose_error.symmetry_rotations`), identity first."""
     twins = []
     for rotation in symmetry_rotations(model_id, asset_set)[0]:
         twin = matrix.copy()
         twin[:3, :3] = matrix[:3, :3] @ rotation
         twins.append(twin)
+    return twins
+
+
+def twin_closest_to(matrix: np.ndarray, reference: np.ndarray, model_id: str, asset_set: AssetSet) -> np.ndarray:
+    """The twin of ``matrix`` (4, 4) (turned by a symmetry of the class's geometry) whose rotation is closest
+    to ``reference`` (4, 4)'s: e.g. a second look, after lifting, decides an ambiguous up or down."""
+    twins = geometric_twins(matrix, model_id, asset_set)
     return max(twins, key=lambda t: float(np.trace(reference[:3, :3].T @ t[:3, :3])))
 
 
