@@ -14,6 +14,7 @@ crashes in its constructor, so this is a small solver on ManiSkill's base class.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from dataclasses import dataclass
@@ -55,6 +56,17 @@ class MotionConfig:
     settle_steps: int = 1
     """Control steps held at a trajectory's last waypoint before it counts as done (with the velocity fed
     forward the arm ends a trajectory within about 1 mrad of its last waypoint)."""
+    dense_check_rad: float = 0.02
+    """Joint step, radians, at which a checked plan (``checked=True``) is tested against the obstacle cloud:
+    OMPL validates RRT edges only every ~0.15 rad (1 % of the joint space's extent), about 13 cm at the
+    cup, and the time-parameterised spline leaves the validated edges besides; a path beside a box placed
+    6 cm thick went through it."""
+    checked_tries: int = 4
+    ik_joint_margin_rad: float = 0.15
+    """A checked plan to a pose ends at an IK solution with every joint this far inside its limits when one
+    exists, radians: mplib takes any, and an arm that placed a box upright with joint 2 28 mrad from its
+    limit could neither back off nor lift straight, so the way home swept the box over."""
+    """RRT queries a checked plan makes at most before it fails with 'no_clear_path'."""
 
     def __post_init__(self):
         check(0 < self.joint_speed_scale <= 1, "joint_speed_scale", f"must be in (0, 1], got {self.joint_speed_scale}")
@@ -66,6 +78,7 @@ class MotionConfig:
         check(self.rrt_time_s > 0, "rrt_time_s", "must be > 0")
         check(self.obstacle_voxel_m > 0, "obstacle_voxel_m", "must be > 0")
         check(self.settle_steps >= 0, "settle_steps", "must be >= 0")
+        check(self.dense_check_rad > 0 and self.checked_tries >= 1, "dense_check_rad", "dense_check_rad must be > 0 and checked_tries >= 1")
 
 
 @dataclass(frozen=True)
@@ -73,7 +86,8 @@ class PlanResult:
     """What a planning query returned."""
 
     status: str
-    """'ok', or the failure: 'no_ik', 'no_path', 'start_in_collision', 'planner_error'."""
+    """'ok', or the failure: 'no_ik', 'no_path', 'start_in_collision', 'planner_error', 'no_clear_path' (a
+    checked plan that kept crossing the obstacles)."""
     reason: str
     """Human-readable detail of a failure ('' when ok)."""
     trajectory: np.ndarray
@@ -207,14 +221,18 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             rotation, position = pose_in_tcp[:3, :3], pose_in_tcp[:3, 3]
             self.planner.update_attached_box(np.asarray(size, np.float64), np.concatenate([position, nearest_quat(rotation)]))
 
-    def plan_to_pose(self, *, pose_world: np.ndarray, avoid_obstacles: bool = True) -> PlanResult:
+    def plan_to_pose(self, *, pose_world: np.ndarray, avoid_obstacles: bool = True, checked: bool = False) -> PlanResult:
         """Joint-space path (RRTConnect) to a TCP world pose [x, y, z, qw, qx, qy, qz] (carrying what
-        :meth:`carry_box` set)."""
+        :meth:`carry_box` set). ``checked``: the goal is one of the IK solutions with room at every joint
+        (``ik_joint_margin_rad``), and the path is tested densely against the obstacles (:meth:`path_is_clear`),
+        planned again while it is not."""
         use_cloud = avoid_obstacles and self.use_point_cloud
         carrying = self._carrying
         # mplib 0.1.1 runs IK's collision check before it applies these flags: set them first
         self.planner.planning_world.set_use_point_cloud(use_cloud)
         self.planner.planning_world.set_use_attach(carrying)
+        if checked:
+            return self._plan_checked(use_cloud, lambda: self._plan_to_roomy_ik(_base_pose(pose_world), use_cloud, carrying))
         return self._plan(
             lambda: self.planner.plan_qpos_to_pose(
                 _base_pose(pose_world),
@@ -225,6 +243,21 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
                 planning_time=self.config.rrt_time_s,
                 wrt_world=True,
             )
+        )
+
+    def _plan_to_roomy_ik(self, pose_base: np.ndarray, use_cloud: bool, carrying: bool) -> dict:
+        """mplib's plan to a pose, its goals restricted to the IK solutions that keep every joint
+        ``ik_joint_margin_rad`` inside its limits (all solutions when none does)."""
+        current = self.current_qpos()
+        status, solutions = self.planner.IK(pose_base, current)
+        if status != "Success":
+            return {"status": status}
+        limits = np.asarray(self.planner.joint_limits[:7])
+        margin = [min(np.min(q[:7] - limits[:, 0]), np.min(limits[:, 1] - q[:7])) for q in solutions]
+        roomy = [q for q, m in zip(solutions, margin) if m >= self.config.ik_joint_margin_rad] or solutions
+        return self.planner.plan_qpos_to_qpos(
+            roomy, current, time_step=self.base_env.control_timestep, use_point_cloud=use_cloud, use_attach=carrying,
+            planning_time=self.config.rrt_time_s,
         )
 
     def plan_straight(
@@ -256,17 +289,42 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         status, _ = self.planner.IK(_base_pose(pose_world), self.current_qpos(), n_init_qpos=attempts)
         return status == "Success"
 
-    def plan_to_qpos(self, *, qpos: np.ndarray, avoid_obstacles: bool = True) -> PlanResult:
-        """Joint-space path to joint positions ``qpos`` (7,), radians."""
-        return self._plan(
-            lambda: self.planner.plan_qpos_to_qpos(
-                [np.asarray(qpos, np.float64)],
-                self.current_qpos(),
-                time_step=self.base_env.control_timestep,
-                use_point_cloud=avoid_obstacles and self.use_point_cloud,
-                planning_time=self.config.rrt_time_s,
-            )
-        )
+    def plan_to_qpos(self, *, qpos: np.ndarray, avoid_obstacles: bool = True, checked: bool = False) -> PlanResult:
+        """Joint-space path to joint positions ``qpos`` (7,), radians; ``checked`` as in :meth:`plan_to_pose`."""
+        use_cloud = avoid_obstacles and self.use_point_cloud
+        return self._plan_checked(checked and use_cloud, lambda: self.planner.plan_qpos_to_qpos(
+            [np.asarray(qpos, np.float64)],
+            self.current_qpos(),
+            time_step=self.base_env.control_timestep,
+            use_point_cloud=use_cloud,
+            planning_time=self.config.rrt_time_s,
+        ))
+
+    def _plan_checked(self, checked: bool, query) -> PlanResult:
+        """``query``'s plan; when ``checked``, planned up to ``checked_tries`` times until :meth:`path_is_clear`."""
+        if not checked:
+            return self._plan(query)
+        spent = 0.0
+        for _ in range(self.config.checked_tries):
+            result = self._plan(query)
+            start = time.perf_counter()
+            clear = result.ok and self.path_is_clear(result.trajectory)
+            spent += result.planning_time_s + time.perf_counter() - start
+            if not result.ok or clear:
+                return dataclasses.replace(result, planning_time_s=spent)
+        result = _failed("no_clear_path", f"{self.config.checked_tries} plans crossed the obstacle cloud between RRT checks", time.perf_counter())
+        return dataclasses.replace(result, planning_time_s=spent)
+
+    def path_is_clear(self, trajectory: np.ndarray) -> bool:
+        """Whether the arm (and the carried box) stays clear of the obstacle cloud along ``trajectory`` (T, 7)
+        from the current joints, tested every ``dense_check_rad`` of the largest joint step."""
+        waypoints = np.vstack([self.current_qpos()[None], trajectory])
+        steps = np.ceil(np.abs(np.diff(waypoints, axis=0)).max(axis=1) / self.config.dense_check_rad).astype(int)
+        for a, b, n in zip(waypoints[:-1], waypoints[1:], steps):
+            for t in np.arange(1, n + 1) / max(n, 1):
+                if self.planner.check_for_env_collision(self.planner.robot, a + t * (b - a), with_point_cloud=True, use_attach=self._carrying):
+                    return False
+        return True
 
     def _set_limits(self, *, carrying: bool) -> None:
         """Time-parameterise the next plans at the configured fraction of the rated limits (mplib reads them at

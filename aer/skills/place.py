@@ -113,7 +113,10 @@ def _place_direct(planner: SuctionMotionPlanner, config: PlaceConfig, tally: Pla
         if isinstance(plans, str):
             reasons.append(plans)
             continue
-        return execute_release(planner, plans, config, tally, final="placed")
+        status, reason = execute_release(planner, plans, config, tally, final="placed")
+        if status != "blocked":
+            return status, reason
+        reasons.append("blocked")
     return "no_plan", "direct place: " + ", ".join(sorted(set(reasons)))
 
 

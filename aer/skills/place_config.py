@@ -5,8 +5,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from aer.config import check
 from aer.vision.pose_estimation import PoseEstimationConfig
+from aer_tasks.objects import bbox_min_max
 
 
 @dataclass(frozen=True)
@@ -19,6 +22,10 @@ class PlaceConfig:
     """Gap between the object's lowest point and the table when the cup releases it at the goal, metres."""
     intermediate_clearance_m: float = 0.01
     """The same gap when releasing at the intermediate pose (the settle table is simulated with it), metres."""
+    release_reach_m: float = 0.01
+    """The cup lets go only within this distance of its release pose, metres; an arm stopped further off (a
+    link on another object) lifts back and tries the next candidate: a sugar box let go 6 cm above the
+    goal fell over."""
     retreat_m: float = 0.06
     """Straight retreat of the cup along its own axis, away from the released object, metres."""
     lift_m: float = 0.10
@@ -44,9 +51,11 @@ class PlaceConfig:
     """Free spots tried at most, best first, each at least ``spot_spacing_m`` from the ones before."""
     spot_spacing_m: float = 0.10
     """Least distance between two spots tried, metres (so that a failed try is not repeated next door)."""
-    free_radius_m: float = 0.13
-    """A spot is free when no obstacle point higher than 1 cm lies within this distance of it, metres (the
-    camera's cloud, target and robot excluded: the free table the heightmap shows)."""
+    free_margin_m: float = 0.02
+    """A spot is free when no obstacle point higher than 1 cm lies within half the held object's longest
+    side plus this margin, metres (the camera's cloud, target and robot excluded: the free table the
+    heightmap shows). A cracker box needs 12.5 cm, a mustard bottle 11.5 cm: one radius of 13 cm for
+    every class found no spot on 3 of 100 validation piles."""
     upright_tolerance_deg: float = 15.0
     """A settled pose counts as standing on a given face when its up axis is within this angle of it, degrees."""
     contact_overshoot_m: float = 0.015
@@ -60,20 +69,26 @@ class PlaceConfig:
     pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
     """How the settled object's pose is estimated after an intermediate release."""
 
+    def free_radius_m(self, model_id: str, asset_set: str) -> float:
+        """Radius of the free table a release of ``model_id`` needs around its spot, metres."""
+        lo, hi = bbox_min_max(model_id, asset_set)
+        return float(np.max(hi - lo)) / 2 + self.free_margin_m
+
     def __post_init__(self):
-        for key in ("approach_m", "retreat_m", "lift_m", "free_radius_m", "contact_overshoot_m"):
+        for key in ("approach_m", "retreat_m", "lift_m", "contact_overshoot_m"):
             check(0 < getattr(self, key) <= 0.5, key, f"must be in (0, 0.5] m, got {getattr(self, key)}")
         for key in ("release_clearance_m", "intermediate_clearance_m"):
             check(0 <= getattr(self, key) <= 0.1, key, f"must be in [0, 0.1] m, got {getattr(self, key)}")
         check(len(self.goal_yaw_offsets_deg) >= 1, "goal_yaw_offsets_deg", "must hold at least one offset")
         check(all(abs(v) < 15 for v in self.goal_yaw_offsets_deg), "goal_yaw_offsets_deg", "must lie within (-15, 15) deg")
         check(self.settle_steps >= 1, "settle_steps", "must be >= 1")
+        check(0 < self.release_reach_m <= 0.05, "release_reach_m", f"must be in (0, 0.05] m, got {self.release_reach_m}")
         check(self.contact_speed_m_s > 0, "contact_speed_m_s", f"must be > 0 m/s, got {self.contact_speed_m_s}")
         check(self.max_intermediate_tries >= 0, "max_intermediate_tries", "must be >= 0")
         check(self.regrasp_attempts >= 1, "regrasp_attempts", "must be >= 1")
         check(self.max_ik_candidates >= 1, "max_ik_candidates", "must be >= 1")
         check(0 < self.spot_step_m <= 0.2, "spot_step_m", f"must be in (0, 0.2] m, got {self.spot_step_m}")
         check(0 <= self.spot_reach_m[0] < self.spot_reach_m[1], "spot_reach_m", f"must be (near, far) with near < far, got {self.spot_reach_m}")
-        check(self.goal_clearance_m >= 0 and self.spot_spacing_m >= 0, "goal_clearance_m", "clearances must be >= 0")
+        check(self.goal_clearance_m >= 0 and self.spot_spacing_m >= 0 and self.free_margin_m >= 0, "goal_clearance_m", "clearances must be >= 0")
         check(self.max_spots >= 1, "max_spots", "must be >= 1")
         check(0 < self.upright_tolerance_deg < 90, "upright_tolerance_deg", "must be in (0, 90) deg")

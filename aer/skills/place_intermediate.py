@@ -61,6 +61,8 @@ def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Set
         if isinstance(plans, str):
             continue
         status, reason = execute_release(planner, plans, config, tally, final="released")
+        if status == "blocked":
+            continue
         if status != "released":
             return status, reason, True
         for _ in range(config.regrasp_attempts):
@@ -135,18 +137,21 @@ def _stands(rotation: np.ndarray, config: PlaceConfig) -> bool:
 
 
 def free_spots(planner: SuctionMotionPlanner, config: PlaceConfig) -> list[tuple[float, float]]:
-    """The free release spots of the table now (:func:`free_spots_in` of the planner's obstacle cloud)."""
+    """The free release spots of the table now for the target (:func:`free_spots_in` of the planner's
+    obstacle cloud, with the target's ``free_radius_m``)."""
+    task = planner.base_env
     cloud = np.asarray(planner.all_collision_pts) + np.asarray(ROBOT_BASE_XYZ) if planner.use_point_cloud else np.zeros((0, 3))
-    return free_spots_in(cloud, planner.base_env.goal_pose()[0][:2], config)
+    radius = config.free_radius_m(task.model_ids[task.target_index], task._asset_set)
+    return free_spots_in(cloud, task.goal_pose()[0][:2], config, radius)
 
 
-def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceConfig) -> list[tuple[float, float]]:
+def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceConfig, radius_m: float) -> list[tuple[float, float]]:
     """Release spots (x, y), world metres, best first: points of a ``spot_step_m`` grid over the workspace
-    (``free_radius_m`` inside its edges, so that the camera sees the released object), within
+    (``radius_m`` inside its edges, so that the camera sees the released object), within
     ``spot_reach_m`` of the robot base and ``goal_clearance_m`` or more from the goal, with no point of
-    ``cloud_world`` (N, 3) higher than 1 cm within ``free_radius_m``. Ranked nearest the goal first (the
+    ``cloud_world`` (N, 3) higher than 1 cm within ``radius_m``. Ranked nearest the goal first (the
     shortest carry after the regrasp), at most ``max_spots``, each ``spot_spacing_m`` from those before."""
-    (x0, x1), (y0, y1) = layout.WORKSPACE_BOUNDS + np.array([[1.0, -1.0]]) * config.free_radius_m
+    (x0, x1), (y0, y1) = layout.WORKSPACE_BOUNDS + np.array([[1.0, -1.0]]) * radius_m
     xs, ys = np.arange(x0, x1 + 1e-9, config.spot_step_m), np.arange(y0, y1 + 1e-9, config.spot_step_m)
     grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
     reach = np.linalg.norm(grid - np.asarray(ROBOT_BASE_XYZ[:2]), axis=1)
@@ -155,7 +160,7 @@ def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceCon
     tall = np.asarray(cloud_world).reshape(-1, 3)
     tall = tall[tall[:, 2] > 0.01, :2]
     if len(tall):
-        usable &= np.isinf(cKDTree(tall).query(grid, distance_upper_bound=config.free_radius_m)[0])
+        usable &= np.isinf(cKDTree(tall).query(grid, distance_upper_bound=radius_m)[0])
     kept: list[np.ndarray] = []
     for xy in grid[usable][np.argsort(to_goal[usable], kind="stable")]:
         if len(kept) == config.max_spots:
@@ -174,7 +179,7 @@ def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
     tcp = top_face_tcp(task, estimate.matrix)
     top, quat = tcp[:3, 3], pose7(tcp)[3:]
     set_scene_obstacles(planner)
-    plan = tally.plan(planner.plan_to_pose(pose_world=np.concatenate([top + [0, 0, config.approach_m], quat])))
+    plan = tally.plan(planner.plan_to_pose(pose_world=np.concatenate([top + [0, 0, config.approach_m], quat]), checked=True))
     if not plan.ok:
         return "regrasp_failed", f"approach: {plan.reason}"
     tally.sim_time_s += planner.execute(plan).sim_time_s

@@ -17,6 +17,7 @@ import numpy as np
 
 from aer.skills.place_config import PlaceConfig
 from aer.vision.heightmap import CameraFrame, obstacle_points
+from aer_tasks.layout import ROBOT_BASE_XYZ
 from aer_tasks.objects import CATALOGUE, bbox_min_max
 from aer_tasks.poses import pose7, pose_from_rotation, quat_yaw, sim_pose_matrix, yaw_rotation
 
@@ -34,6 +35,9 @@ class PlaceTally:
     """Simulated robot execution time, seconds."""
     planning_time_s: float = 0.0
     """Wall time spent planning (IK included), seconds."""
+    released_at: np.ndarray | None = None
+    """(4, 4) world pose of the target where the cup last let it go, as the grasp estimate puts it (None
+    before a release): an obstacle for the way back, even where the arm hides it from the camera."""
 
     def plan(self, result: PlanResult) -> PlanResult:
         """Count ``result``'s planning time; return it."""
@@ -43,17 +47,25 @@ class PlaceTally:
 
 def goal_tcp_candidates(task, tcp_in_object: np.ndarray, config: PlaceConfig) -> list[np.ndarray]:
     """(4, 4) TCP world poses that put the held object at the goal (lifted by ``release_clearance_m``),
-    one per yaw symmetry of the class and yaw offset, offsets 0 first."""
+    one per yaw symmetry of the class and yaw offset: the symmetry whose cup points most away from the
+    robot first (:func:`_outward`), each with its offsets in ``goal_yaw_offsets_deg``'s order. A cup
+    pointing back at the robot leaves the arm folded at its joint limits, where it can neither back off
+    nor lift straight after the release."""
     goal_p, goal_q = task.goal_pose()
     order = CATALOGUE[task.model_ids[task.target_index]].yaw_symmetry
     base_yaw = quat_yaw(goal_q)
     position = goal_p + [0.0, 0.0, config.release_clearance_m]
-    poses = []
-    for offset in config.goal_yaw_offsets_deg:
-        for k in range(order):
-            yaw = base_yaw + 2 * np.pi * k / order + np.deg2rad(offset)
-            poses.append(pose_from_rotation(position, yaw_rotation(yaw)) @ tcp_in_object)
-    return poses
+    per_turn = [[pose_from_rotation(position, yaw_rotation(base_yaw + 2 * np.pi * k / order + np.deg2rad(offset))) @ tcp_in_object
+                 for offset in config.goal_yaw_offsets_deg] for k in range(order)]
+    per_turn.sort(key=lambda poses: -round(_outward(poses[0]), 1))
+    return [pose for poses in per_turn for pose in poses]
+
+
+def _outward(tcp_pose_world: np.ndarray) -> float:
+    """How much the cup axis of a (4, 4) TCP pose points away from the robot base and down: the axis's
+    horizontal part along the base-to-TCP direction minus its z, in [-2, 2] (cup down: 1)."""
+    axis, xy = tcp_pose_world[:3, 2], tcp_pose_world[:2, 3] - np.asarray(ROBOT_BASE_XYZ[:2])
+    return float(axis[:2] @ (xy / (np.linalg.norm(xy) + 1e-9)) - axis[2])
 
 
 def plan_release(planner: SuctionMotionPlanner, tcp_release: np.ndarray, config: PlaceConfig, tally: PlaceTally):
@@ -64,17 +76,28 @@ def plan_release(planner: SuctionMotionPlanner, tcp_release: np.ndarray, config:
     approach = tally.plan(plan_carrying(planner, above, config, tally))
     if not approach.ok:
         return approach.status
-    descent = tally.plan(planner.plan_straight(pose_world=pose7(tcp_release), start_qpos=approach.trajectory[-1]))
+    descent = tally.plan(planner.plan_straight(pose_world=pose7(tcp_release), start_qpos=approach.trajectory[-1], avoid_obstacles=True))
     return (approach, descent) if descent.ok else "no_descent"
 
 
 def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, final: str) -> tuple[str, str]:
     """Execute the (approach, descent) ``plans``, release the object, let it settle and retreat; returns
-    (``final``, '') or ('dropped', reason) when the object fell before the release."""
+    (``final``, ''), ('dropped', reason) when the object fell before the release, or ('blocked', reason)
+    when the arm stopped more than ``release_reach_m`` short of the release pose (a link on another
+    object): the cup then lifts ``approach_m`` back up, still holding the object."""
     for plan in plans:
         tally.sim_time_s += planner.execute(plan).sim_time_s
     if planner.base_env.agent.attached() is None:
         return "dropped", "the object fell from the cup before the release"
+    short = float(np.linalg.norm(tcp_pose(planner.base_env)[:3, 3] - planner.tcp_position_world(plans[-1].trajectory[-1])))
+    if short > config.release_reach_m:
+        up = tcp_pose(planner.base_env)
+        up[2, 3] += config.approach_m
+        back = tally.plan(planner.plan_straight(pose_world=pose7(up)))
+        if back.ok:
+            tally.sim_time_s += planner.execute(back).sim_time_s
+        return "blocked", f"the arm stopped {short:.3f} m short of the release pose"
+    tally.released_at = tcp_pose(planner.base_env) @ np.linalg.inv(tally.tcp_in_object)
     planner.base_env.agent.release()
     tally.sim_time_s += planner.hold(config.settle_steps).sim_time_s
     _retreat(planner, config, tally)
@@ -82,24 +105,75 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
 
 
 def _retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
-    """Back the cup off along its axis, then lift it; a missing straight plan skips that segment."""
-    tcp = tcp_pose(planner.base_env)
+    """Back the cup off along its axis, then lift it ``lift_m`` clear of everything within the target's
+    ``free_radius_m`` of it (the released object included): a cup that backed off a standing box at half
+    its height would otherwise start its way home beside the box. A missing straight plan skips that
+    segment."""
+    task = planner.base_env
+    tcp = tcp_pose(task)
     back = tcp.copy()
     back[:3, 3] -= config.retreat_m * tcp[:3, 2]
-    up = back.copy()
-    up[2, 3] += config.lift_m
-    for pose in (back, up):
-        plan = tally.plan(planner.plan_straight(pose_world=pose7(pose)))
-        if plan.ok:
-            tally.sim_time_s += planner.execute(plan).sim_time_s
+    plan = tally.plan(planner.plan_straight(pose_world=pose7(back)))
+    if plan.ok:
+        tally.sim_time_s += planner.execute(plan).sim_time_s
+    set_obstacles_around_released(planner, tally)
+    up = tcp_pose(task)
+    radius = config.free_radius_m(task.model_ids[task.target_index], task._asset_set)
+    up[2, 3] = max(up[2, 3], _highest_near(planner, up[:2, 3], radius)) + config.lift_m
+    plan = tally.plan(planner.plan_straight(pose_world=pose7(up)))
+    if not plan.ok:  # e.g. a joint limit on the straight line: any path there that avoids the scene
+        plan = tally.plan(planner.plan_to_pose(pose_world=pose7(up), checked=True))
+    if plan.ok:
+        tally.sim_time_s += planner.execute(plan).sim_time_s
+
+
+def _highest_near(planner: SuctionMotionPlanner, xy: np.ndarray, radius_m: float) -> float:
+    """Height of the highest obstacle point within ``radius_m`` of the world point ``xy`` (2,), metres (0
+    when none)."""
+    if not planner.use_point_cloud or len(planner.all_collision_pts) == 0:
+        return 0.0
+    cloud = np.asarray(planner.all_collision_pts) + np.asarray(ROBOT_BASE_XYZ)
+    near = np.linalg.norm(cloud[:, :2] - xy, axis=1) <= radius_m
+    return float(cloud[near, 2].max()) if near.any() else 0.0
 
 
 def return_to_observe(planner: SuctionMotionPlanner, tally: PlaceTally) -> None:
-    """Move the arm to its observe pose (out of the camera's view), ignoring obstacles."""
+    """Move the arm to its observe pose (out of the camera's view). With nothing in the cup, the path avoids
+    everything on the table, the released target included (:func:`set_obstacles_around_released`): the arm
+    ignoring it swept a cracker box placed upright 1.6 cm from its goal 0.24 m away. When no such path
+    exists, or the cup still holds the target, the path ignores obstacles."""
     observe = planner.base_env.agent.keyframes["observe"].qpos
-    plan = tally.plan(planner.plan_to_qpos(qpos=observe, avoid_obstacles=False))
+    plan = None
+    if planner.base_env.agent.attached() is None:
+        planner.carry_box(None)
+        set_obstacles_around_released(planner, tally)
+        plan = tally.plan(planner.plan_to_qpos(qpos=observe, avoid_obstacles=True, checked=True))
+    if plan is None or not plan.ok:
+        plan = tally.plan(planner.plan_to_qpos(qpos=observe, avoid_obstacles=False))
     if plan.ok:
         tally.sim_time_s += planner.execute(plan).sim_time_s
+
+
+def set_obstacles_around_released(planner: SuctionMotionPlanner, tally: PlaceTally) -> None:
+    """Obstacles for moving away from a released target: a fresh frame's cloud (robot excluded, the target
+    kept) and the surface of the target's bounding box where it was released (``tally.released_at``),
+    sampled at the planner's voxel size. The arm beside the object hides most of it from the camera."""
+    task = planner.base_env
+    frame = CameraFrame.from_observation(task.get_obs())
+    cloud = obstacle_points(frame, task.robot_seg_ids)
+    if tally.released_at is not None:
+        lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
+        box = box_surface_points(lo, hi, planner.config.obstacle_voxel_m)
+        cloud = np.concatenate([cloud, (box @ tally.released_at[:3, :3].T + tally.released_at[:3, 3]).astype(cloud.dtype)])
+    planner.set_obstacles(cloud)
+
+
+def box_surface_points(lo: np.ndarray, hi: np.ndarray, step_m: float) -> np.ndarray:
+    """(N, 3) points on the surface of the box [lo, hi] (each (3,), metres), on a grid of at most ``step_m``."""
+    axes = [np.linspace(a, b, max(2, int(np.ceil((b - a) / step_m)) + 1)) for a, b in zip(lo, hi)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    on_face = np.any(np.isclose(grid, lo) | np.isclose(grid, hi), axis=1)
+    return grid[on_face]
 
 
 def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> PlanResult:
@@ -110,7 +184,7 @@ def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: P
         planner.carry_box(*_attached_box(planner.base_env, tally.tcp_in_object))
     else:
         planner.carry_box(None)
-    return planner.plan_to_pose(pose_world=pose7(tcp_goal))
+    return planner.plan_to_pose(pose_world=pose7(tcp_goal), checked=True)
 
 
 def _attached_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:

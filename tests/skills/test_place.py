@@ -55,7 +55,7 @@ def config():
     return PlaceConfig()
 
 
-def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layout.GOAL_PAD_XY, max_yaw=np.pi):
+def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layout.GOAL_PAD_XY, max_yaw=np.pi, goal_yaw=0.0):
     """Reset to one box lying on the table at a seeded xy and yaw; returns a planner for it."""
     from aer.skills.motion import SuctionMotionPlanner
 
@@ -69,7 +69,7 @@ def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layou
     scene = {
         "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
         "objects": [{"model_id": model_id, "pose": [*xy, z, *quat]}],
-        "target_index": 0, "goal": {"xy": list(goal_xy), "yaw": 0.0},
+        "target_index": 0, "goal": {"xy": list(goal_xy), "yaw": goal_yaw},
     }
     env.reset(options={"scene": scene})
     return SuctionMotionPlanner(env)
@@ -183,6 +183,25 @@ def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, con
 
 @pytest.mark.render
 @pytest.mark.slow
+def test_a_box_stood_up_by_a_side_grasp_stays_at_its_goal_for_every_goal_yaw(env, config):
+    """A cracker box lying on its big face, suctioned on it from above, is stood upright with the cup
+    horizontal at half its height. For goal yaws a quarter turn apart, the cup would point back at the
+    robot for some: the place must choose the turn that leaves the arm room to back off, lift clear and go
+    home without sweeping the box over (before: on validation pile 300209 the arm, folded at a joint limit,
+    knocked such a box 0.24 m off its goal, 90 deg over). 4 of 4 placed, and still there after the arm left."""
+    model_id = "003_cracker_box"
+    outcomes = []
+    for seed, goal_yaw in enumerate(np.deg2rad([0.0, 90.0, 180.0, -90.0])):
+        planner = reset_lone_box(env, model_id, ON_BIG_FACE, seed, goal_yaw=float(goal_yaw))
+        tcp_in_object = grasp_oracle(planner, top_face_tcp(env.unwrapped, target_pose(env.unwrapped)))
+        outcome = place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
+        outcomes.append((round(float(np.rad2deg(goal_yaw))), outcome.status, outcome.used_intermediate, round(outcome.goal_distance_m, 4), round(outcome.goal_angle_deg, 1), outcome.reason))
+    print(model_id, "side grasp", outcomes)
+    assert all(status == "ok" and not intermediate for _, status, intermediate, *_ in outcomes), outcomes
+
+
+@pytest.mark.render
+@pytest.mark.slow
 def test_ideal_weld_keeps_a_box_held_by_its_base_rigid_in_the_cup(env):
     """Held by its base (cup horizontal, the box's weight as a lever on the cup), the ideal weld keeps the
     grasp: the box turns under 0.2 deg and moves under 1 mm in the cup over a 1 s hold and a 20 cm lift."""
@@ -233,13 +252,14 @@ def test_free_spots_are_searched_on_the_table_away_from_clutter_and_goal():
     pile = np.column_stack([rng.uniform(0.30, 0.60, 3000), rng.uniform(-0.15, 0.15, 3000), rng.uniform(0.0, 0.15, 3000)])
     box = np.column_stack([rng.uniform(0.28, 0.36, 300), rng.uniform(0.35, 0.45, 300), np.full(300, 0.05)])
     goal = np.array(layout.GOAL_PAD_XY)
-    spots = np.array(free_spots_in(np.concatenate([pile, box]), goal, config))
+    radius = config.free_radius_m("003_cracker_box", "ycb")
+    spots = np.array(free_spots_in(np.concatenate([pile, box]), goal, config, radius))
     assert 1 <= len(spots) <= config.max_spots
     for cloud in (pile, box):
-        assert np.min(np.linalg.norm(spots[:, None] - cloud[None, :, :2], axis=2)) >= config.free_radius_m
+        assert np.min(np.linalg.norm(spots[:, None] - cloud[None, :, :2], axis=2)) >= radius
     reach, to_goal = np.linalg.norm(spots, axis=1), np.linalg.norm(spots - goal, axis=1)
     assert np.all((reach >= config.spot_reach_m[0]) & (reach <= config.spot_reach_m[1])) and np.all(to_goal >= config.goal_clearance_m)
     assert np.all(np.diff(to_goal) >= -1e-9)
     assert min(np.linalg.norm(a - b) for i, a in enumerate(spots) for b in spots[i + 1 :]) >= config.spot_spacing_m
     everywhere = np.column_stack([rng.uniform(-0.2, 1.1, 20000), rng.uniform(-0.6, 0.6, 20000), np.full(20000, 0.05)])
-    assert free_spots_in(everywhere, goal, config) == []
+    assert free_spots_in(everywhere, goal, config, radius) == []
