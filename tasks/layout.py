@@ -45,6 +45,16 @@ CAMERA_WIDTH, CAMERA_HEIGHT = 640, 480
 CAMERA_FOVY_RAD = float(np.deg2rad(50.0))
 """Vertical field of view, radians: at 1 m it spans 0.93 m of table along x (the 480-pixel axis)."""
 
+_VIEW_HALF_X_M = CAMERA_EYE[2] * np.tan(CAMERA_FOVY_RAD / 2)
+CAMERA_VIEW_BOUNDS = np.array(
+    [
+        [CAMERA_EYE[0] - _VIEW_HALF_X_M, CAMERA_EYE[0] + _VIEW_HALF_X_M],
+        [CAMERA_EYE[1] - _VIEW_HALF_X_M * CAMERA_WIDTH / CAMERA_HEIGHT, CAMERA_EYE[1] + _VIEW_HALF_X_M * CAMERA_WIDTH / CAMERA_HEIGHT],
+    ]
+)
+"""(2, 2) float64: [[x_min, x_max], [y_min, y_max]] of the table the top camera sees, metres (0.93 m x 1.24 m:
+wider than the workspace along y, the goal pad included)."""
+
 PILE_CENTER_XY = (0.45, 0.0)
 """Centre of the area objects are dropped over, metres."""
 CUP_DOWN_REACH_M = 0.75

@@ -43,7 +43,7 @@ from aer.episode.perception import Perceiver, Perception
 from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
 from aer.episode.state import EpisodeState
 from aer.geometry import NUM_DIRECTIONS, ROI
-from aer.skills.grasp import GraspOutcome, grasp, look_again_in_cup
+from aer.skills.grasp import GraspOutcome, estimate_in_cup, grasp, look_again_in_cup
 from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
 from aer.skills.push import push_action
 from aer.vision.heightmap import CameraFrame, obstacle_points
@@ -293,7 +293,9 @@ class AEReorientEnv(EnvBase):
             config=self.config.grasp, rng=self._rng, object_pose=None if estimate is None else estimate.matrix,
         )
         state.pose_appearance = "" if estimate is None else estimate.appearance
-        if outcome.ok and state.pose_appearance == "ambiguous":
+        if outcome.ok and self.config.estimate_grasp_pose and estimate is None:  # the in-cup view is the one left
+            outcome, state.pose_appearance = estimate_in_cup(self.task, outcome, self.config.pose_estimation, self._target_id, self.config.task.asset_set)
+        elif outcome.ok and state.pose_appearance == "ambiguous":
             outcome, state.pose_appearance = look_again_in_cup(
                 self.task, outcome, estimate.matrix, self.config.pose_estimation, self._target_id, self.config.task.asset_set
             )

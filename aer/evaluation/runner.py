@@ -302,12 +302,21 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "planning_time_s": round(state.planning_time_s + (placed.planning_time_s if placed else 0.0), 3),
         "end_reason": state.end_reason or (grasp.status if grasp else ""),
         "grasp_status": grasp.status if grasp else None,
-        "place_status": placed.status if placed else None,
+        "place_status": placed.status if placed else _no_place_reason(env),
         "pose_appearance": state.pose_appearance,
         "goal_distance_m": round(placed.goal_distance_m, 4) if placed else None,
         "goal_angle_deg": round(placed.goal_angle_deg, 1) if placed else None,
-        "failure_reason": "" if success else (placed.reason if placed else (state.end_reason or (grasp.status if grasp else "no_grasp"))),
+        "failure_reason": "" if success else (placed.reason if placed else (_no_place_reason(env) or state.end_reason or (grasp.status if grasp else "no_grasp"))),
     }
+
+
+def _no_place_reason(env) -> str | None:
+    """Why a held target was not placed ('pose_estimation_failed': neither the grasp-time estimate nor the
+    one in the cup gave the grasp in the object's frame); None when the target is not held."""
+    grasp = env.state.last_grasp
+    if env.task.target_held() and grasp is not None and grasp.tcp_in_object is None:
+        return "pose_estimation_failed"
+    return None
 
 
 if __name__ == "__main__":  # one episode in this fresh process: python -m aer.evaluation.runner '{"config": ..., "spec": ...}'

@@ -263,6 +263,18 @@ def look_again_in_cup(
     return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(chosen) @ sealed), "resolved_after_lift"
 
 
+def estimate_in_cup(task, outcome: GraspOutcome, config: PoseEstimationConfig, target_id: int, asset_set: str) -> tuple[GraspOutcome, str]:
+    """For a grasp made without a pose estimate (the one before it failed): estimate the target in the cup,
+    from a new top view (the pile no longer around it), and give the outcome the grasp in that estimate's
+    frame. Returns the outcome and the estimate's appearance verdict, or the outcome unchanged and
+    'failed_in_cup' when this estimate fails too."""
+    model_id = task.model_ids[task.target_index]
+    held = target_pose(config, CameraFrame.from_observation(task.get_obs(info={})), target_id, model_id, asset_set)
+    if not held.ok:
+        return outcome, "failed_in_cup"
+    return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(held.matrix) @ sim_pose_matrix(task.agent.tcp.pose)), held.appearance
+
+
 def _index_of(task, actor) -> int | None:
     if actor is None:
         return None

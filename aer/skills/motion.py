@@ -246,19 +246,23 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         )
 
     def _plan_to_roomy_ik(self, pose_base: np.ndarray, use_cloud: bool, carrying: bool) -> dict:
-        """mplib's plan to a pose, its goals restricted to the IK solutions that keep every joint
-        ``ik_joint_margin_rad`` inside its limits (all solutions when none does)."""
+        """mplib's plan to a pose, to the IK solutions that keep every joint ``ik_joint_margin_rad`` inside its
+        limits first, then (no such solution, or no path to one) to any solution."""
         current = self.current_qpos()
         status, solutions = self.planner.IK(pose_base, current)
         if status != "Success":
             return {"status": status}
         limits = np.asarray(self.planner.joint_limits[:7])
         margin = [min(np.min(q[:7] - limits[:, 0]), np.min(limits[:, 1] - q[:7])) for q in solutions]
-        roomy = [q for q, m in zip(solutions, margin) if m >= self.config.ik_joint_margin_rad] or solutions
-        return self.planner.plan_qpos_to_qpos(
-            roomy, current, time_step=self.base_env.control_timestep, use_point_cloud=use_cloud, use_attach=carrying,
-            planning_time=self.config.rrt_time_s,
-        )
+        roomy = [q for q, m in zip(solutions, margin) if m >= self.config.ik_joint_margin_rad]
+        result = {"status": "no roomy IK solution"}
+        for goals in ([roomy] if len(roomy) == len(solutions) else [roomy, solutions]):
+            if goals and result["status"] != "Success":
+                result = self.planner.plan_qpos_to_qpos(
+                    goals, current, time_step=self.base_env.control_timestep, use_point_cloud=use_cloud, use_attach=carrying,
+                    planning_time=self.config.rrt_time_s,
+                )
+        return result
 
     def plan_straight(
         self, *, pose_world: np.ndarray, avoid_obstacles: bool = False, start_qpos: np.ndarray | None = None,

@@ -51,11 +51,13 @@ class PlaceConfig:
     """Free spots tried at most, best first, each at least ``spot_spacing_m`` from the ones before."""
     spot_spacing_m: float = 0.10
     """Least distance between two spots tried, metres (so that a failed try is not repeated next door)."""
+    free_radius_m: float = 0.13
+    """A spot is free when no obstacle point higher than 1 cm lies within this distance of it, metres (the
+    camera's cloud, target and robot excluded: the free table the heightmap shows), or within half the
+    held object's longest side plus ``free_margin_m`` when that is less."""
     free_margin_m: float = 0.02
-    """A spot is free when no obstacle point higher than 1 cm lies within half the held object's longest
-    side plus this margin, metres (the camera's cloud, target and robot excluded: the free table the
-    heightmap shows). A cracker box needs 12.5 cm, a mustard bottle 11.5 cm: one radius of 13 cm for
-    every class found no spot on 3 of 100 validation piles."""
+    """Margin around half the held object's longest side, metres. A mustard bottle needs 11.5 cm, a sugar box
+    10.8 cm: 13 cm for every class found no spot on 3 of 100 validation piles."""
     upright_tolerance_deg: float = 15.0
     """A settled pose counts as standing on a given face when its up axis is within this angle of it, degrees."""
     contact_overshoot_m: float = 0.015
@@ -69,13 +71,13 @@ class PlaceConfig:
     pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
     """How the settled object's pose is estimated after an intermediate release."""
 
-    def free_radius_m(self, model_id: str, asset_set: str) -> float:
+    def spot_radius_m(self, model_id: str, asset_set: str) -> float:
         """Radius of the free table a release of ``model_id`` needs around its spot, metres."""
         lo, hi = bbox_min_max(model_id, asset_set)
-        return float(np.max(hi - lo)) / 2 + self.free_margin_m
+        return min(self.free_radius_m, float(np.max(hi - lo)) / 2 + self.free_margin_m)
 
     def __post_init__(self):
-        for key in ("approach_m", "retreat_m", "lift_m", "contact_overshoot_m"):
+        for key in ("approach_m", "retreat_m", "lift_m", "free_radius_m", "contact_overshoot_m"):
             check(0 < getattr(self, key) <= 0.5, key, f"must be in (0, 0.5] m, got {getattr(self, key)}")
         for key in ("release_clearance_m", "intermediate_clearance_m"):
             check(0 <= getattr(self, key) <= 0.1, key, f"must be in [0, 0.1] m, got {getattr(self, key)}")

@@ -138,20 +138,20 @@ def _stands(rotation: np.ndarray, config: PlaceConfig) -> bool:
 
 def free_spots(planner: SuctionMotionPlanner, config: PlaceConfig) -> list[tuple[float, float]]:
     """The free release spots of the table now for the target (:func:`free_spots_in` of the planner's
-    obstacle cloud, with the target's ``free_radius_m``)."""
+    obstacle cloud, with the target's ``spot_radius_m``)."""
     task = planner.base_env
     cloud = np.asarray(planner.all_collision_pts) + np.asarray(ROBOT_BASE_XYZ) if planner.use_point_cloud else np.zeros((0, 3))
-    radius = config.free_radius_m(task.model_ids[task.target_index], task._asset_set)
+    radius = config.spot_radius_m(task.model_ids[task.target_index], task._asset_set)
     return free_spots_in(cloud, task.goal_pose()[0][:2], config, radius)
 
 
 def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceConfig, radius_m: float) -> list[tuple[float, float]]:
-    """Release spots (x, y), world metres, best first: points of a ``spot_step_m`` grid over the workspace
-    (``radius_m`` inside its edges, so that the camera sees the released object), within
+    """Release spots (x, y), world metres, best first: points of a ``spot_step_m`` grid over the table the
+    camera sees (``radius_m`` inside its edges, so that the camera sees the released object), within
     ``spot_reach_m`` of the robot base and ``goal_clearance_m`` or more from the goal, with no point of
     ``cloud_world`` (N, 3) higher than 1 cm within ``radius_m``. Ranked nearest the goal first (the
     shortest carry after the regrasp), at most ``max_spots``, each ``spot_spacing_m`` from those before."""
-    (x0, x1), (y0, y1) = layout.WORKSPACE_BOUNDS + np.array([[1.0, -1.0]]) * radius_m
+    (x0, x1), (y0, y1) = layout.CAMERA_VIEW_BOUNDS + np.array([[1.0, -1.0]]) * radius_m
     xs, ys = np.arange(x0, x1 + 1e-9, config.spot_step_m), np.arange(y0, y1 + 1e-9, config.spot_step_m)
     grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
     reach = np.linalg.norm(grid - np.asarray(ROBOT_BASE_XYZ[:2]), axis=1)

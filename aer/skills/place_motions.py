@@ -106,7 +106,7 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
 
 def _retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
     """Back the cup off along its axis, then lift it ``lift_m`` clear of everything within the target's
-    ``free_radius_m`` of it (the released object included): a cup that backed off a standing box at half
+    ``spot_radius_m`` of it (the released object included): a cup that backed off a standing box at half
     its height would otherwise start its way home beside the box. A missing straight plan skips that
     segment."""
     task = planner.base_env
@@ -118,7 +118,7 @@ def _retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
         tally.sim_time_s += planner.execute(plan).sim_time_s
     set_obstacles_around_released(planner, tally)
     up = tcp_pose(task)
-    radius = config.free_radius_m(task.model_ids[task.target_index], task._asset_set)
+    radius = config.spot_radius_m(task.model_ids[task.target_index], task._asset_set)
     up[2, 3] = max(up[2, 3], _highest_near(planner, up[:2, 3], radius)) + config.lift_m
     plan = tally.plan(planner.plan_straight(pose_world=pose7(up)))
     if not plan.ok:  # e.g. a joint limit on the straight line: any path there that avoids the scene
@@ -184,7 +184,7 @@ def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: P
         planner.carry_box(*_attached_box(planner.base_env, tally.tcp_in_object))
     else:
         planner.carry_box(None)
-    return planner.plan_to_pose(pose_world=pose7(tcp_goal), checked=True)
+    return planner.plan_to_pose(pose_world=pose7(tcp_goal))
 
 
 def _attached_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
-from aer.skills.grasp import GraspConfig, grasp, look_again_in_cup
+from aer.skills.grasp import GraspConfig, estimate_in_cup, grasp, look_again_in_cup
 from aer.skills.place import PlaceConfig, place
 from aer.skills.place_intermediate import top_face_tcp
 from aer.skills.place_motions import seg_id, true_tcp_in_object
@@ -183,6 +183,25 @@ def test_box_held_by_its_base_is_placed_through_an_intermediate_release(env, con
 
 @pytest.mark.render
 @pytest.mark.slow
+def test_a_grasp_made_without_an_estimate_is_placed_from_the_estimate_in_the_cup(env, config):
+    """The grasp-time estimate failed (here: none made), the grasp held: the estimate in the cup gives the
+    grasp in the object's frame within 1 cm and 5 deg of the truth, and the box is placed from it."""
+    model_id = "004_sugar_box"
+    planner = reset_lone_box(env, model_id, FACE_DOWN["big face, top to +x"], seed=3)
+    task = env.unwrapped
+    frame = CameraFrame.from_observation(task.get_obs())
+    outcome = grasp(planner, frame=frame, target_id=seg_id(task.target), target_index=0, config=GraspConfig(), rng=np.random.default_rng(3))
+    assert outcome.ok and outcome.tcp_in_object is None, outcome
+    outcome, appearance = estimate_in_cup(task, outcome, PoseEstimationConfig(), seg_id(task.target), "ycb")
+    error = np.linalg.inv(true_tcp_in_object(task)) @ outcome.tcp_in_object
+    assert appearance != "failed_in_cup" and np.linalg.norm(error[:3, 3]) < 0.01, (appearance, error)
+    assert np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 5
+    placed = place(planner, config=config, tcp_in_object=outcome.tcp_in_object, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
+    assert placed.status == "ok", placed
+
+
+@pytest.mark.render
+@pytest.mark.slow
 def test_a_box_stood_up_by_a_side_grasp_stays_at_its_goal_for_every_goal_yaw(env, config):
     """A cracker box lying on its big face, suctioned on it from above, is stood upright with the cup
     horizontal at half its height. For goal yaws a quarter turn apart, the cup would point back at the
@@ -252,7 +271,7 @@ def test_free_spots_are_searched_on_the_table_away_from_clutter_and_goal():
     pile = np.column_stack([rng.uniform(0.30, 0.60, 3000), rng.uniform(-0.15, 0.15, 3000), rng.uniform(0.0, 0.15, 3000)])
     box = np.column_stack([rng.uniform(0.28, 0.36, 300), rng.uniform(0.35, 0.45, 300), np.full(300, 0.05)])
     goal = np.array(layout.GOAL_PAD_XY)
-    radius = config.free_radius_m("003_cracker_box", "ycb")
+    radius = config.spot_radius_m("003_cracker_box", "ycb")
     spots = np.array(free_spots_in(np.concatenate([pile, box]), goal, config, radius))
     assert 1 <= len(spots) <= config.max_spots
     for cloud in (pile, box):
