@@ -15,7 +15,7 @@ import re
 from collections import Counter
 from pathlib import Path
 
-from aer.evaluation.report import Estimate, load_records, wilson_interval
+from aer.evaluation.report import Estimate, load_records, mean_interval, scene_key, wilson_interval
 
 VISIBLE = 0.9
 """A target at least this visible at its final grasp attempt should be grasped (issue 19)."""
@@ -75,7 +75,22 @@ def write_report(sections: list[tuple[str, Path, str]], path: Path) -> str:
                   *[f"| {k} | {v} |" for k, v in s["place_losses"].most_common()], "",
                   f"| >= {VISIBLE:.0%} visible but not grasped: reason | count |", "|---|---:|",
                   *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], ""]
+    if len(sections) >= 2:
+        lines += _paired(sections[0][0], load_records(sections[0][1]), sections[-1][0], load_records(sections[-1][1]))
     text = "\n".join(lines)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(text)
     return text
+
+
+def _paired(first: str, before: list[dict], last: str, after: list[dict]) -> list[str]:
+    """Episode success on the piles both sections ran: the difference (paired t interval, points) and the
+    piles only one of them placed."""
+    a, b = {scene_key(r): r for r in before}, {scene_key(r): r for r in after}
+    common = [k for k in a if k in b]
+    difference = mean_interval(int(b[k]["success"]) - int(a[k]["success"]) for k in common)
+    return [f"## {last} vs {first}, paired on the same piles", "",
+            f"- episode success: {first} {sum(a[k]['success'] for k in common)}/{len(common)}, {last} {sum(b[k]['success'] for k in common)}/{len(common)}; "
+            f"difference {difference.text(100, ' pts')} (paired t, 95 %) over {len(common)} piles",
+            f"- placed only {last}: {sum(b[k]['success'] and not a[k]['success'] for k in common)} piles; "
+            f"only {first}: {sum(a[k]['success'] and not b[k]['success'] for k in common)}", ""]

@@ -29,3 +29,20 @@ def test_rates_count_grasped_targets_and_visible_targets(tmp_path):
     (folder / "random.jsonl").write_text("\n".join(__import__("json").dumps(r) for r in records) + "\n")
     text = write_report([("after", folder, "python scripts/evaluate.py ...")], tmp_path / "place_chain.md")
     assert "2/3 = 66.7 %" in text and "NOT met" in text and "| dropped | 1 |" in text and "| no_seal | 1 |" in text
+
+
+def test_two_sections_are_compared_pile_by_pile(tmp_path):
+    """Before: piles 1-3 placed, 4 not; after: 2-4 placed, 1 not: the same 3/4 each, no difference, one
+    pile placed only by each; a pile only one section ran does not count."""
+    import json
+
+    sections = []
+    for name, placed, seeds in (("before", {1, 2, 3}, (1, 2, 3, 4)), ("after", {2, 3, 4}, (1, 2, 3, 4, 5))):
+        folder = tmp_path / name
+        folder.mkdir()
+        rows = [record(s in placed, True, 0.95, "ok" if s in placed else "dropped", seed=s) for s in seeds]
+        (folder / "random.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+        sections.append((name, folder, "python scripts/evaluate.py ..."))
+    text = write_report(sections, tmp_path / "place_chain.md")
+    assert "before 3/4, after 3/4; difference 0.0 pts" in text and "over 4 piles" in text
+    assert "placed only after: 1 piles; only before: 1" in text
