@@ -281,6 +281,7 @@ def _place_held_target(env, config: EvalConfig):
 def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
     state, grasp = env.state, env.state.last_grasp
     success = bool(env.task.evaluate()["success"])
+    not_placed = None if placed else _no_place_reason(env)
     if config.scenes == "challenging":  # a shipped file: its name, not this machine's install path
         spec = {**spec, "scene_file": Path(spec["scene_file"]).name}
     return {
@@ -302,11 +303,11 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "planning_time_s": round(state.planning_time_s + (placed.planning_time_s if placed else 0.0), 3),
         "end_reason": state.end_reason or (grasp.status if grasp else ""),
         "grasp_status": grasp.status if grasp else None,
-        "place_status": placed.status if placed else _no_place_reason(env),
+        "place_status": placed.status if placed else not_placed,
         "pose_appearance": state.pose_appearance,
         "goal_distance_m": round(placed.goal_distance_m, 4) if placed else None,
         "goal_angle_deg": round(placed.goal_angle_deg, 1) if placed else None,
-        "failure_reason": "" if success else (placed.reason if placed else (_no_place_reason(env) or state.end_reason or (grasp.status if grasp else "no_grasp"))),
+        "failure_reason": "" if success else (placed.reason if placed else (not_placed or state.end_reason or (grasp.status if grasp else "no_grasp"))),
     }
 
 

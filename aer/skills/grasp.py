@@ -254,7 +254,7 @@ def look_again_in_cup(
     that this second look supports (the object moved with the TCP since the seal). Returns the outcome
     with its ``tcp_in_object`` from that twin and 'resolved_after_lift', or both unchanged and 'ambiguous'."""
     model_id = task.model_ids[task.target_index]
-    held = target_pose(config, CameraFrame.from_observation(task.get_obs(info={})), target_id, model_id, asset_set)
+    held = _estimate_held(task, config, target_id, asset_set)
     if not (held.ok and held.appearance == "resolved"):
         return outcome, "ambiguous"
     sealed = estimate @ outcome.tcp_in_object  # the TCP's world pose at the seal
@@ -268,11 +268,15 @@ def estimate_in_cup(task, outcome: GraspOutcome, config: PoseEstimationConfig, t
     from a new top view (the pile no longer around it), and give the outcome the grasp in that estimate's
     frame. Returns the outcome and the estimate's appearance verdict, or the outcome unchanged and
     'failed_in_cup' when this estimate fails too."""
-    model_id = task.model_ids[task.target_index]
-    held = target_pose(config, CameraFrame.from_observation(task.get_obs(info={})), target_id, model_id, asset_set)
+    held = _estimate_held(task, config, target_id, asset_set)
     if not held.ok:
         return outcome, "failed_in_cup"
     return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(held.matrix) @ sim_pose_matrix(task.agent.tcp.pose)), held.appearance
+
+
+def _estimate_held(task, config: PoseEstimationConfig, target_id: int, asset_set: str):
+    """The target's pose estimate (``PoseEstimate``) from a new top view, the target in the cup."""
+    return target_pose(config, CameraFrame.from_observation(task.get_obs(info={})), target_id, task.model_ids[task.target_index], asset_set)
 
 
 def _index_of(task, actor) -> int | None:

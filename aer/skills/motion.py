@@ -14,7 +14,6 @@ crashes in its constructor, so this is a small solver on ManiSkill's base class.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import time
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ import sapien
 from mani_skill.examples.motionplanning.base_motionplanner.motionplanner import BaseMotionPlanningSolver
 
 from aer.config import check
+from aer.skills.checked_plans import plan_to_roomy_ik, plan_until_clear
 from aer.skills.trajectory import PANDA_JOINT_ACCEL_RAD_S2, PANDA_JOINT_SPEED_RAD_S, at_control_steps, capped_tcp_speed
 from aer_tasks.agent import PandaSuction, resolved_srdf_path, resolved_urdf_path
 from aer_tasks.layout import ROBOT_BASE_XYZ
@@ -62,11 +62,11 @@ class MotionConfig:
     cup, and the time-parameterised spline leaves the validated edges besides; a path beside a box placed
     6 cm thick went through it."""
     checked_tries: int = 4
+    """RRT queries a checked plan makes at most before it fails with 'no_clear_path'."""
     ik_joint_margin_rad: float = 0.15
     """A checked plan to a pose ends at an IK solution with every joint this far inside its limits when one
     exists, radians: mplib takes any, and an arm that placed a box upright with joint 2 28 mrad from its
     limit could neither back off nor lift straight, so the way home swept the box over."""
-    """RRT queries a checked plan makes at most before it fails with 'no_clear_path'."""
 
     def __post_init__(self):
         check(0 < self.joint_speed_scale <= 1, "joint_speed_scale", f"must be in (0, 1], got {self.joint_speed_scale}")
@@ -78,7 +78,9 @@ class MotionConfig:
         check(self.rrt_time_s > 0, "rrt_time_s", "must be > 0")
         check(self.obstacle_voxel_m > 0, "obstacle_voxel_m", "must be > 0")
         check(self.settle_steps >= 0, "settle_steps", "must be >= 0")
-        check(self.dense_check_rad > 0 and self.checked_tries >= 1, "dense_check_rad", "dense_check_rad must be > 0 and checked_tries >= 1")
+        check(self.dense_check_rad > 0, "dense_check_rad", f"must be > 0 rad, got {self.dense_check_rad}")
+        check(self.checked_tries >= 1, "checked_tries", "must be >= 1")
+        check(self.ik_joint_margin_rad >= 0, "ik_joint_margin_rad", f"must be >= 0 rad, got {self.ik_joint_margin_rad}")
 
 
 @dataclass(frozen=True)
@@ -210,6 +212,12 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         self.use_point_cloud = True
         return len(cloud)
 
+    def obstacle_cloud_world(self) -> np.ndarray:
+        """(N, 3) centres of the obstacle voxels in use, world metres ((0, 3) when none)."""
+        if not self.use_point_cloud or len(self.all_collision_pts) == 0:
+            return np.zeros((0, 3))
+        return np.asarray(self.all_collision_pts) + np.asarray(ROBOT_BASE_XYZ)
+
     # ------------------------------------------------------------- planning
     def current_qpos(self) -> np.ndarray:
         return self.robot.get_qpos().cpu().numpy()[0]
@@ -224,15 +232,15 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
     def plan_to_pose(self, *, pose_world: np.ndarray, avoid_obstacles: bool = True, checked: bool = False) -> PlanResult:
         """Joint-space path (RRTConnect) to a TCP world pose [x, y, z, qw, qx, qy, qz] (carrying what
         :meth:`carry_box` set). ``checked``: the goal is one of the IK solutions with room at every joint
-        (``ik_joint_margin_rad``), and the path is tested densely against the obstacles (:meth:`path_is_clear`),
-        planned again while it is not."""
+        (``ik_joint_margin_rad``), and the path is tested densely against the obstacles
+        (:func:`aer.skills.checked_plans.path_is_clear`), planned again while it is not."""
         use_cloud = avoid_obstacles and self.use_point_cloud
         carrying = self._carrying
         # mplib 0.1.1 runs IK's collision check before it applies these flags: set them first
         self.planner.planning_world.set_use_point_cloud(use_cloud)
         self.planner.planning_world.set_use_attach(carrying)
         if checked:
-            return self._plan_checked(use_cloud, lambda: self._plan_to_roomy_ik(_base_pose(pose_world), use_cloud, carrying))
+            return plan_until_clear(self, use_cloud, lambda: plan_to_roomy_ik(self, _base_pose(pose_world), use_cloud, carrying))
         return self._plan(
             lambda: self.planner.plan_qpos_to_pose(
                 _base_pose(pose_world),
@@ -244,25 +252,6 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
                 wrt_world=True,
             )
         )
-
-    def _plan_to_roomy_ik(self, pose_base: np.ndarray, use_cloud: bool, carrying: bool) -> dict:
-        """mplib's plan to a pose, to the IK solutions that keep every joint ``ik_joint_margin_rad`` inside its
-        limits first, then (no such solution, or no path to one) to any solution."""
-        current = self.current_qpos()
-        status, solutions = self.planner.IK(pose_base, current)
-        if status != "Success":
-            return {"status": status}
-        limits = np.asarray(self.planner.joint_limits[:7])
-        margin = [min(np.min(q[:7] - limits[:, 0]), np.min(limits[:, 1] - q[:7])) for q in solutions]
-        roomy = [q for q, m in zip(solutions, margin) if m >= self.config.ik_joint_margin_rad]
-        result = {"status": "no roomy IK solution"}
-        for goals in ([roomy] if len(roomy) == len(solutions) else [roomy, solutions]):
-            if goals and result["status"] != "Success":
-                result = self.planner.plan_qpos_to_qpos(
-                    goals, current, time_step=self.base_env.control_timestep, use_point_cloud=use_cloud, use_attach=carrying,
-                    planning_time=self.config.rrt_time_s,
-                )
-        return result
 
     def plan_straight(
         self, *, pose_world: np.ndarray, avoid_obstacles: bool = False, start_qpos: np.ndarray | None = None,
@@ -296,39 +285,13 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
     def plan_to_qpos(self, *, qpos: np.ndarray, avoid_obstacles: bool = True, checked: bool = False) -> PlanResult:
         """Joint-space path to joint positions ``qpos`` (7,), radians; ``checked`` as in :meth:`plan_to_pose`."""
         use_cloud = avoid_obstacles and self.use_point_cloud
-        return self._plan_checked(checked and use_cloud, lambda: self.planner.plan_qpos_to_qpos(
+        return plan_until_clear(self, checked and use_cloud, lambda: self.planner.plan_qpos_to_qpos(
             [np.asarray(qpos, np.float64)],
             self.current_qpos(),
             time_step=self.base_env.control_timestep,
             use_point_cloud=use_cloud,
             planning_time=self.config.rrt_time_s,
         ))
-
-    def _plan_checked(self, checked: bool, query) -> PlanResult:
-        """``query``'s plan; when ``checked``, planned up to ``checked_tries`` times until :meth:`path_is_clear`."""
-        if not checked:
-            return self._plan(query)
-        spent = 0.0
-        for _ in range(self.config.checked_tries):
-            result = self._plan(query)
-            start = time.perf_counter()
-            clear = result.ok and self.path_is_clear(result.trajectory)
-            spent += result.planning_time_s + time.perf_counter() - start
-            if not result.ok or clear:
-                return dataclasses.replace(result, planning_time_s=spent)
-        result = _failed("no_clear_path", f"{self.config.checked_tries} plans crossed the obstacle cloud between RRT checks", time.perf_counter())
-        return dataclasses.replace(result, planning_time_s=spent)
-
-    def path_is_clear(self, trajectory: np.ndarray) -> bool:
-        """Whether the arm (and the carried box) stays clear of the obstacle cloud along ``trajectory`` (T, 7)
-        from the current joints, tested every ``dense_check_rad`` of the largest joint step."""
-        waypoints = np.vstack([self.current_qpos()[None], trajectory])
-        steps = np.ceil(np.abs(np.diff(waypoints, axis=0)).max(axis=1) / self.config.dense_check_rad).astype(int)
-        for a, b, n in zip(waypoints[:-1], waypoints[1:], steps):
-            for t in np.arange(1, n + 1) / max(n, 1):
-                if self.planner.check_for_env_collision(self.planner.robot, a + t * (b - a), with_point_cloud=True, use_attach=self._carrying):
-                    return False
-        return True
 
     def _set_limits(self, *, carrying: bool) -> None:
         """Time-parameterise the next plans at the configured fraction of the rated limits (mplib reads them at

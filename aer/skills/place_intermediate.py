@@ -140,9 +140,8 @@ def free_spots(planner: SuctionMotionPlanner, config: PlaceConfig) -> list[tuple
     """The free release spots of the table now for the target (:func:`free_spots_in` of the planner's
     obstacle cloud, with the target's ``spot_radius_m``)."""
     task = planner.base_env
-    cloud = np.asarray(planner.all_collision_pts) + np.asarray(ROBOT_BASE_XYZ) if planner.use_point_cloud else np.zeros((0, 3))
     radius = config.spot_radius_m(task.model_ids[task.target_index], task._asset_set)
-    return free_spots_in(cloud, task.goal_pose()[0][:2], config, radius)
+    return free_spots_in(planner.obstacle_cloud_world(), task.goal_pose()[0][:2], config, radius)
 
 
 def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceConfig, radius_m: float) -> list[tuple[float, float]]:

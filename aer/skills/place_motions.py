@@ -130,9 +130,7 @@ def _retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
 def _highest_near(planner: SuctionMotionPlanner, xy: np.ndarray, radius_m: float) -> float:
     """Height of the highest obstacle point within ``radius_m`` of the world point ``xy`` (2,), metres (0
     when none)."""
-    if not planner.use_point_cloud or len(planner.all_collision_pts) == 0:
-        return 0.0
-    cloud = np.asarray(planner.all_collision_pts) + np.asarray(ROBOT_BASE_XYZ)
+    cloud = planner.obstacle_cloud_world()
     near = np.linalg.norm(cloud[:, :2] - xy, axis=1) <= radius_m
     return float(cloud[near, 2].max()) if near.any() else 0.0
 
