@@ -70,10 +70,11 @@ class PoseEstimationConfig:
     """Observed points kept while scoring the 24 PCA hypotheses (a subset of ``max_points``)."""
     hypothesis_iterations: int = 3
     """ICP iterations per PCA hypothesis before they are ranked."""
-    candidates: int = 12
-    """Best-ranked hypotheses refined on ``max_points``; the one with the lowest RMSE is the estimate. With
-    3, a sugar box lying on a narrow side came out 45-80 deg off (RMSE 3.8-4.7 mm against 1.5 mm for the
-    right fit, which the coarse ranking had not kept); 12 found it (about 2x the time of 3)."""
+    candidates: int = 24
+    """Best-ranked hypotheses refined on ``max_points``; the one with the lowest RMSE is the estimate. 24
+    refines them all: the coarse ranking (3 ICP steps on 100 points) drops the right fit of a pitcher
+    lying on its side (ranked 19th on pile 300211), which 12 then turned end over end and 24 found
+    (``results/diagnostics/pose_flips.md``); with 3, a sugar box on a narrow side came out 45-80 deg off."""
     refine_iterations: int = 25
     """ICP iterations per refined candidate (stops earlier once the step is below ``tolerance_m``)."""
     tolerance_m: float = 1.0e-5

@@ -213,3 +213,28 @@ def test_colour_tells_a_box_top_from_its_bottom_in_every_face_down_pose(env, mod
     print(model_id, verdicts)
     assert all(up > 0.95 for *_, up in verdicts), verdicts
     assert all(appearance in ("resolved", "none") for _, appearance, _ in verdicts), verdicts
+
+
+@pytest.fixture(scope="module")
+def pile_env():
+    env = gym.make(TASK_ID)  # the evaluation's 12-object piles
+    yield env
+    env.close()
+
+
+@pytest.mark.render
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [300211, 300218])
+def test_a_pitcher_lying_in_a_pile_is_not_turned_end_over_end(pile_env, seed):
+    """Validation piles whose target pitcher lies on its side: the coarse ranking of the 24 PCA hypotheses
+    drops the right fit (19th on pile 300211), and refining only the best 12 turned the pitcher 176-179 deg
+    (placed upside down); refining all of them (the default) finds it."""
+    obs, _ = pile_env.reset(seed=seed)
+    task = pile_env.unwrapped
+    model_id = task.model_ids[task.target_index]
+    assert model_id == "019_pitcher_base"
+    frame, seg_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
+    estimate = target_pose(PoseEstimationConfig(), frame, seg_id, model_id, "ycb")
+    translation, rotation = pose_error(estimate.matrix, sim_pose_matrix(task.target.pose), model_id, "ycb")
+    assert estimate.ok, estimate.reason
+    assert translation < TOLERANCE_M and rotation < TOLERANCE_DEG, (translation, rotation)
