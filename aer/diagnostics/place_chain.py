@@ -74,13 +74,26 @@ def write_report(sections: list[tuple[str, Path, str]], path: Path) -> str:
                   "| grasped but not placed: reason | count |", "|---|---:|",
                   *[f"| {k} | {v} |" for k, v in s["place_losses"].most_common()], "",
                   f"| >= {VISIBLE:.0%} visible but not grasped: reason | count |", "|---|---:|",
-                  *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], ""]
+                  *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], "", *_per_class(load_records(folder))]
     if len(sections) >= 2:
         lines += _paired(sections[0][0], load_records(sections[0][1]), sections[-1][0], load_records(sections[-1][1]))
     text = "\n".join(lines)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(text)
     return text
+
+
+def _per_class(records: list[dict]) -> list[str]:
+    """Grasped and placed targets per target class (records that name their target's class only)."""
+    named = [r for r in records if "target_model" in r]
+    if not named:
+        return []
+    lines = ["| target class | episodes | grasped | placed of grasped |", "|---|---:|---:|---:|"]
+    for model_id in sorted({r["target_model"] for r in named}):
+        mine = [r for r in named if r["target_model"] == model_id]
+        grasped = [r for r in mine if r["grasp_success"]]
+        lines.append(f"| {model_id} | {len(mine)} | {len(grasped)} | {sum(r['success'] for r in grasped)}/{len(grasped)} |")
+    return [*lines, ""]
 
 
 def _paired(first: str, before: list[dict], last: str, after: list[dict]) -> list[str]:

@@ -288,6 +288,7 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         **spec,
         "scenes": config.scenes_label,
         "num_objects": len(env.task.model_ids),
+        "target_model": env.task.model_ids[env.task.target_index],
         "method": config.method,
         **({"model": str(config.model)} if config.method == "learned" else {}),
         "success": success,

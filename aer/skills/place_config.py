@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aer.config import check
+from aer.skills.grasp import GraspConfig
 from aer.vision.pose_estimation import PoseEstimationConfig
 from aer_tasks.objects import bbox_min_max
 
@@ -29,7 +30,7 @@ class PlaceConfig:
     retreat_m: float = 0.06
     """Straight retreat of the cup along its own axis, away from the released object, metres."""
     lift_m: float = 0.10
-    """Straight lift after the retreat (and after a regrasp), metres."""
+    """Straight lift after the retreat, metres."""
     goal_yaw_offsets_deg: tuple[float, ...] = (0.0, -10.0, 10.0)
     """Goal yaws tried around each symmetric equivalent of the goal yaw (within the task's 15 deg), degrees."""
     settle_steps: int = 30
@@ -60,14 +61,12 @@ class PlaceConfig:
     10.8 cm: 13 cm for every class found no spot on 3 of 100 validation piles."""
     upright_tolerance_deg: float = 15.0
     """A settled pose counts as standing on a given face when its up axis is within this angle of it, degrees."""
-    contact_overshoot_m: float = 0.015
-    """How far below the estimated top face a regrasp descent aims (it stops on contact), metres."""
-    contact_speed_m_s: float = 0.1
-    """Largest TCP speed of the regrasp descent into contact, m/s (as ``GraspConfig.approach_speed_m_s``)."""
     carry_attached_box: bool = True
     """Check the carried object (its bounding box attached to the TCP) for collisions while planning."""
     regrasp_attempts: int = 2
-    """Looks and top-face suction attempts at the released target before the intermediate step fails."""
+    """Looks and grasps of the released target before the intermediate step fails."""
+    regrasp: GraspConfig = field(default_factory=GraspConfig)
+    """How the released target is grasped again (the episode's grasp)."""
     pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
     """How the settled object's pose is estimated after an intermediate release."""
 
@@ -77,7 +76,7 @@ class PlaceConfig:
         return min(self.free_radius_m, float(np.max(hi - lo)) / 2 + self.free_margin_m)
 
     def __post_init__(self):
-        for key in ("approach_m", "retreat_m", "lift_m", "free_radius_m", "contact_overshoot_m"):
+        for key in ("approach_m", "retreat_m", "lift_m", "free_radius_m"):
             check(0 < getattr(self, key) <= 0.5, key, f"must be in (0, 0.5] m, got {getattr(self, key)}")
         for key in ("release_clearance_m", "intermediate_clearance_m"):
             check(0 <= getattr(self, key) <= 0.1, key, f"must be in [0, 0.1] m, got {getattr(self, key)}")
@@ -85,7 +84,6 @@ class PlaceConfig:
         check(all(abs(v) < 15 for v in self.goal_yaw_offsets_deg), "goal_yaw_offsets_deg", "must lie within (-15, 15) deg")
         check(self.settle_steps >= 1, "settle_steps", "must be >= 1")
         check(0 < self.release_reach_m <= 0.05, "release_reach_m", f"must be in (0, 0.05] m, got {self.release_reach_m}")
-        check(self.contact_speed_m_s > 0, "contact_speed_m_s", f"must be > 0 m/s, got {self.contact_speed_m_s}")
         check(self.max_intermediate_tries >= 0, "max_intermediate_tries", "must be >= 0")
         check(self.regrasp_attempts >= 1, "regrasp_attempts", "must be >= 1")
         check(self.max_ik_candidates >= 1, "max_ik_candidates", "must be >= 1")

@@ -11,11 +11,13 @@ Frames: world metres, table top z = 0; poses are (4, 4) float64 homogeneous matr
 
 from __future__ import annotations
 
+from collections import Counter
 from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from aer.skills.grasp import grasp
 from aer.skills.motion import cup_down_quat
 from aer.skills.place_config import PlaceConfig
 from aer.skills.place_motions import (
@@ -26,7 +28,6 @@ from aer.skills.place_motions import (
     plan_release,
     return_to_observe,
     seg_id,
-    set_scene_obstacles,
     tcp_pose,
 )
 from aer.skills.settle import SettleTable, lowest_z, release_rotation
@@ -35,7 +36,7 @@ from aer.vision.pose_estimation import target_pose
 from aer_tasks import layout
 from aer_tasks.layout import ROBOT_BASE_XYZ
 from aer_tasks.objects import bbox_min_max
-from aer_tasks.poses import pose7, pose_from_rotation, quat_to_rotation, sim_pose_matrix, yaw_rotation
+from aer_tasks.poses import pose_from_rotation, quat_to_rotation, sim_pose_matrix, yaw_rotation
 
 if TYPE_CHECKING:
     from aer.skills.motion import SuctionMotionPlanner
@@ -56,12 +57,15 @@ def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Set
               if _goal_reachable_after(planner, settle.settled_rotations[k], config, tally)]
     if not useful:
         return "goal_unreachable", "no direct plan, and no release settles where a regrasp reaches the goal", False
+    reasons = Counter()
     for release_pose in _ranked_releases(task, planner, tcp_in_object, settle, useful, spots, config, tally):
         plans = plan_release(planner, release_pose @ tcp_in_object, config, tally)
         if isinstance(plans, str):
+            reasons[plans] += 1
             continue
         status, reason = execute_release(planner, plans, config, tally, final="released")
         if status == "blocked":
+            reasons["blocked"] += 1
             continue
         if status != "released":
             return status, reason, True
@@ -71,7 +75,8 @@ def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Set
             if status not in ("regrasp_failed", "pose_estimation_failed"):
                 break
         return status, reason, True
-    return "no_intermediate", "no intermediate release candidate had a plan", False
+    tried = ", ".join(f"{n} {r}" for r, n in reasons.most_common()) or "none passed IK"
+    return "no_intermediate", f"no intermediate release candidate had a plan ({len(spots)} spots; {tried})", False
 
 
 def _goal_reachable_after(planner, settled_rotation: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> bool:
@@ -170,55 +175,26 @@ def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceCon
 
 
 def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:
-    """Estimate the settled target's pose from a fresh frame and suction its top face, cup vertical."""
+    """Estimate the settled target's pose from a fresh frame and pick it with :func:`aer.skills.grasp.grasp`
+    (``config.regrasp``: its flattest, most upward patch first, several seal attempts)."""
     task = planner.base_env
-    estimate = _estimate_target(task, config)
+    frame = CameraFrame.from_observation(task.get_obs())
+    model_id, target_id = task.model_ids[task.target_index], seg_id(task.target)
+    estimate = target_pose(config.pose_estimation, frame, target_id, model_id, task._asset_set, sim_pose_matrix(task.target.pose))
     if not estimate.ok:
         return "pose_estimation_failed", estimate.reason
-    tcp = top_face_tcp(task, estimate.matrix)
-    top, quat = tcp[:3, 3], pose7(tcp)[3:]
-    set_scene_obstacles(planner)
-    plan = tally.plan(planner.plan_to_pose(pose_world=np.concatenate([top + [0, 0, config.approach_m], quat]), checked=True))
-    if not plan.ok:
-        return "regrasp_failed", f"approach: {plan.reason}"
-    tally.sim_time_s += planner.execute(plan).sim_time_s
-    descend = tally.plan(
-        planner.plan_straight(pose_world=np.concatenate([top - [0, 0, config.contact_overshoot_m], quat]), max_tcp_speed_m_s=config.contact_speed_m_s)
+    outcome = grasp(
+        planner, frame=frame, target_id=target_id, target_index=task.target_index, config=config.regrasp,
+        rng=np.random.default_rng(0), object_pose=estimate.matrix,
     )
-    if not descend.ok:
-        return "regrasp_failed", f"descend: {descend.reason}"
-    if not _descend_until_contact(planner, descend.trajectory, tally):
-        return "regrasp_failed", "the cup did not touch the target"
-    if task.agent.activate([task.target]) is not task.target:
-        return "regrasp_failed", "the cup did not seal on the target"
-    tally.tcp_in_object = np.linalg.inv(estimate.matrix) @ tcp_pose(task)
-    lift = tally.plan(planner.plan_straight(pose_world=np.concatenate([top + [0, 0, config.lift_m], quat])))
-    if lift.ok:
-        tally.sim_time_s += planner.execute(lift).sim_time_s
-    if task.agent.attached() is not task.target:
+    tally.sim_time_s += outcome.sim_time_s
+    tally.planning_time_s += outcome.planning_time_s
+    if outcome.status == "dropped":
         return "dropped", "the target fell from the cup during the regrasp lift"
+    if not outcome.ok:
+        return "regrasp_failed", f"{outcome.status}: {outcome.reason}"
+    tally.tcp_in_object = outcome.tcp_in_object
     return "regrasped", ""
-
-
-def _descend_until_contact(planner: SuctionMotionPlanner, trajectory: np.ndarray, tally: PlaceTally) -> bool:
-    """Follow ``trajectory`` (T, 7) one control step at a time until the cup touches the target."""
-    task = planner.base_env
-    for qpos in trajectory:
-        planner.step(qpos)
-        tally.sim_time_s += task.control_timestep
-        if task.agent.is_contacting(task.target):
-            planner.step(qpos)  # one more step: activate reads the contacts of the last physics step
-            tally.sim_time_s += task.control_timestep
-            return True
-    return False
-
-
-def _estimate_target(task, config: PlaceConfig):
-    frame = CameraFrame.from_observation(task.get_obs())
-    true_pose = sim_pose_matrix(task.target.pose)
-    return target_pose(
-        config.pose_estimation, frame, seg_id(task.target), task.model_ids[task.target_index], task._asset_set, true_pose
-    )
 
 
 def top_face_tcp(task, object_pose: np.ndarray) -> np.ndarray:

@@ -46,3 +46,15 @@ def test_two_sections_are_compared_pile_by_pile(tmp_path):
     text = write_report(sections, tmp_path / "place_chain.md")
     assert "before 3/4, after 3/4; difference 0.0 pts" in text and "over 4 piles" in text
     assert "placed only after: 1 piles; only before: 1" in text
+
+
+def test_records_that_name_their_target_class_are_counted_per_class(tmp_path):
+    import json
+
+    rows = [record(True, True, 0.95, "ok", target_model="019_pitcher_base"), record(False, True, 0.95, "dropped", target_model="019_pitcher_base"),
+            record(False, False, 0.3, None, "no_plan", target_model="035_power_drill")]
+    folder = tmp_path / "after"
+    folder.mkdir()
+    (folder / "random.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    text = write_report([("after", folder, "python scripts/evaluate.py ...")], tmp_path / "place_chain.md")
+    assert "| 019_pitcher_base | 2 | 2 | 1/2 |" in text and "| 035_power_drill | 1 | 0 | 0/0 |" in text
