@@ -7,8 +7,9 @@ Each section's records are made by its command (2 workers, resumable), then this
     python scripts/evaluate.py --method random --first-seed 300200 --episodes 100 --workers 2 --out-dir results/diagnostics/place_chain/before
     python scripts/place_chain.py
 
-"before" ran at the commit before issue 19's changes (its records name it); "after" at the commit that
-resolves it. A section whose folder has no records yet is left out.
+"before" ran at the commit before issue 19's changes (its records name it), "fb323fe" at that commit (the
+first round of fixes), "after" at the latest; the paired section compares the first and the last. A
+section whose folder has no records yet is left out.
 """
 
 from pathlib import Path
@@ -16,7 +17,7 @@ from pathlib import Path
 from aer.preflight import require_repo_root
 
 FOLDER = Path("results/diagnostics/place_chain")
-SECTIONS = ("before", "after")
+SECTIONS = ("before", "fb323fe", "after")
 
 if __name__ == "__main__":
     require_repo_root()
