@@ -8,8 +8,8 @@ This module owns what happens between "the cup holds the target" and "the target
   cloud) to a pre-place pose above it, a straight descent, release, a retreat along the cup axis, and back
   to observe (the motions: :mod:`aer.skills.place_motions`);
 - when no direct place has a plan, the intermediate step (:mod:`aer.skills.place_intermediate`): release
-  the object in an orientation chosen with the class's settle table (:mod:`aer.skills.settle`), regrasp
-  its top face and place it directly;
+  the object in an orientation chosen with the class's settle table (:mod:`aer.skills.settle`), pick it
+  again with the grasp skill (its upward face first) and place it directly;
 - the typed :class:`PlaceOutcome`; its settings are :class:`~aer.skills.place_config.PlaceConfig`.
   Failures of the world are outcomes, never exceptions.
 

@@ -1,10 +1,11 @@
 """The place primitive's intermediate step, for a goal the current grasp cannot reach: release the object
 in a chosen orientation on a free spot of the reorientation area, let it settle, estimate its new pose from
-a fresh camera frame, and suction its top face.
+a fresh camera frame, and pick it again with :func:`aer.skills.grasp.grasp` (flat, upward patches first:
+its top face).
 
 The release is chosen from what is known before acting: the class's :class:`~aer.skills.settle.SettleTable`
-(how each release orientation settles) and IK feasibility of the release and of a goal place from the
-predicted top-face regrasp.
+(how each release orientation settles) and IK feasibility of the release and of a goal place from a
+top-face regrasp, the one the grasp skill's ranking predicts.
 
 Frames: world metres, table top z = 0; poses are (4, 4) float64 homogeneous matrices.
 """
