@@ -61,7 +61,8 @@ def _rate(estimate: Estimate, goal: float) -> str:
 
 
 def write_report(sections: list[tuple[str, Path, str]], path: Path) -> str:
-    """``sections``: (label, evaluation folder, command) each; writes and returns the markdown."""
+    """``sections``: (label, evaluation folder, command) each, oldest first; writes and returns the markdown,
+    with the last section paired against the first and against the one before it."""
     lines = ["# The downstream chain: grasped targets placed, visible targets grasped", "",
              f"Made by `python scripts/place_chain.py` from the evaluation records below. Placed: within 2 cm / 15 deg of the goal "
              f"(the task's success). Visible: at least {VISIBLE:.0%} of the target visible at its final grasp attempt. "
@@ -75,8 +76,8 @@ def write_report(sections: list[tuple[str, Path, str]], path: Path) -> str:
                   *[f"| {k} | {v} |" for k, v in s["place_losses"].most_common()], "",
                   f"| >= {VISIBLE:.0%} visible but not grasped: reason | count |", "|---|---:|",
                   *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], "", *_per_class(load_records(folder))]
-    if len(sections) >= 2:
-        lines += _paired(sections[0][0], load_records(sections[0][1]), sections[-1][0], load_records(sections[-1][1]))
+    for earlier in sorted({0, len(sections) - 2}) if len(sections) >= 2 else ():  # the last against the first and the one before it
+        lines += _paired(sections[earlier][0], load_records(sections[earlier][1]), sections[-1][0], load_records(sections[-1][1]))
     text = "\n".join(lines)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(text)

@@ -58,3 +58,18 @@ def test_records_that_name_their_target_class_are_counted_per_class(tmp_path):
     (folder / "random.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
     text = write_report([("after", folder, "python scripts/evaluate.py ...")], tmp_path / "place_chain.md")
     assert "| 019_pitcher_base | 2 | 2 | 1/2 |" in text and "| 035_power_drill | 1 | 0 | 0/0 |" in text
+
+
+def test_with_three_sections_the_last_is_paired_with_the_first_and_the_one_before_it(tmp_path):
+    import json
+
+    sections = []
+    for name, placed in (("before", {1}), ("middle", {1, 2}), ("after", {1, 2, 3})):
+        folder = tmp_path / name
+        folder.mkdir()
+        rows = [record(s in placed, True, 0.95, "ok" if s in placed else "dropped", seed=s) for s in (1, 2, 3)]
+        (folder / "random.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+        sections.append((name, folder, "python scripts/evaluate.py ..."))
+    text = write_report(sections, tmp_path / "place_chain.md")
+    assert "## after vs before, paired" in text and "placed only after: 2 piles; only before: 0" in text
+    assert "## after vs middle, paired" in text and "placed only after: 1 piles; only middle: 0" in text
