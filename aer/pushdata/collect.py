@@ -94,6 +94,8 @@ def collect_pile(env, config: CollectConfig, seed: int) -> PileRecord:
             last = outcomes[-1]
             if (last.grasp is not None and last.grasp.ok) or not last.target_seen or last.physics_fault or task.agent.attached() is not None:
                 break
+    if not points and not meta["skipped"]:  # the first look already had no valid push
+        meta["skipped"] = "no_valid_push"
     meta.update(wall_s=time.perf_counter() - start, started=started, finished=time.time())
     return _record(points, pushes, meta)
 
@@ -102,12 +104,13 @@ def _record(points: list[DecisionPoint], pushes: list[tuple[int, BranchOutcome]]
     """The arrays of ``aer.pushdata.store`` from decision points and their outcomes."""
     n = len(meta["scene"]["objects"])
     layout = flatten_state(points[0].sim_state)[1] if points else []
+    width = sum(k for _, k in layout)  # floats in one flattened state
     meta = {**meta, "state_layout": layout}
     flat = lambda state: flatten_state(state)[0]  # noqa: E731
     windows = [[(-1, -1) if w is None else (w.row0, w.col0) for w in p.windows] for p in points]
     outcomes = [o for _, o in pushes]
     arrays = {
-        "decision_state": np.array([flat(p.sim_state) for p in points], np.float32).reshape(len(points), -1),
+        "decision_state": np.array([flat(p.sim_state) for p in points], np.float32).reshape(len(points), width),
         "decision_poses": np.array([p.objects.poses for p in points], np.float32).reshape(len(points), n, 7),
         "decision_visible": np.array([p.objects.visible for p in points], np.int32).reshape(len(points), n),
         "decision_alone": np.array([p.objects.alone for p in points], np.int32).reshape(len(points), n),
@@ -125,7 +128,7 @@ def _record(points: list[DecisionPoint], pushes: list[tuple[int, BranchOutcome]]
         "push_visible": np.array([o.after.visible for o in outcomes], np.int32).reshape(len(outcomes), n),
         "push_alone": np.array([o.after.alone for o in outcomes], np.int32).reshape(len(outcomes), n),
         "push_changed_cells": np.array([o.changed_cells for o in outcomes], np.int32).reshape(len(outcomes), n),
-        "push_state": np.array([flat(o.sim_state_after) for o in outcomes], np.float32).reshape(len(outcomes), -1),
+        "push_state": np.array([flat(o.sim_state_after) for o in outcomes], np.float32).reshape(len(outcomes), width),
         "push_grasp": np.array(["" if o.grasp is None else o.grasp.status for o in outcomes], str),
         "push_fault": np.array([o.physics_fault for o in outcomes], str),
     }

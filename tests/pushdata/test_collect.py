@@ -93,3 +93,18 @@ def test_workers_share_the_cores_out(monkeypatch):
     assert worker_environment(1)["LP_NUM_THREADS"] == "2"
     assert worker_environment(2)["OMP_NUM_THREADS"] == "1"
     assert worker_environment(3)["LP_NUM_THREADS"] == "1"
+
+
+def test_a_pile_without_a_decision_point_is_recorded_with_empty_arrays(tmp_path):
+    """A pile whose first look has no valid push (training pile 600578 crashed the collector) is a record
+    with no decision points and no pushes, not an error."""
+    scene = {"objects": [{"model_id": "003_cracker_box", "pose": [0.0] * 7}] * 3, "target_index": 0}
+    record = _record([], [], {"seed": 600578, "scene": scene, "commit": "", "skipped": "no_valid_push"})
+    assert record.num_decisions == 0 and record.num_pushes == 0
+    assert record.arrays["decision_state"].shape == (0, 0) and record.arrays["decision_poses"].shape == (0, 3, 7)
+    from aer.pushdata.store import load_pile, save_pile
+
+    save_pile(record, tmp_path / "600578.npz")
+    loaded = load_pile(tmp_path / "600578.npz")
+    assert loaded.num_decisions == 0 and loaded.meta["skipped"] == "no_valid_push"
+    assert len(pile_examples(loaded, 200, "none", None)["action"]) == 0
