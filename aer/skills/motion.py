@@ -50,7 +50,7 @@ class MotionConfig:
     """Further fraction of the acceleration limits for trajectories planned while the cup holds an object
     (the finite suction hold slips under hard accelerations: limit the motion, not the suction). At the full
     rating a drill (validation pile 300217) and a pitcher (300255) slipped 1 cm out of the cup while carried
-    to their intermediate release, the cup turning at 2.2-3.6 rad/s; at 0.3 neither fell."""
+    to their intermediate release, the cup turning at 2.2-3.9 rad/s; at 0.3 neither fell."""
     rrt_time_s: float = 1.0
     """Time budget of one RRTConnect query, seconds."""
     obstacle_voxel_m: float = 0.01
