@@ -67,17 +67,18 @@ def write_report(sections: list[tuple[str, Path, str]], path: Path) -> str:
              f"Made by `python scripts/place_chain.py` from the evaluation records below. Placed: within 2 cm / 15 deg of the goal "
              f"(the task's success). Visible: at least {VISIBLE:.0%} of the target visible at its final grasp attempt. "
              "Intervals: Wilson 95 %.", ""]
-    for label, folder, command in sections:
-        s = chain_summary(load_records(folder))
+    records = [load_records(folder) for _, folder, _ in sections]
+    for (label, folder, command), mine in zip(sections, records):
+        s = chain_summary(mine)
         lines += [f"## {label}", "", f"`{command}` ({s['episodes']} episodes, commit {', '.join(s['commits'])}; records: `{folder}`)", "",
                   f"- grasped targets placed: {_rate(s['placed_of_grasped'], PLACED_GOAL)}",
                   f"- targets >= {VISIBLE:.0%} visible that were grasped: {_rate(s['grasped_of_visible'], GRASPED_GOAL)}", "",
                   "| grasped but not placed: reason | count |", "|---|---:|",
                   *[f"| {k} | {v} |" for k, v in s["place_losses"].most_common()], "",
                   f"| >= {VISIBLE:.0%} visible but not grasped: reason | count |", "|---|---:|",
-                  *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], "", *_per_class(load_records(folder))]
+                  *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], "", *_per_class(mine)]
     for earlier in sorted({0, len(sections) - 2}) if len(sections) >= 2 else ():  # the last against the first and the one before it
-        lines += _paired(sections[earlier][0], load_records(sections[earlier][1]), sections[-1][0], load_records(sections[-1][1]))
+        lines += _paired(sections[earlier][0], records[earlier], sections[-1][0], records[-1])
     text = "\n".join(lines)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(text)

@@ -27,21 +27,24 @@ FLIP_DEG = 30.0
 
 def measure(seeds: range, settings: dict[str, PoseEstimationConfig]) -> list[dict]:
     """One row per pile: seed, target class and, per setting, the estimate's (ok, rotation error deg)."""
-    from aer.episode.config import EpisodeConfig
-    from aer.episode.env import AEReorientEnv
+    import gymnasium as gym
 
-    env = AEReorientEnv(EpisodeConfig(), seed=seeds.start)
+    from aer.episode.config import EpisodeConfig
+    from aer_tasks.envs import TASK_ID
+
+    task_config = EpisodeConfig().task  # the evaluation's piles
+    env = gym.make(TASK_ID, config=task_config)
     rows = []
     try:
         for seed in tqdm(seeds, desc="piles", unit="pile"):
-            obs, _ = env.gym_env.reset(seed=seed)
-            task = env.task
+            obs, _ = env.reset(seed=seed)
+            task = env.unwrapped
             model_id, true = task.model_ids[task.target_index], sim_pose_matrix(task.target.pose)
             frame, seg_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
             row = {"seed": seed, "model_id": model_id}
             for name, config in settings.items():
-                estimate = target_pose(config, frame, seg_id, model_id, task._asset_set)
-                row[name] = (estimate.ok, pose_error(estimate.matrix, true, model_id, task._asset_set)[1] if estimate.ok else None)
+                estimate = target_pose(config, frame, seg_id, model_id, task_config.asset_set)
+                row[name] = (estimate.ok, pose_error(estimate.matrix, true, model_id, task_config.asset_set)[1] if estimate.ok else None)
             rows.append(row)
     finally:
         env.close()

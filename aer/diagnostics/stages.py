@@ -48,7 +48,7 @@ def primitive_stages(repeats: int) -> list[StageTiming]:
         pushed = push(planner, start_xy=np.array([0.45 - 0.088 - 0.05, 0.0]), direction=0, config=PushConfig(),
                       observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(frame, task.robot_seg_ids))
         push_wall = (time.perf_counter() - start) * 1e3
-        frame = CameraFrame.from_observation(task.get_obs(info={}))
+        frame = CameraFrame.capture(task)
         start = time.perf_counter()
         grasped = grasp(planner, frame=frame, target_id=int(obs["extra"]["target_seg_id"]), target_index=0,
                         config=GraspConfig(), rng=np.random.default_rng(i))

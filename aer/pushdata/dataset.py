@@ -140,7 +140,7 @@ def regenerate(env, record: PileRecord, states: np.ndarray) -> dict[str, np.ndar
     heights, tops = np.zeros((len(states), GRID, GRID), np.float32), np.full((len(states), GRID, GRID), -1, np.int8)
     for k, flat in enumerate(states):
         restore_state(task, record.state_dict(flat))
-        maps = make_heightmaps(CameraFrame.from_observation(task.get_obs(info={})))
+        maps = make_heightmaps(CameraFrame.capture(task))
         heights[k] = maps.height
         for i, obj in enumerate(task.objects):
             tops[k][maps.mask_of(int(obj._objs[0].per_scene_id))] = i

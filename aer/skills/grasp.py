@@ -276,7 +276,7 @@ def estimate_in_cup(task, outcome: GraspOutcome, config: PoseEstimationConfig, t
 
 def _estimate_held(task, config: PoseEstimationConfig, target_id: int, asset_set: str):
     """The target's pose estimate (``PoseEstimate``) from a new top view, the target in the cup."""
-    return target_pose(config, CameraFrame.from_observation(task.get_obs(info={})), target_id, task.model_ids[task.target_index], asset_set)
+    return target_pose(config, CameraFrame.capture(task), target_id, task.model_ids[task.target_index], asset_set)
 
 
 def _index_of(task, actor) -> int | None:

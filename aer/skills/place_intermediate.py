@@ -179,7 +179,7 @@ def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
     """Estimate the settled target's pose from a fresh frame and pick it with :func:`aer.skills.grasp.grasp`
     (``config.regrasp``: its flattest, most upward patch first, several seal attempts)."""
     task = planner.base_env
-    frame = CameraFrame.from_observation(task.get_obs())
+    frame = CameraFrame.capture(task)
     model_id, target_id = task.model_ids[task.target_index], seg_id(task.target)
     estimate = target_pose(config.pose_estimation, frame, target_id, model_id, task._asset_set, sim_pose_matrix(task.target.pose))
     if not estimate.ok:

@@ -157,7 +157,7 @@ def set_obstacles_around_released(planner: SuctionMotionPlanner, tally: PlaceTal
     kept) and the surface of the target's bounding box where it was released (``tally.released_at``),
     sampled at the planner's voxel size. The arm beside the object hides most of it from the camera."""
     task = planner.base_env
-    frame = CameraFrame.from_observation(task.get_obs())
+    frame = CameraFrame.capture(task)
     cloud = obstacle_points(frame, task.robot_seg_ids)
     if tally.released_at is not None:
         lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
@@ -198,7 +198,7 @@ def _attached_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tu
 def set_scene_obstacles(planner: SuctionMotionPlanner) -> None:
     """Obstacles from a fresh top-camera frame, without the robot's links and the target."""
     task = planner.base_env
-    frame = CameraFrame.from_observation(task.get_obs())
+    frame = CameraFrame.capture(task)
     planner.set_obstacles(obstacle_points(frame, task.robot_seg_ids + [seg_id(task.target)]))
 
 

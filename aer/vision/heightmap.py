@@ -39,6 +39,12 @@ class CameraFrame:
     """(4, 4) or (3, 4) float64 extrinsic, world -> OpenCV camera, metres."""
 
     @classmethod
+    def capture(cls, task, camera: str = "top_camera") -> CameraFrame:
+        """A new frame of ``task`` (the ManiSkill env, unwrapped) as it is now: its observation without the
+        info (``task.evaluate()`` would render the visibility pictures besides)."""
+        return cls.from_observation(task.get_obs(info={}), camera)
+
+    @classmethod
     def from_observation(cls, obs: dict, camera: str = "top_camera") -> CameraFrame:
         """Read a ManiSkill observation (``obs_mode`` with rgb, depth and segmentation) of one env."""
         data, param = obs["sensor_data"][camera], obs["sensor_param"][camera]
