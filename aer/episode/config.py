@@ -9,6 +9,7 @@ from aer.config import check
 from aer.episode.perception import PerceptionConfig
 from aer.skills.grasp import GraspConfig
 from aer.skills.motion import MotionConfig
+from aer.skills.second_look import SecondLookConfig
 from aer.vision.pose_estimation import PoseEstimationConfig
 from aer_tasks.clutter import ClutterConfig
 
@@ -45,6 +46,9 @@ class EpisodeConfig:
     the object's frame (``GraspOutcome.tcp_in_object``, needed to place it; evaluation turns this on)."""
     pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
     """The grasp-time estimate of the target's pose (with ``estimate_grasp_pose``)."""
+    second_look: SecondLookConfig = field(default_factory=SecondLookConfig)
+    """After a grasp whose estimate is in doubt (rival fits, or twins colour could not tell apart): how the
+    held target is shown to the camera again."""
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     """Heightmaps, action mask and height change."""
     grasp: GraspConfig = field(default_factory=GraspConfig)

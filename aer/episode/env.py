@@ -43,9 +43,10 @@ from aer.episode.perception import Perceiver, Perception
 from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
 from aer.episode.state import EpisodeState
 from aer.geometry import NUM_DIRECTIONS, ROI
-from aer.skills.grasp import GraspOutcome, estimate_in_cup, grasp, look_again_in_cup
+from aer.skills.grasp import GraspOutcome, grasp
 from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
 from aer.skills.push import push_action
+from aer.skills.second_look import estimate_in_cup, look_again
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer.vision.pose_estimation import target_pose
 from aer_tasks.physx_state import restore_state
@@ -295,9 +296,10 @@ class AEReorientEnv(EnvBase):
         state.pose_appearance = "" if estimate is None else estimate.appearance
         if outcome.ok and self.config.estimate_grasp_pose and estimate is None:  # the in-cup view is the one left
             outcome, state.pose_appearance = estimate_in_cup(self.task, outcome, self.config.pose_estimation, self._target_id, self.config.task.asset_set)
-        elif outcome.ok and state.pose_appearance == "ambiguous":
-            outcome, state.pose_appearance = look_again_in_cup(
-                self.task, outcome, estimate.matrix, self.config.pose_estimation, self._target_id, self.config.task.asset_set
+        elif outcome.ok and estimate is not None and estimate.in_doubt:
+            outcome, state.pose_appearance = look_again(
+                self.planner, outcome, estimate, target_id=self._target_id, asset_set=self.config.task.asset_set,
+                pose_config=self.config.pose_estimation, config=self.config.second_look,
             )
         if not outcome.ok:
             self._back_to_observe()

@@ -21,7 +21,6 @@ import numpy as np
 
 from aer.config import check
 from aer.vision.heightmap import CameraFrame, depth_to_world, obstacle_points
-from aer.vision.pose_estimation import PoseEstimationConfig, target_pose, twin_closest_to
 from aer_tasks.poses import nearest_quat, quat_multiply, rotation_between, sim_pose_matrix, z_turn_quat
 
 if TYPE_CHECKING:
@@ -244,39 +243,6 @@ def _in_object_frame(outcome: GraspOutcome, object_pose: np.ndarray | None) -> G
     if outcome.tcp_in_object is None or object_pose is None:
         return dataclasses.replace(outcome, tcp_in_object=None)
     return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(object_pose) @ outcome.tcp_in_object)
-
-
-def look_again_in_cup(
-    task, outcome: GraspOutcome, estimate: np.ndarray, config: PoseEstimationConfig, target_id: int, asset_set: str
-) -> tuple[GraspOutcome, str]:
-    """For a grasp made from an estimate (``estimate``, (4, 4) model -> world) whose colours did not tell up
-    from down: estimate the target again in the cup, from a new top view, and keep the twin of ``estimate``
-    that this second look supports (the object moved with the TCP since the seal). Returns the outcome
-    with its ``tcp_in_object`` from that twin and 'resolved_after_lift', or both unchanged and 'ambiguous'."""
-    model_id = task.model_ids[task.target_index]
-    held = _estimate_held(task, config, target_id, asset_set)
-    if not (held.ok and held.appearance == "resolved"):
-        return outcome, "ambiguous"
-    sealed = estimate @ outcome.tcp_in_object  # the TCP's world pose at the seal
-    seen_at_seal = sealed @ np.linalg.inv(sim_pose_matrix(task.agent.tcp.pose)) @ held.matrix
-    chosen = twin_closest_to(estimate, seen_at_seal, model_id, asset_set)
-    return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(chosen) @ sealed), "resolved_after_lift"
-
-
-def estimate_in_cup(task, outcome: GraspOutcome, config: PoseEstimationConfig, target_id: int, asset_set: str) -> tuple[GraspOutcome, str]:
-    """For a grasp made without a pose estimate (the one before it failed): estimate the target in the cup,
-    from a new top view (the pile no longer around it), and give the outcome the grasp in that estimate's
-    frame. Returns the outcome and the estimate's appearance verdict, or the outcome unchanged and
-    'failed_in_cup' when this estimate fails too."""
-    held = _estimate_held(task, config, target_id, asset_set)
-    if not held.ok:
-        return outcome, "failed_in_cup"
-    return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(held.matrix) @ sim_pose_matrix(task.agent.tcp.pose)), held.appearance
-
-
-def _estimate_held(task, config: PoseEstimationConfig, target_id: int, asset_set: str):
-    """The target's pose estimate (``PoseEstimate``) from a new top view, the target in the cup."""
-    return target_pose(config, CameraFrame.capture(task), target_id, task.model_ids[task.target_index], asset_set)
 
 
 def _index_of(task, actor) -> int | None:

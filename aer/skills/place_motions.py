@@ -179,13 +179,13 @@ def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: P
     attached to the TCP in the collision checks (``carry_attached_box``)."""
     carry = config.carry_attached_box and planner.base_env.agent.attached() is not None
     if carry:
-        planner.carry_box(*_attached_box(planner.base_env, tally.tcp_in_object))
+        planner.carry_box(*carried_box(planner.base_env, tally.tcp_in_object))
     else:
         planner.carry_box(None)
     return planner.plan_to_pose(pose_world=pose7(tcp_goal))
 
 
-def _attached_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """(3,) size, metres, and (4, 4) pose in the TCP frame of the held object's bounding box, shrunk by
     ``shrink_m`` per side so that the face under the cup does not count as touching the cup."""
     lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)

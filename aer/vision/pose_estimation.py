@@ -34,15 +34,19 @@ from scipy.spatial import cKDTree
 from aer.config import check
 from aer.vision.appearance import Verdict, choose_twin, chromaticity, face_colours, has_colour_cue
 from aer.vision.heightmap import CameraFrame, depth_to_world
-from aer.vision.pose_error import symmetry_rotations
+from aer.vision.pose_error import pose_error, symmetry_rotations
 from aer.vision.registration import Matcher, icp, mean_square, pca_hypotheses
 from aer_tasks.objects import CATALOGUE, AssetSet, bbox_min_max
 
 __all__ = [
     "PoseEstimate",
     "PoseEstimationConfig",
+    "seen_points",
+    "choose_among",
     "estimate_pose",
+    "model_chromaticity",
     "model_normals",
+    "camera_centre",
     "model_points",
     "target_pose",
     "twin_closest_to",
@@ -91,6 +95,12 @@ class PoseEstimationConfig:
     appearance_margin: float = 0.005
     """The colour test's winner must beat every different-looking twin by this much mean squared
     chromaticity error (:mod:`aer.vision.appearance`; the wrong twin of a cracker box standing on its top costs 0.029)."""
+    rival_deg: float = 30.0
+    """A refined fit turned more than this from the estimate (modulo the class's symmetries), degrees, whose
+    mean squared distance passes ``twin_tolerance`` is a rival (``PoseEstimate.rivals``): depth alone
+    cannot choose. A mustard bottle's front and back fit within 0.1 mm RMSE of each other."""
+    max_rivals: int = 3
+    """Rivals kept at most (the best-fitting, each turned more than ``rival_deg`` from the others)."""
 
     def __post_init__(self):
         check(self.method in ("icp", "oracle"), "method", f"must be 'icp' or 'oracle', got {self.method!r}")
@@ -110,6 +120,8 @@ class PoseEstimationConfig:
         check(self.max_rmse_m > 0, "max_rmse_m", f"must be > 0, got {self.max_rmse_m}")
         check(self.twin_tolerance >= 1, "twin_tolerance", f"must be >= 1, got {self.twin_tolerance}")
         check(self.appearance_margin > 0, "appearance_margin", f"must be > 0, got {self.appearance_margin}")
+        check(0 < self.rival_deg < 180, "rival_deg", f"must be in (0, 180) degrees, got {self.rival_deg}")
+        check(self.max_rivals >= 0, "max_rivals", f"must be >= 0, got {self.max_rivals}")
 
 
 @dataclass(frozen=True)
@@ -132,6 +144,14 @@ class PoseEstimate:
     """Fraction of observed points within ``inlier_threshold_m`` of the registered model, in [0, 1]."""
     appearance: Verdict = "none"
     """How colour decided among the geometric twins ('resolved', 'ambiguous': look again, 'none')."""
+    rivals: tuple[np.ndarray, ...] = ()
+    """(4, 4) fits about as good as ``matrix`` but turned more than ``rival_deg`` from it, best first: the
+    view cannot tell them apart (look again from another side, :mod:`aer.skills.second_look`)."""
+
+    @property
+    def in_doubt(self) -> bool:
+        """Whether another view should decide: rival fits, or twins whose colours did not tell them apart."""
+        return self.ok and (bool(self.rivals) or self.appearance == "ambiguous")
 
 
 # ---------------------------------------------------------------- models
@@ -143,6 +163,11 @@ def model_points(model_id: str, asset_set: AssetSet, count: int = 2000) -> np.nd
 def model_normals(model_id: str, asset_set: AssetSet, count: int = 2000) -> np.ndarray:
     """(count, 3) float64 outward unit normals at :func:`model_points` (same order), canonical frame."""
     return _model_samples(model_id, asset_set, count)[1]
+
+
+def model_chromaticity(model_id: str, asset_set: AssetSet, count: int = 2000) -> np.ndarray | None:
+    """(count, 3) float64 chromaticity at :func:`model_points` (same order), or None for a model without colours."""
+    return _model_samples(model_id, asset_set, count)[3]
 
 
 @lru_cache(maxsize=32)
@@ -211,14 +236,46 @@ def estimate_pose(
         for start in pca_hypotheses(observed, matcher)
     ]
     coarse.sort(key=lambda fit: mean_square(matcher, few, fit))
-    refined = [
-        icp(observed, matcher, start, config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT)
-        for start in coarse[: config.candidates]
-    ]
-    matrix = min(refined, key=lambda fit: mean_square(matcher, observed, fit))
+    colours = None if colours is None else np.asarray(colours)[kept]
+    return _best_refined(observed, colours, coarse[: config.candidates], matcher, len(points_world), model_id, asset_set, config)
+
+
+def choose_among(
+    points_world: np.ndarray,
+    hypotheses: list[np.ndarray],
+    model_id: str,
+    asset_set: AssetSet,
+    config: PoseEstimationConfig = PoseEstimationConfig(),
+    camera_position: np.ndarray | None = None,
+    colours: np.ndarray | None = None,
+) -> PoseEstimate:
+    """The estimate from a new view of an object whose pose is one of ``hypotheses`` (each (4, 4) model ->
+    world, where that hypothesis puts the object now): each refined by ICP on this view, the best kept,
+    then colour and rivals as in :func:`estimate_pose` (same arguments)."""
+    points_world = np.asarray(points_world, np.float64).reshape(-1, 3)
+    if len(points_world) < config.min_points:
+        return _failed(len(points_world), f"{len(points_world)} visible points, fewer than min_points={config.min_points}")
+    kept = np.random.default_rng(_MODEL_SEED).permutation(len(points_world))[: config.max_points]
+    matcher = Matcher(*_model_samples(model_id, asset_set, config.model_point_count), camera_position)
+    colours = None if colours is None else np.asarray(colours)[kept]
+    return _best_refined(points_world[kept], colours, list(hypotheses), matcher, len(points_world), model_id, asset_set, config)
+
+
+def _best_refined(
+    observed: np.ndarray, colours: np.ndarray | None, starts: list[np.ndarray], matcher: Matcher, num_points: int, model_id: str,
+    asset_set: AssetSet, config: PoseEstimationConfig,
+) -> PoseEstimate:
+    """Refine each of ``starts`` on ``observed`` (N, 3), keep the lowest mean squared distance, choose its
+    twin by ``colours`` (N, 3) and list its rivals."""
+    refined = [icp(observed, matcher, start, config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT) for start in starts]
+    scores = np.array([mean_square(matcher, observed, fit) for fit in refined])
+    order = np.argsort(scores, kind="stable")
+    matrix = refined[order[0]]
+    rivals = _rivals([refined[i] for i in order], scores[order], model_id, asset_set, config)
     appearance: Verdict = "none"
     if colours is not None and has_colour_cue(matcher.chroma):
-        matrix, appearance = _by_appearance(matrix, observed, np.asarray(colours)[kept], matcher, model_id, asset_set, config)
+        matrix, appearance = _by_appearance(matrix, rivals, observed, colours, matcher, model_id, asset_set, config)
+        rivals = () if appearance == "resolved" else rivals
     distances = matcher.match(observed, matrix)[0]
     rmse = float(np.sqrt(np.mean(distances**2)))
     ok = rmse <= config.max_rmse_m
@@ -227,30 +284,44 @@ def estimate_pose(
         ok=ok,
         reason="" if ok else f"fit RMSE {rmse * 1e3:.1f} mm exceeds max_rmse_m={config.max_rmse_m}",
         method="icp",
-        num_points=len(points_world),
+        num_points=num_points,
         rmse_m=rmse,
         inlier_fraction=float(np.mean(distances <= config.inlier_threshold_m)),
         appearance=appearance,
+        rivals=rivals if ok else (),
     )
 
 
+def _rivals(fits: list[np.ndarray], scores: np.ndarray, model_id: str, asset_set: AssetSet, config: PoseEstimationConfig) -> tuple[np.ndarray, ...]:
+    """Of ``fits`` sorted by their mean squared distances ``scores``, the ones after the first within
+    ``twin_tolerance`` of it and turned more than ``rival_deg`` from it and from every rival kept before."""
+    kept: list[np.ndarray] = []
+    for fit, score in zip(fits[1:], scores[1:]):
+        if len(kept) >= config.max_rivals or score > config.twin_tolerance * scores[0] + 1e-6:
+            break
+        if all(pose_error(fit, other, model_id, asset_set)[1] > config.rival_deg for other in [fits[0], *kept]):
+            kept.append(fit)
+    return tuple(kept)
+
+
 def _by_appearance(
-    matrix: np.ndarray, observed: np.ndarray, colours: np.ndarray, matcher: Matcher, model_id: str, asset_set: AssetSet,
-    config: PoseEstimationConfig,
+    matrix: np.ndarray, rivals: tuple[np.ndarray, ...], observed: np.ndarray, colours: np.ndarray, matcher: Matcher, model_id: str,
+    asset_set: AssetSet, config: PoseEstimationConfig,
 ) -> tuple[np.ndarray, Verdict]:
-    """The twin of ``matrix`` (turned by a symmetry of the class) that the observed ``colours`` (N, 3) of
-    ``observed`` (N, 3) support (:func:`aer.vision.appearance.choose_twin`), refined by ICP when it is
-    not ``matrix`` itself, and the verdict."""
-    twins = geometric_twins(matrix, model_id, asset_set)
-    errors = np.array([mean_square(matcher, observed, t) for t in twins])
-    plausible = [i for i in range(len(twins)) if errors[i] <= config.twin_tolerance * errors.min() + 1e-6]
-    predicted = [matcher.chroma[matcher.match(observed, twins[i])[1]] for i in plausible]
+    """Among ``matrix``'s geometric twins (turned by a symmetry of the class) and its ``rivals``, the one
+    that the observed ``colours`` (N, 3) of ``observed`` (N, 3) support
+    (:func:`aer.vision.appearance.choose_twin`), refined by ICP when it is not ``matrix`` itself, and the
+    verdict ('resolved': colour told every plausible candidate apart)."""
+    candidates = geometric_twins(matrix, model_id, asset_set) + list(rivals)
+    errors = np.array([mean_square(matcher, observed, c) for c in candidates])
+    plausible = [i for i in range(len(candidates)) if errors[i] <= config.twin_tolerance * errors.min() + 1e-6]
+    predicted = [matcher.chroma[matcher.match(observed, candidates[i])[1]] for i in plausible]
     geometric = int(np.argmin(errors[plausible]))
     choice = choose_twin(predicted, chromaticity(colours), geometric, config.appearance_margin)
     chosen = plausible[choice.index]
     if chosen == 0:
         return matrix, choice.verdict
-    return icp(observed, matcher, twins[chosen], config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT), choice.verdict
+    return icp(observed, matcher, candidates[chosen], config.refine_iterations, config.tolerance_m, _FINE_POINT_WEIGHT), choice.verdict
 
 
 def target_pose(
@@ -267,15 +338,19 @@ def target_pose(
     Raises ``ValueError`` if the oracle is asked for without a true pose; a target with too few visible
     points gives an estimate flagged ``ok=False``.
     """
-    mask = (frame.segmentation == target_seg_id) & (frame.depth_m > 0)
-    count = int(np.count_nonzero(mask))
+    points, colours = seen_points(frame, target_seg_id)
     if config.method == "oracle":
         if true_pose is None:
             raise ValueError("pose estimation method 'oracle' needs the simulator's true pose (true_pose=None given)")
         matrix = np.asarray(true_pose, np.float64).reshape(4, 4)
-        return PoseEstimate(matrix, True, "", "oracle", count, 0.0, 1.0)
-    points = depth_to_world(frame.depth_m, frame.intrinsic, frame.world_to_cam)[mask]
-    return estimate_pose(points, model_id, asset_set, config, camera_position=_camera_centre(frame.world_to_cam), colours=frame.rgb[mask])
+        return PoseEstimate(matrix, True, "", "oracle", len(points), 0.0, 1.0)
+    return estimate_pose(points, model_id, asset_set, config, camera_position=camera_centre(frame.world_to_cam), colours=colours)
+
+
+def seen_points(frame: CameraFrame, seg_id: int) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) world points, metres, and (N, 3) rgb of the pixels of segmentation id ``seg_id`` with depth."""
+    mask = (frame.segmentation == seg_id) & (frame.depth_m > 0)
+    return depth_to_world(frame.depth_m, frame.intrinsic, frame.world_to_cam)[mask], frame.rgb[mask]
 
 
 def geometric_twins(matrix: np.ndarray, model_id: str, asset_set: AssetSet) -> list[np.ndarray]:
@@ -296,7 +371,7 @@ def twin_closest_to(matrix: np.ndarray, reference: np.ndarray, model_id: str, as
     return max(twins, key=lambda t: float(np.trace(reference[:3, :3].T @ t[:3, :3])))
 
 
-def _camera_centre(world_to_cam: np.ndarray) -> np.ndarray:
+def camera_centre(world_to_cam: np.ndarray) -> np.ndarray:
     """(3,) camera centre in the world, metres, from a (3, 4) or (4, 4) world -> camera extrinsic."""
     rotation, translation = world_to_cam[:3, :3], world_to_cam[:3, 3]
     return -rotation.T @ translation

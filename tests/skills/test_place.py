@@ -7,10 +7,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
-from aer.skills.grasp import GraspConfig, estimate_in_cup, grasp, look_again_in_cup
+from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.place import PlaceConfig, place
 from aer.skills.place_intermediate import top_face_tcp
 from aer.skills.place_motions import seg_id, true_tcp_in_object
+from aer.skills.second_look import estimate_in_cup, look_again
 from aer.skills.settle import settle_table
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_estimation import PoseEstimationConfig
@@ -126,8 +127,8 @@ def base_face_tcp(task) -> np.ndarray:
 
 def grasp_estimated(planner, model_id: str, seed: int) -> tuple[np.ndarray, str]:
     """Grasp the box as the method does: estimate its pose from the top camera (ICP and colour), grasp it
-    with the grasp primitive and, when colour could not tell up from down, look again in the cup. Returns
-    the grasp in the estimated object frame and how up or down was decided."""
+    with the grasp primitive and, when the estimate is in doubt, look again (``look_again``). Returns the
+    grasp in the estimated object frame and how up or down was decided."""
     task = planner.base_env
     frame = CameraFrame.from_observation(task.get_obs())
     estimate = estimate_target_pose(PoseEstimationConfig(), frame, seg_id(task.target), model_id, "ycb")
@@ -135,8 +136,8 @@ def grasp_estimated(planner, model_id: str, seed: int) -> tuple[np.ndarray, str]
     outcome = grasp(planner, frame=frame, target_id=seg_id(task.target), target_index=0, config=GraspConfig(),
                     rng=np.random.default_rng(seed), object_pose=estimate.matrix)
     assert outcome.ok, outcome
-    if estimate.appearance == "ambiguous":
-        outcome, appearance = look_again_in_cup(task, outcome, estimate.matrix, PoseEstimationConfig(), seg_id(task.target), "ycb")
+    if estimate.in_doubt:
+        outcome, appearance = look_again(planner, outcome, estimate, target_id=seg_id(task.target), asset_set="ycb", pose_config=PoseEstimationConfig())
         return outcome.tcp_in_object, appearance
     return outcome.tcp_in_object, estimate.appearance
 

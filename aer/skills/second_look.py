@@ -1,0 +1,229 @@
+"""A second look at a held target whose pose estimate left a doubt, so the place starts from the right pose.
+
+The grasp-time estimate (:func:`aer.vision.pose_estimation.target_pose`) is in doubt when it has rivals
+(fits about as good, turned more than 30 deg from it: a mustard bottle's front and back, a pitcher end
+over end) or when colour could not tell a box's twins apart. Both are one top view's limits, so:
+
+1. a box whose only doubt is colour is first looked at again where it hangs after the lift (no motion:
+   the pile no longer hides its sides);
+2. otherwise, or if that did not settle it, the cup turns the object under the top camera so that the
+   hypotheses would look most different (the turn of ``turns_deg`` about a horizontal world axis whose
+   predicted views differ most, :func:`view_difference`), a frame is taken there and the hypothesis that
+   fits it best is kept (:func:`aer.vision.pose_estimation.choose_among`).
+
+Every hypothesis moves with the cup: the object's pose under hypothesis ``h`` (model -> world at the
+seal) is ``tcp_now @ inv(tcp_at_seal) @ h``. The result is the grasp in the chosen hypothesis's frame
+(``GraspOutcome.tcp_in_object``) and a verdict for the record. Frames: world metres, table top z = 0;
+poses are (4, 4) float64 homogeneous matrices.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from aer.config import check
+from aer.skills.place_motions import carried_box, set_scene_obstacles
+from aer.vision.appearance import SAME_LOOK
+from aer.vision.heightmap import CameraFrame
+from aer.vision.pose_estimation import (
+    PoseEstimate,
+    PoseEstimationConfig,
+    camera_centre,
+    choose_among,
+    geometric_twins,
+    model_chromaticity,
+    model_normals,
+    model_points,
+    seen_points,
+    target_pose,
+    twin_closest_to,
+)
+from aer_tasks.objects import bbox_min_max
+from aer_tasks.poses import pose7, pose_from_rotation, sim_pose_matrix
+
+if TYPE_CHECKING:
+    from aer.skills.grasp import GraspOutcome
+    from aer.skills.motion import SuctionMotionPlanner
+
+__all__ = ["SecondLookConfig", "estimate_in_cup", "look_again", "view_difference"]
+
+
+@dataclass(frozen=True)
+class SecondLookConfig:
+    """Where and how the held target is shown to the camera when its estimate is in doubt."""
+
+    enabled: bool = True
+    """Look again at all (off: the place trusts the grasp-time estimate, rivals or not)."""
+    look_xyz: tuple[float, float, float] = (0.55, 0.0, 0.40)
+    """Where the object's centre is shown, world metres: under the camera (``layout.CAMERA_EYE``), high
+    above any pile."""
+    turns_deg: tuple[float, ...] = (60.0, -60.0, 90.0, -90.0)
+    """Turns of the object tried for the view, degrees, about the world x and y axes and about the axis that
+    turns the estimate into each rival."""
+    min_difference_m: float = 0.008
+    """A view is worth the motion when, for every pair of hypotheses, the surfaces they predict differ by at
+    least this much at ``DIFFERENCE_PERCENTILE`` of the points (:func:`view_difference`), metres: a mustard
+    bottle's front and back differ by little but its cap, which ICP cannot explain away (1.4 cm in profile,
+    under 6 mm from above)."""
+
+    def __post_init__(self):
+        check(len(self.look_xyz) == 3 and self.look_xyz[2] > 0.1, "look_xyz", f"must be (x, y, z) with z > 0.1 m, got {self.look_xyz}")
+        check(all(0 < abs(t) <= 180 for t in self.turns_deg), "turns_deg", f"turns must be in (0, 180] degrees, got {self.turns_deg}")
+        check(self.min_difference_m > 0, "min_difference_m", f"must be > 0 metres, got {self.min_difference_m}")
+
+
+DIFFERENCE_PERCENTILE = 98.0
+"""Percentile of the point-wise differences between two predicted views that :func:`view_difference`
+reports: what sticks out (a cap, a spout), not the smooth body that a refit of the other hypothesis absorbs."""
+COLOUR_DIFFERENCE_M = 0.02
+"""A predicted point whose nearest point of the other view has another colour differs by this, metres."""
+
+
+def look_again(
+    planner: SuctionMotionPlanner, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
+    pose_config: PoseEstimationConfig, config: SecondLookConfig = SecondLookConfig(),
+) -> tuple[GraspOutcome, str]:
+    """Settle the doubt of ``estimate`` (the grasp-time estimate, ``in_doubt``) about the target ``outcome``
+    holds. Returns the outcome (its ``tcp_in_object`` from the chosen hypothesis, its robot and planning
+    time grown by the motion) and the verdict: 'resolved_after_lift' (the view in place decided),
+    'resolved_by_turn' (the turned view did), 'ambiguous' (neither: the grasp-time estimate stands) or
+    'dropped_while_turning'."""
+    task = planner.base_env
+    if not estimate.rivals:
+        held = _estimate_held(task, pose_config, target_id, asset_set)
+        if held.ok and held.appearance == "resolved":
+            seen_at_seal = _sealed(estimate, outcome) @ np.linalg.inv(_tcp(task)) @ held.matrix
+            chosen = twin_closest_to(estimate.matrix, seen_at_seal, task.model_ids[task.target_index], asset_set)
+            return _with_grasp(outcome, chosen, _sealed(estimate, outcome)), "resolved_after_lift"
+    if not config.enabled:
+        return outcome, "ambiguous"
+    return _turn_and_look(planner, outcome, estimate, target_id, asset_set, pose_config, config)
+
+
+def _turn_and_look(planner, outcome, estimate: PoseEstimate, target_id, asset_set, pose_config, config: SecondLookConfig):
+    task = planner.base_env
+    model_id = task.model_ids[task.target_index]
+    sealed, tcp = _sealed(estimate, outcome), _tcp(task)
+    now = [tcp @ np.linalg.inv(sealed) @ h for h in (estimate.matrix, *estimate.rivals)]
+    shown = now + ([] if estimate.rivals else geometric_twins(now[0], model_id, asset_set)[1:])  # colour twins only differ in colour
+    camera = camera_centre(CameraFrame.capture(task).world_to_cam)
+    motions = _turns(now, model_id, asset_set, config)
+    ranked = sorted(
+        ((view_difference([m @ h for h in shown], model_id, asset_set, camera), -_turn_of(m), i) for i, m in enumerate(motions)), reverse=True
+    )
+    set_scene_obstacles(planner)
+    planner.carry_box(*carried_box(task, outcome.tcp_in_object))
+    sim, planning = 0.0, 0.0
+    for difference, _, index in ranked:
+        if difference < config.min_difference_m:
+            break
+        plan = planner.plan_to_pose(pose_world=pose7(motions[index] @ tcp))
+        planning += plan.planning_time_s
+        if not plan.ok:
+            continue
+        sim += planner.execute(plan).sim_time_s
+        outcome = dataclasses.replace(outcome, sim_time_s=outcome.sim_time_s + sim, planning_time_s=outcome.planning_time_s + planning)
+        if task.agent.attached() is None:
+            return outcome, "dropped_while_turning"
+        return _choose_in_view(task, outcome, estimate, now, tcp, target_id, asset_set, pose_config)
+    return dataclasses.replace(outcome, planning_time_s=outcome.planning_time_s + planning), "ambiguous"
+
+
+def _choose_in_view(task, outcome, estimate, now, tcp_before, target_id, asset_set, pose_config):
+    """The hypothesis the frame at the view supports, as the grasp's frame; 'ambiguous' when it still ties."""
+    tcp = _tcp(task)
+    moved = tcp @ np.linalg.inv(tcp_before)
+    frame = CameraFrame.capture(task)
+    points, colours = seen_points(frame, target_id)
+    model_id = task.model_ids[task.target_index]
+    seen = choose_among(points, [moved @ h for h in now], model_id, asset_set, pose_config, camera_centre(frame.world_to_cam), colours)
+    if not seen.ok or seen.in_doubt:
+        return outcome, "ambiguous"
+    return _with_grasp(outcome, seen.matrix, tcp), "resolved_by_turn"
+
+
+def view_difference(hypotheses: list[np.ndarray], model_id: str, asset_set: str, camera: np.ndarray) -> float:
+    """How well a view tells ``hypotheses`` (each a (4, 4) model -> world pose of the object in that view)
+    apart, metres: over every pair, the smallest ``DIFFERENCE_PERCENTILE``-th percentile of the distance
+    from each camera-facing model point one predicts to the nearest the other predicts (both ways; a
+    nearest point of another colour counts ``COLOUR_DIFFERENCE_M``). ``camera``: (3,) world position,
+    metres. Self-occlusion and the cup are ignored."""
+    points, normals, chroma = model_points(model_id, asset_set), model_normals(model_id, asset_set), model_chromaticity(model_id, asset_set)
+    views = []
+    for pose in hypotheses:
+        posed = points @ pose[:3, :3].T + pose[:3, 3]
+        facing = np.sum((normals @ pose[:3, :3].T) * (camera - posed), axis=1) > 0
+        views.append((posed[facing], None if chroma is None else chroma[facing]))
+    pairs = [np.concatenate([_differences(views[i], views[j]), _differences(views[j], views[i])])
+             for i in range(len(views)) for j in range(i + 1, len(views))]
+    return float(min(np.percentile(d, DIFFERENCE_PERCENTILE) if len(d) else 0.0 for d in pairs)) if pairs else 0.0
+
+
+def _differences(seen: tuple, other: tuple) -> np.ndarray:
+    """(N,) distance, metres, from each of ``seen``'s points (points (N, 3), chroma (N, 3) or None) to the
+    nearest of ``other``'s, at least ``COLOUR_DIFFERENCE_M`` where that point has another colour."""
+    if len(seen[0]) == 0 or len(other[0]) == 0:
+        return np.zeros(0)
+    distance, index = cKDTree(other[0]).query(seen[0])
+    if seen[1] is not None:
+        recoloured = np.sum((seen[1] - other[1][index]) ** 2, axis=1) > SAME_LOOK
+        distance = np.where(recoloured, np.maximum(distance, COLOUR_DIFFERENCE_M), distance)
+    return distance
+
+
+def _turns(hypotheses: list[np.ndarray], model_id: str, asset_set: str, config: SecondLookConfig) -> list[np.ndarray]:
+    """(4, 4) world motions that move the object's bounding-box centre (under the first of ``hypotheses``)
+    to ``look_xyz`` and turn it by each of ``turns_deg`` about the world x and y axes and about the axis that
+    turns the first hypothesis into each other one (a turn about it shows the side where they differ)."""
+    lo, hi = bbox_min_max(model_id, asset_set)
+    first = hypotheses[0]
+    centre = first[:3, :3] @ ((lo + hi) / 2) + first[:3, 3]
+    to_origin = pose_from_rotation(-centre, np.eye(3))
+    axes = [np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])]
+    for other in hypotheses[1:]:
+        rotvec = Rotation.from_matrix(other[:3, :3] @ first[:3, :3].T).as_rotvec()
+        if np.linalg.norm(rotvec) > 1e-6:
+            axes.append(rotvec / np.linalg.norm(rotvec))
+    return [pose_from_rotation(np.asarray(config.look_xyz), Rotation.from_rotvec(np.deg2rad(turn) * axis).as_matrix()) @ to_origin
+            for axis in axes for turn in config.turns_deg]
+
+
+def _turn_of(motion: np.ndarray) -> float:
+    """The rotation angle of a (4, 4) motion, degrees."""
+    return float(np.degrees(np.arccos(np.clip((np.trace(motion[:3, :3]) - 1) / 2, -1.0, 1.0))))
+
+
+def _sealed(estimate: PoseEstimate, outcome: GraspOutcome) -> np.ndarray:
+    """(4, 4) the TCP's world pose at the seal (the grasp is known in the estimate's frame)."""
+    return estimate.matrix @ outcome.tcp_in_object
+
+
+def _with_grasp(outcome: GraspOutcome, object_pose: np.ndarray, tcp: np.ndarray) -> GraspOutcome:
+    """``outcome`` with the grasp in the frame of ``object_pose`` (4, 4), seen with the TCP at ``tcp`` (4, 4)."""
+    return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(object_pose) @ tcp)
+
+
+def estimate_in_cup(task, outcome: GraspOutcome, config: PoseEstimationConfig, target_id: int, asset_set: str) -> tuple[GraspOutcome, str]:
+    """For a grasp made without a pose estimate (the one before it failed): estimate the target in the cup,
+    from a new top view (the pile no longer around it), and give the outcome the grasp in that estimate's
+    frame. Returns the outcome and the estimate's appearance verdict, or the outcome unchanged and
+    'failed_in_cup' when this estimate fails too."""
+    held = _estimate_held(task, config, target_id, asset_set)
+    if not held.ok:
+        return outcome, "failed_in_cup"
+    return _with_grasp(outcome, held.matrix, _tcp(task)), held.appearance
+
+
+def _estimate_held(task, config: PoseEstimationConfig, target_id: int, asset_set: str) -> PoseEstimate:
+    """The target's pose estimate from a new top view, the target in the cup."""
+    return target_pose(config, CameraFrame.capture(task), target_id, task.model_ids[task.target_index], asset_set)
+
+
+def _tcp(task) -> np.ndarray:
+    return sim_pose_matrix(task.agent.tcp.pose)
