@@ -9,7 +9,7 @@ from aer.config import check
 from aer.episode.perception import PerceptionConfig
 from aer.skills.grasp import GraspConfig
 from aer.skills.motion import MotionConfig
-from aer.skills.second_look import SecondLookConfig
+from aer.skills.place_config import SecondLookConfig
 from aer.vision.pose_estimation import PoseEstimationConfig
 from aer_tasks.clutter import ClutterConfig
 

@@ -1,5 +1,5 @@
 """The place primitive's settings: geometry, budgets and the perception of the intermediate step
-(:mod:`aer.skills.place`). Kept apart from the primitive so configs can nest it without loading the simulator."""
+(:mod:`aer.skills.place`), and of the second look at a held target in doubt (:mod:`aer.skills.second_look`). Kept apart from the primitive so configs can nest it without loading the simulator."""
 
 from __future__ import annotations
 
@@ -11,6 +11,30 @@ from aer.config import check
 from aer.skills.grasp import GraspConfig
 from aer.vision.pose_estimation import PoseEstimationConfig
 from aer_tasks.objects import bbox_min_max
+
+
+@dataclass(frozen=True)
+class SecondLookConfig:
+    """Where and how the held target is shown to the camera when its estimate is in doubt."""
+
+    enabled: bool = True
+    """Look again at all (off: the place trusts the grasp-time estimate, rivals or not)."""
+    look_xyz: tuple[float, float, float] = (0.55, 0.0, 0.40)
+    """Where the object's centre is shown, world metres: under the camera (``layout.CAMERA_EYE``), high
+    above any pile."""
+    turns_deg: tuple[float, ...] = (60.0, -60.0, 90.0, -90.0)
+    """Turns of the object tried for the view, degrees, about the world x and y axes and about the axis that
+    turns the estimate into each rival."""
+    min_difference_m: float = 0.008
+    """A view is worth the motion when, for every pair of hypotheses, the surfaces they predict differ by at
+    least this much at ``DIFFERENCE_PERCENTILE`` of the points (:func:`view_difference`), metres: a mustard
+    bottle's front and back differ by little but its cap, which ICP cannot explain away (1.4 cm in profile,
+    under 6 mm from above)."""
+
+    def __post_init__(self):
+        check(len(self.look_xyz) == 3 and self.look_xyz[2] > 0.1, "look_xyz", f"must be (x, y, z) with z > 0.1 m, got {self.look_xyz}")
+        check(all(0 < abs(t) <= 180 for t in self.turns_deg), "turns_deg", f"turns must be in (0, 180] degrees, got {self.turns_deg}")
+        check(self.min_difference_m > 0, "min_difference_m", f"must be > 0 metres, got {self.min_difference_m}")
 
 
 @dataclass(frozen=True)
@@ -69,6 +93,8 @@ class PlaceConfig:
     """How the released target is grasped again (the episode's grasp)."""
     pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
     """How the settled object's pose is estimated after an intermediate release."""
+    second_look: SecondLookConfig = field(default_factory=SecondLookConfig)
+    """How the regrasped target is looked at again when that estimate is in doubt (as after the first grasp)."""
 
     def spot_radius_m(self, model_id: str, asset_set: str) -> float:
         """Radius of the free table a release of ``model_id`` needs around its spot, metres."""

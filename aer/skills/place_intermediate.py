@@ -31,6 +31,7 @@ from aer.skills.place_motions import (
     seg_id,
     tcp_pose,
 )
+from aer.skills.second_look import look_again
 from aer.skills.settle import SettleTable, lowest_z, release_rotation
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_estimation import target_pose
@@ -177,7 +178,8 @@ def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceCon
 
 def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:
     """Estimate the settled target's pose from a fresh frame and pick it with :func:`aer.skills.grasp.grasp`
-    (``config.regrasp``: its flattest, most upward patch first, several seal attempts)."""
+    (``config.regrasp``: its flattest, most upward patch first, several seal attempts); an estimate in doubt
+    is settled by a second look (:func:`aer.skills.second_look.look_again`)."""
     task = planner.base_env
     frame = CameraFrame.capture(task)
     model_id, target_id = task.model_ids[task.target_index], seg_id(task.target)
@@ -188,12 +190,17 @@ def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
         planner, frame=frame, target_id=target_id, target_index=task.target_index, config=config.regrasp,
         rng=np.random.default_rng(0), object_pose=estimate.matrix,
     )
+    if outcome.ok and estimate.in_doubt:
+        outcome, _ = look_again(planner, outcome, estimate, target_id=target_id, asset_set=task._asset_set, pose_config=config.pose_estimation,
+                                config=config.second_look)
     tally.sim_time_s += outcome.sim_time_s
     tally.planning_time_s += outcome.planning_time_s
     if outcome.status == "dropped":
         return "dropped", "the target fell from the cup during the regrasp lift"
     if not outcome.ok:
         return "regrasp_failed", f"{outcome.status}: {outcome.reason}"
+    if task.agent.attached() is None:
+        return "dropped", "the target fell from the cup while turned for a second look"
     tally.tcp_in_object = outcome.tcp_in_object
     return "regrasped", ""
 

@@ -185,14 +185,20 @@ def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: P
     return planner.plan_to_pose(pose_world=pose7(tcp_goal))
 
 
-def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """(3,) size, metres, and (4, 4) pose in the TCP frame of the held object's bounding box, shrunk by
-    ``shrink_m`` per side so that the face under the cup does not count as touching the cup."""
-    lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
+def carried_box(task, tcp_in_object: np.ndarray, clearance_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """(3,) size, metres, and (4, 4) pose in the TCP frame of the held object's bounding box, cut back by
+    ``clearance_m`` on the face the cup holds (the bounding-box face its axis points into), so that the
+    cup's own contact does not count as a collision. The other faces keep their size: shrunk by 1 cm on
+    every side, the box let a carried cracker box run into a pile object (pile 300230, dropped)."""
+    lo, hi = (np.array(v, np.float64) for v in bbox_min_max(task.model_ids[task.target_index], task._asset_set))
+    axis = int(np.argmax(np.abs(tcp_in_object[:3, 2])))
+    if tcp_in_object[axis, 2] < 0:  # the cup points towards -axis: it holds the +axis face
+        hi[axis] -= clearance_m
+    else:
+        lo[axis] += clearance_m
     centre = np.eye(4)
     centre[:3, 3] = (lo + hi) / 2
-    box_in_tcp = np.linalg.inv(tcp_in_object) @ centre
-    return np.maximum(hi - lo - 2 * shrink_m, 0.005), box_in_tcp
+    return np.maximum(hi - lo, 0.005), np.linalg.inv(tcp_in_object) @ centre
 
 
 def set_scene_obstacles(planner: SuctionMotionPlanner) -> None:

@@ -20,14 +20,13 @@ poses are (4, 4) float64 homogeneous matrices.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from aer.config import check
+from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_motions import carried_box, set_scene_obstacles
 from aer.vision.appearance import SAME_LOOK
 from aer.vision.heightmap import CameraFrame
@@ -51,31 +50,7 @@ if TYPE_CHECKING:
     from aer.skills.grasp import GraspOutcome
     from aer.skills.motion import SuctionMotionPlanner
 
-__all__ = ["SecondLookConfig", "estimate_in_cup", "look_again", "view_difference"]
-
-
-@dataclass(frozen=True)
-class SecondLookConfig:
-    """Where and how the held target is shown to the camera when its estimate is in doubt."""
-
-    enabled: bool = True
-    """Look again at all (off: the place trusts the grasp-time estimate, rivals or not)."""
-    look_xyz: tuple[float, float, float] = (0.55, 0.0, 0.40)
-    """Where the object's centre is shown, world metres: under the camera (``layout.CAMERA_EYE``), high
-    above any pile."""
-    turns_deg: tuple[float, ...] = (60.0, -60.0, 90.0, -90.0)
-    """Turns of the object tried for the view, degrees, about the world x and y axes and about the axis that
-    turns the estimate into each rival."""
-    min_difference_m: float = 0.008
-    """A view is worth the motion when, for every pair of hypotheses, the surfaces they predict differ by at
-    least this much at ``DIFFERENCE_PERCENTILE`` of the points (:func:`view_difference`), metres: a mustard
-    bottle's front and back differ by little but its cap, which ICP cannot explain away (1.4 cm in profile,
-    under 6 mm from above)."""
-
-    def __post_init__(self):
-        check(len(self.look_xyz) == 3 and self.look_xyz[2] > 0.1, "look_xyz", f"must be (x, y, z) with z > 0.1 m, got {self.look_xyz}")
-        check(all(0 < abs(t) <= 180 for t in self.turns_deg), "turns_deg", f"turns must be in (0, 180] degrees, got {self.turns_deg}")
-        check(self.min_difference_m > 0, "min_difference_m", f"must be > 0 metres, got {self.min_difference_m}")
+__all__ = ["estimate_in_cup", "look_again", "view_difference"]
 
 
 DIFFERENCE_PERCENTILE = 98.0
@@ -87,7 +62,7 @@ COLOUR_DIFFERENCE_M = 0.02
 
 def look_again(
     planner: SuctionMotionPlanner, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
-    pose_config: PoseEstimationConfig, config: SecondLookConfig = SecondLookConfig(),
+    pose_config: PoseEstimationConfig, config: SecondLookConfig,
 ) -> tuple[GraspOutcome, str]:
     """Settle the doubt of ``estimate`` (the grasp-time estimate, ``in_doubt``) about the target ``outcome``
     holds. Returns the outcome (its ``tcp_in_object`` from the chosen hypothesis, its robot and planning

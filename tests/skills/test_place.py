@@ -9,6 +9,7 @@ from scipy.spatial.transform import Rotation
 from aer.config import ConfigError
 from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.place import PlaceConfig, place
+from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_intermediate import top_face_tcp
 from aer.skills.place_motions import seg_id, true_tcp_in_object
 from aer.skills.second_look import estimate_in_cup, look_again
@@ -137,7 +138,8 @@ def grasp_estimated(planner, model_id: str, seed: int) -> tuple[np.ndarray, str]
                     rng=np.random.default_rng(seed), object_pose=estimate.matrix)
     assert outcome.ok, outcome
     if estimate.in_doubt:
-        outcome, appearance = look_again(planner, outcome, estimate, target_id=seg_id(task.target), asset_set="ycb", pose_config=PoseEstimationConfig())
+        outcome, appearance = look_again(planner, outcome, estimate, target_id=seg_id(task.target), asset_set="ycb", pose_config=PoseEstimationConfig(),
+                                         config=SecondLookConfig())
         return outcome.tcp_in_object, appearance
     return outcome.tcp_in_object, estimate.appearance
 

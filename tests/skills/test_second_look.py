@@ -8,8 +8,9 @@ from scipy.spatial.transform import Rotation
 
 from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.motion import MotionConfig, SuctionMotionPlanner
+from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_motions import true_tcp_in_object
-from aer.skills.second_look import SecondLookConfig, look_again, view_difference
+from aer.skills.second_look import look_again, view_difference
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_error import pose_error
 from aer.vision.pose_estimation import PoseEstimationConfig, target_pose
@@ -66,7 +67,8 @@ def test_a_pitcher_turned_end_over_end_by_the_first_view_is_set_right_by_a_turne
         outcome = grasp(planner, frame=frame, target_id=seg_id, target_index=task.target_index, config=GraspConfig(),
                         rng=np.random.default_rng(0), object_pose=estimate.matrix)
         assert outcome.ok, outcome
-        outcome, verdict = look_again(planner, outcome, estimate, target_id=seg_id, asset_set="ycb", pose_config=PoseEstimationConfig())
+        outcome, verdict = look_again(planner, outcome, estimate, target_id=seg_id, asset_set="ycb", pose_config=PoseEstimationConfig(),
+                                     config=SecondLookConfig())
         error = np.linalg.inv(true_tcp_in_object(task)) @ outcome.tcp_in_object
         assert verdict == "resolved_by_turn", verdict
         assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, error
