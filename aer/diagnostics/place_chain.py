@@ -5,7 +5,8 @@ folder (e.g. before and after a change, on the same piles), the command that mad
 
 A failed place is named by what its record says: the place primitive's status, and for a target that was
 released but missed the goal ('placed_off_goal'), how: upside down (more than 135 deg off), tilted
-(more than 15 deg), or off the goal (more than 2 cm away). Records made before the goal error had its own
+(more than 15 deg), or off the goal (more than 2 cm away); a turned one whose grasp-time estimate stayed in
+doubt says so. Records made before the goal error had its own
 fields carry it in their reason text ("goal error 0.146 m, 91.7 deg"), read from there.
 """
 
@@ -32,10 +33,11 @@ def place_loss(record: dict) -> str:
     distance, angle = record.get("goal_distance_m"), record.get("goal_angle_deg")
     if distance is None:
         distance, angle = (float(v) for v in _GOAL_ERROR.search(record["failure_reason"]).groups())
+    doubt = " (estimate in doubt, undecided)" if record.get("pose_appearance") == "ambiguous" else ""
     if angle > 135:
-        return "placed upside down"
+        return "placed upside down" + doubt
     if angle > 15:
-        return "placed tilted"
+        return "placed tilted" + doubt
     return "placed off the goal (> 2 cm)" if distance > 0.02 else "placed_off_goal"
 
 
@@ -76,13 +78,25 @@ def write_report(sections: list[tuple[str, Path, str]], path: Path) -> str:
                   "| grasped but not placed: reason | count |", "|---|---:|",
                   *[f"| {k} | {v} |" for k, v in s["place_losses"].most_common()], "",
                   f"| >= {VISIBLE:.0%} visible but not grasped: reason | count |", "|---|---:|",
-                  *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], "", *_per_class(mine)]
+                  *[f"| {k} | {v} |" for k, v in s["grasp_losses"].most_common()], "", *_per_class(mine), *_per_verdict(mine)]
     for earlier in sorted({0, len(sections) - 2}) if len(sections) >= 2 else ():  # the last against the first and the one before it
         lines += _paired(sections[earlier][0], records[earlier], sections[-1][0], records[-1])
     text = "\n".join(lines)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(text)
     return text
+
+
+def _per_verdict(records: list[dict]) -> list[str]:
+    """Grasped and placed targets per verdict of the grasp-time estimate (``pose_appearance``: 'none' no
+    doubt or no cue, 'resolved' by colour, 'resolved_after_lift' / 'resolved_by_turn' by a second look,
+    'ambiguous' undecided)."""
+    verdict = lambda r: r.get("pose_appearance", "(not recorded)") or "(no estimate)"  # noqa: E731
+    grasped = [r for r in records if r["grasp_success"]]
+    lines = ["| grasp-time estimate | grasped | placed |", "|---|---:|---:|"]
+    for name, count in Counter(verdict(r) for r in grasped).most_common():
+        lines.append(f"| {name} | {count} | {sum(r['success'] for r in grasped if verdict(r) == name)} |")
+    return [*lines, ""]
 
 
 def _per_class(records: list[dict]) -> list[str]:

@@ -13,6 +13,21 @@ def test_a_missed_place_is_named_by_how_it_missed_also_from_old_reason_texts():
     assert place_loss(record(False, True, 0.5, "placed_off_goal", reason="goal error 0.012 m, 91.7 deg")) == "placed tilted"
     assert place_loss(record(False, True, 0.5, "placed_off_goal", reason="goal error 0.146 m, 3.0 deg")) == "placed off the goal (> 2 cm)"
     assert place_loss(record(False, True, 0.5, "dropped")) == "dropped"
+    in_doubt = record(False, True, 0.5, "placed_off_goal", goal_distance_m=0.01, goal_angle_deg=176.0, pose_appearance="ambiguous")
+    assert place_loss(in_doubt) == "placed upside down (estimate in doubt, undecided)"
+
+
+def test_grasped_and_placed_targets_are_counted_per_verdict_of_the_grasp_time_estimate(tmp_path):
+    import json
+
+    rows = [record(True, True, 0.95, "ok", pose_appearance="resolved_by_turn"), record(True, True, 0.95, "ok", pose_appearance="resolved_by_turn"),
+            record(False, True, 0.95, "placed_off_goal", goal_distance_m=0.0, goal_angle_deg=179.0, pose_appearance="ambiguous"),
+            record(False, False, 0.3, None, "no_plan", pose_appearance="none")]
+    folder = tmp_path / "after"
+    folder.mkdir()
+    (folder / "random.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    text = write_report([("after", folder, "python scripts/evaluate.py ...")], tmp_path / "place_chain.md")
+    assert "| resolved_by_turn | 2 | 2 |" in text and "| ambiguous | 1 | 0 |" in text and "| none |" not in text
 
 
 def test_rates_count_grasped_targets_and_visible_targets(tmp_path):
