@@ -17,7 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SeedRange", "ALL", "TABLE1", "CHALLENGING", "TRAINING", "VALIDATION", "SOAK", "PUSH_DATA", "CEILING", "BENCHMARK", "decision_seed", "range_of"]
+__all__ = [
+    "SeedRange", "ALL", "TABLE1", "CHALLENGING", "TRAINING", "VALIDATION", "SOAK", "PUSH_DATA", "CEILING", "OCCLUDED", "BENCHMARK",
+    "decision_seed", "range_of",
+]
 
 
 @dataclass(frozen=True)
@@ -60,16 +63,24 @@ class SeedRange:
 TABLE1 = SeedRange("table1", 0, 100_000, "test", "Table 1's random piles (the paper's protocol: seeds 0-99).")
 CHALLENGING = SeedRange(
     "challenging", 100_000, 100_000, "test",
-    "Searched by scripts/make_scenes.py for piles whose target starts < 20 % visible (the shipped 6: 100000-100006).",
+    "Searched by scripts/make_scenes.py for piles whose target starts < 20 % visible: the paper protocol's 6 "
+    "(tasks/scenes/challenging, from 100000) and the 30 of tasks/scenes/challenging30 (from 101000).",
 )
+CHALLENGING_30_FIRST = CHALLENGING.first + 1_000
+"""First seed searched for the 30 challenging test scenes (``aer.evaluation.scenes.SCENE_SETS['challenging30']``)."""
 TRAINING = SeedRange("training", 200_000, 100_000, "training", "Training scenes (scripts/train.py's first_scene_seed).")
 VALIDATION = SeedRange(
     "validation", 300_000, 100_000, "validation",
     "Model and preset selection: training's validation rounds (300000-300005), push-ranking piles "
-    "(300000-300029), the fresh piles never used to choose (300100-300159) and the place chain's piles (300200-300299).",
+    "(300000-300029), the fresh piles never used to choose (300100-300159), the place chain's piles (300200-300299) "
+    "and the validation scene sets (occluded_val from 310000, challenging30_val from 320000).",
 )
 PLACE_CHAIN_FIRST = VALIDATION.first + 200
 """First of the place chain's 100 validation piles (scripts/place_chain.py: the downstream chain's losses)."""
+OCCLUDED_VALIDATION_FIRST = VALIDATION.first + 10_000
+"""First seed searched for the occluded validation scenes (``SCENE_SETS['occluded_val']``)."""
+CHALLENGING_30_VALIDATION_FIRST = VALIDATION.first + 20_000
+"""First seed searched for the challenging validation scenes (``SCENE_SETS['challenging30_val']``)."""
 SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (scripts/soak.py).")
 PUSH_DATA = SeedRange(
     "push_data", 600_000, 100_000, "training",
@@ -81,12 +92,17 @@ CEILING = SeedRange(
     "Held-out occluded piles (target < 50 % visible): the push ceiling from 700000 (scripts/ceiling.py), the "
     "lookahead's first measurement beside random pushes from 710000.",
 )
+OCCLUDED = SeedRange(
+    "occluded", 800_000, 100_000, "test",
+    "The occluded test split (tasks/scenes/occluded: 100 piles whose target starts below 50 % visible), searched "
+    "by scripts/make_scenes.py --scene-set occluded.",
+)
 BENCHMARK = SeedRange(
     "benchmark", 900_000, 100_000, "measurement",
     "Stage benchmarks (scripts/benchmark.py): transition timing from 900000, collection workers from 910000.",
 )
 
-ALL: tuple[SeedRange, ...] = (TABLE1, CHALLENGING, TRAINING, VALIDATION, SOAK, PUSH_DATA, CEILING, BENCHMARK)
+ALL: tuple[SeedRange, ...] = (TABLE1, CHALLENGING, TRAINING, VALIDATION, SOAK, PUSH_DATA, CEILING, OCCLUDED, BENCHMARK)
 """Every registered range, in seed order."""
 
 

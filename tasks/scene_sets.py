@@ -1,7 +1,9 @@
-"""Scene sets: the shipped challenging scenes and the generator that makes (more of) them.
+"""Scene sets: the shipped scene folders under ``tasks/scenes`` and the generator that makes them.
 
-The paper's protocol evaluates on piles whose target is less than 20 % visible at the start; the 6
-shipped ones were made by ``python scripts/make_scenes.py`` (see its ``--help``).
+The paper's protocol evaluates on piles whose target is less than 20 % visible at the start
+(``challenging``: 6 scenes); the project adds 30 such scenes, an occluded split (target below 50 %
+visible) and validation twins of both. Each set is a folder of scene files made by
+``python scripts/make_scenes.py --scene-set NAME`` (the seeds and bands: ``aer.evaluation.scenes.SCENE_SETS``).
 """
 
 from __future__ import annotations
@@ -10,12 +12,24 @@ from collections.abc import Iterator
 from pathlib import Path
 
 SCENES_DIR = Path(__file__).parent / "scenes"
-CHALLENGING_DIR = SCENES_DIR / "challenging"
 
 
 def challenging_scene_paths() -> list[Path]:
-    """The shipped challenging scene files, sorted by name."""
-    return sorted(CHALLENGING_DIR.glob("*.json"))
+    """The shipped challenging scene files (the paper protocol's 6), sorted by name."""
+    return scene_set_paths("challenging")
+
+
+def shipped_scene_sets() -> list[str]:
+    """Names of the shipped scene sets (the folders of ``tasks/scenes``), sorted."""
+    return sorted(p.name for p in SCENES_DIR.iterdir() if p.is_dir() and any(p.glob("*.json")))
+
+
+def scene_set_paths(name: str) -> list[Path]:
+    """The scene files of the shipped set ``name``, sorted by name; ValueError naming the sets if none."""
+    paths = sorted((SCENES_DIR / name).glob("*.json"))
+    if not paths:
+        raise ValueError(f"no shipped scene set {name!r}: the sets are {', '.join(shipped_scene_sets())} (scripts/make_scenes.py --scene-set NAME makes one)")
+    return paths
 
 
 def generate_scenes(

@@ -140,12 +140,52 @@ def scene_key(record: dict) -> str:
     return Path(record["scene_file"]).stem if record.get("scene_file") else f"seed {record['seed']}"
 
 
+def paired_success_interval(both: int, only_method: int, only_baseline: int, neither: int, z: float = 1.96) -> Estimate:
+    """Success difference (method minus baseline, a fraction) over paired scenes, with Newcombe's hybrid
+    score interval (1998, method 10): each rate's Wilson interval, combined with the correlation of the
+    paired outcomes. Counts: scenes both placed, only the method, only the baseline, neither. Unlike an
+    interval conditional on the discordant scenes, it does not collapse onto its estimate when those all
+    go one way, and it stays inside [-1, 1]."""
+    scenes = both + only_method + only_baseline + neither
+    if scenes == 0:
+        return Estimate(math.nan, math.nan, math.nan, 0)
+    method, baseline = wilson_interval(both + only_method, scenes, z), wilson_interval(both + only_baseline, scenes, z)
+    margins = (both + only_method) * (only_baseline + neither) * (both + only_baseline) * (only_method + neither)
+    phi = (both * neither - only_method * only_baseline) / math.sqrt(margins) if margins > 0 else 0.0
+    below = math.sqrt(max(0.0, (method.value - method.low) ** 2 - 2 * phi * (method.value - method.low) * (baseline.high - baseline.value)
+                          + (baseline.high - baseline.value) ** 2))
+    above = math.sqrt(max(0.0, (method.high - method.value) ** 2 - 2 * phi * (method.high - method.value) * (baseline.value - baseline.low)
+                          + (baseline.value - baseline.low) ** 2))
+    difference = method.value - baseline.value
+    return Estimate(difference, difference - below, difference + above, scenes)
+
+
+def mcnemar_p(only_method: int, only_baseline: int) -> float:
+    """Two-sided exact McNemar p-value: the binomial test of ``only_method`` of the discordant scenes at 1/2."""
+    from scipy.stats import binomtest
+
+    discordant = only_method + only_baseline
+    return 1.0 if discordant == 0 else float(binomtest(only_method, discordant, 0.5).pvalue)
+
+
+PAIRED_MEASURES = {
+    "gain_difference": ("gain per push", lambda r: gain_per_push(r), lambda r: r["pushes"] > 0),
+    "final_visibility_difference": ("final-grasp visibility", lambda r: r["visibility_final_grasp"], lambda r: True),
+    "pushes_difference": ("pushes per episode", lambda r: r["pushes"], lambda r: True),
+    "refused_difference": ("refused pushes", lambda r: r.get("unplannable_pushes", 0), lambda r: "unplannable_pushes" in r),
+    "time_difference": ("execution time, s", lambda r: r["sim_time_s"], lambda r: r["success"]),
+}
+"""Paired measures: (name, value of a record, whether a record counts), each over the scenes where both
+records count (gain per push: both pushed; execution time: both placed the target, as in Table 1)."""
+
+
 def paired_rows(records: list[dict], baseline: str = "random") -> list[dict]:
     """One dict per (setting, method other than ``baseline``) on the scenes that both ran without error:
-    ``scenes`` (count), ``success_difference`` (method minus baseline, as a fraction; paired t interval cut
-    to [-1, 1]), ``only_method`` / ``only_baseline`` (scenes that only one of the two placed), and
-    ``gain_difference`` (gain per push, method minus baseline, over the scenes both pushed; paired t
-    interval). Settings and methods in :func:`table1_rows`' order."""
+    ``scenes`` (count), ``unpaired`` (scenes only one of the two ran, left out), ``only_method`` /
+    ``only_baseline`` (scenes that only one of the two placed), ``success_difference`` (method minus
+    baseline, a fraction, Newcombe's interval: :func:`paired_success_interval`), ``mcnemar_p`` (exact), and one paired
+    Student-t difference (method minus baseline) per :data:`PAIRED_MEASURES` key. Settings and methods in
+    :func:`table1_rows`' order."""
     by_scene = {key: {scene_key(r): r for r in group} for key, group in _grouped([r for r in records if "error" not in r]).items()}
     rows = []
     for (setting, method), mine in by_scene.items():
@@ -153,23 +193,19 @@ def paired_rows(records: list[dict], baseline: str = "random") -> list[dict]:
         if method == baseline or base is None:
             continue
         common = [key for key in mine if key in base]
-        pushed = [key for key in common if mine[key]["pushes"] > 0 and base[key]["pushes"] > 0]
-        rows.append({
-            "setting": setting,
-            "method": method,
-            "scenes": len(common),
-            "success_difference": _clipped(mean_interval(int(mine[k]["success"]) - int(base[k]["success"]) for k in common), -1.0, 1.0),
-            "only_method": sum(mine[k]["success"] and not base[k]["success"] for k in common),
-            "only_baseline": sum(base[k]["success"] and not mine[k]["success"] for k in common),
-            "gain_difference": mean_interval(gain_per_push(mine[k]) - gain_per_push(base[k]) for k in pushed),
-        })
+        only_method = sum(mine[k]["success"] and not base[k]["success"] for k in common)
+        only_baseline = sum(base[k]["success"] and not mine[k]["success"] for k in common)
+        both = sum(mine[k]["success"] and base[k]["success"] for k in common)
+        row = {
+            "setting": setting, "method": method, "scenes": len(common), "unpaired": len(set(mine) ^ set(base)),
+            "only_method": only_method, "only_baseline": only_baseline,
+            "success_difference": paired_success_interval(both, only_method, only_baseline, len(common) - both - only_method - only_baseline),
+            "mcnemar_p": mcnemar_p(only_method, only_baseline),
+        }
+        for key, (_, value, counts) in PAIRED_MEASURES.items():
+            row[key] = mean_interval(value(mine[k]) - value(base[k]) for k in common if counts(mine[k]) and counts(base[k]))
+        rows.append(row)
     return rows
-
-
-def _clipped(estimate: Estimate, low: float, high: float) -> Estimate:
-    """``estimate`` with its interval cut to [low, high] (a t interval on a few paired 0/1 differences
-    can pass the +-1 a difference of rates cannot)."""
-    return Estimate(estimate.value, max(low, estimate.low), min(high, estimate.high), estimate.count)
 
 
 def _commit_counts(records: list[dict]) -> dict[str, int]:
@@ -250,18 +286,24 @@ def _paired_lines(paired: list[dict]) -> list[str]:
         "",
         "## Paired against random, on the same scenes",
         "",
-        "Each method minus `random` on the scenes both ran (same seed or scene file), with paired Student-t 95 %",
-        "intervals; gain per push over the scenes where both pushed. The table above gives each row's own",
-        "(unpaired) intervals.",
+        "Each method minus `random` on the scenes both ran (same seed or scene file); scenes only one of the two ran",
+        "are left out and counted. Success: Newcombe's hybrid score 95 % interval for a paired difference, and the",
+        "exact two-sided McNemar p-value from the scenes only one of them placed. The other measures: paired Student-t 95 % intervals over the scenes",
+        "where both count (gain per push: both pushed; execution time: both placed). The table above gives each",
+        "row's own (unpaired) intervals.",
         "",
-        "| Setting | Method | Scenes | Success difference | Placed only by this method / only by random | Gain per push difference |",
-        "|---|---|---|---|---|---|",
+        "| Setting | Method | Scenes (unpaired) | Success difference | Placed only by this method / only by random | McNemar p "
+        "| Gain per push | Final-grasp visibility | Pushes per episode | Refused pushes | Execution time, s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in paired:
+        measures = [row["gain_difference"].text(100, " pts", 2), row["final_visibility_difference"].text(100, " pts"),
+                    row["pushes_difference"].text(1, "", 2), row["refused_difference"].text(1, "", 2), row["time_difference"].text(1, "", 1)]
+        counted = [f"{m} (n={row[k].count})" for m, k in zip(measures, PAIRED_MEASURES)]
         lines.append(
-            f"| {row['setting']} | {method_label(row['method'])} | {row['scenes']} "
-            f"| {row['success_difference'].text(100, ' pts')} | {row['only_method']} / {row['only_baseline']} "
-            f"| {row['gain_difference'].text(100, ' pts', 2)} (n={row['gain_difference'].count}) |"
+            f"| {row['setting']} | {method_label(row['method'])} | {row['scenes']} ({row['unpaired']}) "
+            f"| {row['success_difference'].text(100, ' pts')} | {row['only_method']} / {row['only_baseline']} | {row['mcnemar_p']:.3f} | "
+            + " | ".join(counted) + " |"
         )
     return lines
 

@@ -22,6 +22,7 @@ from aer.episode.config import EpisodeConfig
 from aer.episode.lookahead import LookaheadConfig
 from aer.rundir import code_version
 from aer.skills.place import PlaceConfig
+from aer_tasks.scene_sets import scene_set_paths, shipped_scene_sets
 
 METHODS = ("none", "random", "heuristic", "learned", "lookahead")
 """The compared methods (the paper's Table 1 rows, and the privileged lookahead: ``aer.episode.lookahead``)."""
@@ -38,7 +39,8 @@ class EvalConfig:
     ``model``) pushes when the grasp fails; 'lookahead' (PRIVILEGED: the simulator as a model) tries
     ``lookahead.candidates`` pushes from each saved state and executes the best."""
     scenes: str = "random"
-    """'random' (``episodes`` seeds from ``first_seed``), 'challenging' (the 6 shipped scene files), or a
+    """'random' (``episodes`` seeds from ``first_seed``), a shipped scene set ('challenging': the paper
+    protocol's 6; 'challenging30', 'occluded' and their validation twins '..._val': ``tasks/scenes``), or a
     folder of scene files."""
     episodes: int = 100
     """Episodes with ``scenes: random`` (scene files: one episode per file)."""
@@ -74,20 +76,25 @@ class EvalConfig:
         check(self.video_every >= 1, "video_every", "must be at least 1")
         if self.method == "learned":
             check(Path(self.model).is_file(), "model", f"no model file {self.model}: train one (scripts/train.py) or pass --model")
-        if self.scenes not in ("random", "challenging"):
-            check(Path(self.scenes).is_dir(), "scenes", f"must be 'random', 'challenging' or a folder, got {self.scenes!r}")
+        if self.scenes != "random" and not self.shipped_scenes:
+            check(Path(self.scenes).is_dir(), "scenes", f"must be 'random', a shipped set ({', '.join(shipped_scene_sets())}) or a folder, got {self.scenes!r}")
+
+    @property
+    def shipped_scenes(self) -> bool:
+        """Whether ``scenes`` names a shipped scene set."""
+        return self.scenes in shipped_scene_sets()
 
     @property
     def scenes_name(self) -> str:
-        """'random-<N>obj', 'challenging', or the scene folder's name."""
+        """'random-<N>obj', or the scene set's (folder's) name."""
         if self.scenes == "random":
             return f"random-{self.episode.task.num_objects}obj"
-        return self.scenes if self.scenes == "challenging" else Path(self.scenes).name
+        return self.scenes if self.shipped_scenes else Path(self.scenes).name
 
     @property
     def scenes_label(self) -> str:
-        """What records name the scene set: 'random', 'challenging', or the scene folder's name."""
-        return self.scenes if self.scenes in ("random", "challenging") else Path(self.scenes).name
+        """What records name the scene set: 'random', or the scene set's (folder's) name."""
+        return self.scenes if self.scenes == "random" else self.scenes_name
 
     @property
     def jsonl_path(self) -> Path:
@@ -101,10 +108,8 @@ def episode_specs(config: EvalConfig) -> list[dict]:
     """One dict per episode: ``{"episode": i, "seed": s}`` or ``{"episode": i, "scene_file": path}``."""
     if config.scenes == "random":
         return [{"episode": i, "seed": config.first_seed + i} for i in range(config.episodes)]
-    if config.scenes == "challenging":
-        from aer_tasks.scene_sets import challenging_scene_paths
-
-        files = challenging_scene_paths()
+    if config.shipped_scenes:
+        files = scene_set_paths(config.scenes)
     else:
         files = sorted(Path(config.scenes).glob("*.json"))
     return [{"episode": i, "scene_file": str(f)} for i, f in enumerate(files)]
@@ -282,7 +287,7 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
     state, grasp = env.state, env.state.last_grasp
     success = bool(env.task.evaluate()["success"])
     not_placed = None if placed else _no_place_reason(env)
-    if config.scenes == "challenging":  # a shipped file: its name, not this machine's install path
+    if config.shipped_scenes:  # a shipped file: its name, not this machine's install path
         spec = {**spec, "scene_file": Path(spec["scene_file"]).name}
     return {
         **spec,

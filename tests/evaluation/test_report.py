@@ -76,17 +76,36 @@ def test_paired_rows_compare_each_method_with_random_on_the_scenes_both_ran(tmp_
     rows = paired_rows(random + learned + challenging + [record("none", False, seed=0, n=6)])
     assert [(r["setting"], r["method"]) for r in rows] == [("random, 12 objects", "learned"), ("challenging", "heuristic")]
     learned_row, heuristic_row = rows
-    assert learned_row["scenes"] == 3  # seed 3 errored under random, seed 9 ran only under learned
+    assert learned_row["scenes"] == 3 and learned_row["unpaired"] == 2  # seed 3 errored under random, seed 9 ran only under learned
     assert learned_row["success_difference"].value == pytest.approx(0.0) and (learned_row["only_method"], learned_row["only_baseline"]) == (1, 1)
+    assert learned_row["mcnemar_p"] == 1.0
     gains = [0.5 - 0.2, 0.4 - 0.1]  # seeds 0 and 1, the scenes both pushed
     assert learned_row["gain_difference"].value == pytest.approx(np.mean(gains)) and learned_row["gain_difference"].count == 2
     assert heuristic_row["scenes"] == 2 and heuristic_row["success_difference"].value == pytest.approx(1.0)
     few = [record("random", False, seed=i) for i in range(3)] + [record("heuristic", i < 2, seed=i) for i in range(3)]
-    assert paired_rows(few)[0]["success_difference"].high == 1.0  # the t interval alone reaches 2.1
+    assert paired_rows(few)[0]["success_difference"].high < 1.0  # a t interval on these 0/1 differences reaches 2.1
     assert heuristic_row["gain_difference"].value == pytest.approx(0.3) and heuristic_row["only_method"] == 2
     write_table1(table1_rows(random + learned), tmp_path / "t.md", tmp_path / "t.csv", "cmd", rows)
-    assert "| random, 12 objects | learned | 3 | 0.0 pts [" in (tmp_path / "t.md").read_text()
-    assert "| challenging | heuristic | 2 | 100.0 pts [100.0, 100.0] | 2 / 0 | 30.00 pts [30.00, 30.00] (n=2) |" in (tmp_path / "t.md").read_text()
+    assert "| random, 12 objects | learned | 3 (2) | 0.0 pts [-64.0, 64.0] | 1 / 1 | 1.000 |" in (tmp_path / "t.md").read_text()
+    assert "| challenging | heuristic | 2 (0) | 100.0 pts [7.0, 100.0] | 2 / 0 | 0.500 | 30.00 pts [30.00, 30.00] (n=2) |" in (tmp_path / "t.md").read_text()
+
+
+def test_the_paired_success_interval_is_newcombes_and_leaves_out_unpaired_scenes():
+    """10 scenes both ran: both placed 4, the method alone 3, random alone 1, neither 2; one more scene only
+    the method ran (left out, counted). By hand: rates 0.7 and 0.5, difference 0.2; Wilson intervals
+    [0.3968, 0.8922] and [0.2366, 0.7634]; phi = (4*2 - 3*1) / sqrt(7*3*5*5) = 0.2182; below =
+    sqrt(0.3032^2 - 2 phi 0.3032 * 0.2634 + 0.2634^2) = 0.3556, above = sqrt(0.1922^2 - 2 phi 0.1922 * 0.2634
+    + 0.2634^2) = 0.2902: [-0.1556, 0.4902]. McNemar's exact p = 2 * P(X >= 3 | 4, 1/2) = 2 * 5 / 16 = 0.625."""
+    outcomes = [(True, True)] * 4 + [(True, False)] * 3 + [(False, True)] + [(False, False)] * 2
+    records = [record(m, s, seed=i) for i, pair in enumerate(outcomes) for m, s in zip(("learned", "random"), pair)]
+    (row,) = paired_rows(records + [record("learned", True, seed=99)])
+    assert (row["scenes"], row["unpaired"], row["only_method"], row["only_baseline"]) == (10, 1, 3, 1)
+    e = row["success_difference"]
+    assert e.value == pytest.approx(0.2) and e.low == pytest.approx(-0.1556, abs=2e-4) and e.high == pytest.approx(0.4902, abs=2e-4)
+    assert row["mcnemar_p"] == pytest.approx(0.625)
+    assert row["pushes_difference"].value == 0.0 and row["time_difference"].count == 4  # execution time: the 4 both placed
+    one_sided = paired_rows([record(m, m == "random", seed=i) for i in range(6) for m in ("none", "random")])[0]["success_difference"]
+    assert one_sided.value == -1.0 and one_sided.low >= -1.0 and one_sided.high > -1.0  # never collapses onto the estimate
 
 
 def test_figures_are_written(tmp_path):
