@@ -84,6 +84,9 @@ class AEReorientEnv(EnvBase):
         self._cursor_at_reset = self._cursor()
         self.on_robot_step = None
         """Called after every control step of the robot (e.g. an ``aer.evaluation.video.FrameRecorder``), or None."""
+        self.on_pushed = None
+        """Called after every executed push, once ``state`` holds the view after it (before the grasp
+        attempt that follows), or None: a video shows the push's effect from there."""
         self._make_specs()
 
     def _make_specs(self):
@@ -159,6 +162,8 @@ class AEReorientEnv(EnvBase):
         changed = self.perceiver.height_change(before, after[0]) >= self.config.change_cells
         state.perception, state.visibility = after
         state.pushes += 1
+        if self.on_pushed is not None:
+            self.on_pushed()
         reward = push_reward(dv, changed)
         terminated, reason = self._ending_after_push()
         if not terminated:

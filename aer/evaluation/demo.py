@@ -1,7 +1,8 @@
 """The demo: check the machine, then run one whole episode of a method (by default the trained push FCN in
 ``results/learned/model.pt``) on one scene: push until the target is exposed, grasp, reorient, place.
-Writes the video (overview camera | top view with each chosen push), six frames of it, and the episode's
-record, exactly as the evaluation would record it (``aer.evaluation.runner.run_episode``).
+Writes the video (overview camera | top view with each chosen push, then the view after it), six frames of
+it, the push strip, and the episode's record, exactly as the evaluation would record it
+(``aer.evaluation.runner.run_episode``).
 """
 
 from __future__ import annotations
@@ -70,7 +71,8 @@ class DemoConfig:
 
 
 def run_demo(config: DemoConfig) -> Path:
-    """Run the demo; returns the run folder (``episode.mp4``, ``frames.png``, ``summary.json``).
+    """Run the demo; returns the run folder (``episode.mp4``, ``frames.png``, ``summary.json``, and
+    ``pushes.png``, the top view before each push with the push drawn and after the last, when it pushed).
 
     Raises :class:`ConfigError` before any work (and before the run folder exists) when the scene file or
     the model does not load."""
@@ -86,6 +88,8 @@ def run_demo(config: DemoConfig) -> Path:
     record = run_episode(evaluation, spec)
     video = run_dir / "episode.mp4"
     shutil.move(evaluation.video_path(0), video)
+    if evaluation.strip_path(0).exists():
+        shutil.move(evaluation.strip_path(0), run_dir / "pushes.png")
     shutil.rmtree(run_dir / "videos", ignore_errors=True)
     frame_strip(video, run_dir / "frames.png")
     summary = {**record, "wall_time_s": round(time.perf_counter() - start, 2)}

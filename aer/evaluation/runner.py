@@ -103,6 +103,10 @@ class EvalConfig:
     def video_path(self, episode: int) -> Path:
         return self.out_dir / "videos" / f"{self.method}__{self.scenes_name}__ep{episode:03d}.mp4"
 
+    def strip_path(self, episode: int) -> Path:
+        """The filmed episode's push strip (Fig. 8 style: the top view before each push, the push drawn, and after the last)."""
+        return self.video_path(episode).with_name(self.video_path(episode).stem + "_pushes.png")
+
 
 def episode_specs(config: EvalConfig) -> list[dict]:
     """One dict per episode: ``{"episode": i, "seed": s}`` or ``{"episode": i, "scene_file": path}``."""
@@ -202,12 +206,14 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     import numpy as np
 
     from aer.episode.env import AEReorientEnv
-    from aer.evaluation.video import FrameRecorder
+    from aer.evaluation.video import FrameRecorder, write_strip
 
     scene_files = [spec["scene_file"]] if "scene_file" in spec else None
     filmed = spec["episode"] in config.video_episodes
     env = AEReorientEnv(config.episode, seed=spec.get("seed", 0), scene_files=scene_files, render_mode="rgb_array" if filmed else None)
     recorder = env.on_robot_step = FrameRecorder(env.task, every=config.video_every) if filmed else None
+    if filmed:
+        env.on_pushed = lambda: _show_view(env, recorder, f"after push {env.state.pushes}: visibility {env.state.visibility:.0%}")
     rng = np.random.default_rng(spec.get("seed", spec["episode"]))
     try:
         td = env.reset()
@@ -216,6 +222,8 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
         if recorder is not None:
             recorder.capture()
             recorder.write(config.video_path(spec["episode"]))
+            if len(recorder.strip) > 1:
+                write_strip(recorder.strip, config.strip_path(spec["episode"]))
         return {**_record(env, config, spec, placed), **_lookahead_cost(cost)}
     finally:
         env.close()
@@ -262,12 +270,22 @@ def _lookahead_cost(cost) -> dict:
 
 
 def _show_decision(env, recorder, action: int | None, caption: str) -> None:
+    """Show the top view with push ``action`` drawn (None: no push) beside the video from now on, and keep
+    it for the episode's strip."""
     if recorder is None or not env.state.perception.target_seen:
         return
     from aer.evaluation.video import push_panel
 
-    recorder.panel = push_panel(env.state.perception, action, env.config.perception.action_mask.push.length_m, caption)
-    recorder.capture()
+    recorder.show(push_panel(env.state.perception, action, env.config.perception.action_mask.push.length_m, caption), provisional=action is None)
+
+
+def _show_view(env, recorder, caption: str) -> None:
+    """Show the top view after a push (its effect); it ends the strip if no push follows."""
+    if recorder is None or not env.state.perception.target_seen:
+        return
+    from aer.evaluation.video import push_panel
+
+    recorder.show(push_panel(env.state.perception, None, env.config.perception.action_mask.push.length_m, caption), provisional=True)
 
 
 def _place_held_target(env, config: EvalConfig):

@@ -34,7 +34,22 @@ class FrameRecorder:
         self.frames: list[np.ndarray] = []
         self.panel: np.ndarray | None = None
         """(h, w, 3) uint8 image shown beside the render, or None."""
+        self.strip: list[np.ndarray] = []
+        """The panels shown so far (each push drawn on the view before it), then the view after the last
+        push: the episode's push strip (:func:`write_strip`)."""
+        self._provisional: np.ndarray | None = None
         self._steps = 0
+
+    def show(self, panel: np.ndarray, provisional: bool = False) -> None:
+        """Show ``panel`` beside the render from now on, add it to the strip and capture a frame. A
+        ``provisional`` panel (a view with no push drawn: the start, the view after a push) leaves the strip
+        again when another panel follows, which shows the same view with the next push drawn."""
+        if self._provisional is not None:
+            self.strip = [p for p in self.strip if p is not self._provisional]
+        self.panel = panel
+        self.strip.append(panel)
+        self._provisional = panel if provisional else None
+        self.capture()
 
     def __call__(self) -> None:
         """Count one control step; render on every ``every``-th."""
@@ -74,6 +89,18 @@ def frame_strip(video: str | Path, path: str | Path, count: int = 6, columns: in
     blank = np.zeros_like(scaled[0])
     rows = [np.concatenate((scaled[i : i + columns] + [blank] * columns)[:columns], 1) for i in range(0, count, columns)]
     path = Path(path)
+    cv2.imwrite(str(path), np.concatenate(rows, 0)[..., ::-1])
+    return path
+
+
+def write_strip(panels: list[np.ndarray], path: str | Path, columns: int = 4, width: int = 336) -> Path:
+    """Write ``panels`` ((h, w, 3) uint8 RGB each) side by side as one PNG, ``columns`` per row, each scaled
+    to ``width`` pixels wide: an episode's pushes at a glance (the paper's Fig. 8)."""
+    scaled = [cv2.resize(p, (width, round(p.shape[0] * width / p.shape[1])), interpolation=cv2.INTER_AREA) for p in panels]
+    blank = np.zeros_like(scaled[0])
+    rows = [np.concatenate((scaled[i : i + columns] + [blank] * columns)[:columns], 1) for i in range(0, len(scaled), columns)]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(path), np.concatenate(rows, 0)[..., ::-1])
     return path
 

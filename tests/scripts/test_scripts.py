@@ -32,6 +32,7 @@ def test_demo_runs_the_learned_policy_and_writes_a_video_frames_and_the_record(t
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["method"] == "learned" and summary["model"] == str(model) and summary["num_objects"] == 5
     assert isinstance(summary["success"], bool) and summary["pushes"] <= 1 and summary["end_reason"]
+    assert (run_dir / "pushes.png").exists() == (summary["pushes"] > 0)  # the view before the push, the push drawn, and after it
 
 
 def test_make_scenes_writes_loadable_scene_files(tmp_path):

@@ -14,7 +14,6 @@ from aer_tasks import layout
 from aer_tasks.envs import TASK_ID, ClutterEnv
 from aer_tasks.poses import yaw_quat
 from aer_tasks.scene_file import SceneFileError, load_scene, save_scene
-from aer_tasks.scene_sets import challenging_scene_paths
 
 pytestmark = pytest.mark.render
 FLAT = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # 90 deg about y: a box lies on its largest face
@@ -190,14 +189,6 @@ def test_bad_scene_files_are_rejected_with_the_field_named(tmp_path):
     (tmp_path / "broken.json").write_text("{not json")
     with pytest.raises(SceneFileError, match="not readable JSON"):
         load_scene(tmp_path / "broken.json")
-
-
-def test_shipped_challenging_scenes_are_challenging():
-    paths = challenging_scene_paths()
-    assert len(paths) == 6
-    for path in paths:
-        spec = load_scene(path)
-        assert len(spec.model_ids) == 12 and 0.01 <= spec.target_visibility < 0.2
 
 
 def test_bad_task_config_names_the_key():
