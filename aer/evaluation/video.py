@@ -97,7 +97,7 @@ def write_strip(panels: list[np.ndarray], path: str | Path, columns: int = 4, wi
     """Write ``panels`` ((h, w, 3) uint8 RGB each) side by side as one PNG, ``columns`` per row, each scaled
     to ``width`` pixels wide: an episode's pushes at a glance (the paper's Fig. 8)."""
     scaled = [cv2.resize(p, (width, round(p.shape[0] * width / p.shape[1])), interpolation=cv2.INTER_AREA) for p in panels]
-    blank = np.zeros_like(scaled[0])
+    blank, columns = np.zeros_like(scaled[0]), min(columns, len(scaled))
     rows = [np.concatenate((scaled[i : i + columns] + [blank] * columns)[:columns], 1) for i in range(0, len(scaled), columns)]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
