@@ -308,33 +308,40 @@ def _paired_lines(paired: list[dict]) -> list[str]:
     return lines
 
 
-def plot_challenging_visibility(records: list[dict], path: Path) -> None:
-    """Fig. 7: per challenging scene, the target's visibility at the start and at the final grasp per method."""
+def plot_challenging_visibility(records: list[dict], path: Path, setting: str = "challenging") -> None:
+    """Fig. 7: per scene of ``setting`` (sorted by the target's visibility at the start), that visibility
+    (grey bar) and each method's at its final grasp (a marker per method: filled when the target was
+    placed, hollow when not)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    chosen = [r for r in records if setting_of(r) == "challenging" and "error" not in r]
-    scenes = sorted({scene_key(r) for r in chosen})
-    methods = sorted({r["method"] for r in chosen}, key=_method_rank)
+    chosen = [r for r in records if setting_of(r) == setting and "error" not in r]
     by_key = {(scene_key(r), r["method"]): r for r in chosen}
-    width = 0.8 / (len(methods) + 1)
-    fig, ax = plt.subplots(figsize=(max(6, 1.4 * len(scenes)), 3.6))
+    methods = sorted({r["method"] for r in chosen}, key=_method_rank)
+    start = {scene_key(r): r["visibility_start"] for r in chosen}
+    scenes = sorted(start, key=lambda k: (start[k], k))
+    fig, ax = plt.subplots(figsize=(min(16, max(7, 0.45 * len(scenes) + 3)), 4.2))
     x = np.arange(len(scenes))
-    start = [next((by_key[(s, m)]["visibility_start"] for m in methods if (s, m) in by_key), np.nan) for s in scenes]
-    ax.bar(x, np.array(start) * 100, width, color="0.7", label="at start")
-    for i, method in enumerate(methods):
-        final = [by_key[(s, method)]["visibility_final_grasp"] * 100 if (s, method) in by_key else np.nan for s in scenes]
-        bars = ax.bar(x + (i + 1) * width, final, width, label=f"{method}: final grasp")
-        for bar, scene in zip(bars, scenes):
-            if (scene, method) in by_key and by_key[(scene, method)]["success"]:
-                ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height() + 1, "✓", ha="center", fontsize=8)
-    ax.set_xticks(x + width * len(methods) / 2, scenes, rotation=20, ha="right", fontsize=8)
+    ax.bar(x, [100 * start[k] for k in scenes], 0.8, color="0.85")
+    offsets = np.linspace(-0.25, 0.25, len(methods)) if len(methods) > 1 else [0.0]
+    handles = [plt.Rectangle((0, 0), 1, 1, color="0.85", label="at start")]
+    for method, dx, marker in zip(methods, offsets, "osD^v<>"):
+        mine = [(i, by_key[(k, method)]) for i, k in enumerate(scenes) if (k, method) in by_key]
+        line = ax.scatter([i + dx for i, _ in mine], [100 * r["visibility_final_grasp"] for _, r in mine], marker=marker, s=28,
+                          label=method_label(method), zorder=3)
+        colour = line.get_facecolor()[0]
+        line.set_facecolors([colour if r["success"] else "none" for _, r in mine])
+        line.set_edgecolors([colour] * len(mine))
+        handles.append(plt.Line2D([], [], color=colour, marker=marker, linestyle="", label=method_label(method)))
+    ax.set_xticks(x, [k.rsplit("_seed", 1)[-1] for k in scenes], rotation=60, fontsize=7)
+    ax.set_xlabel("scene (seed), by visibility at the start")
     ax.set_ylabel("target visibility (%)")
-    ax.set_ylim(0, 110)
-    ax.set_title("Challenging scenes: visibility at the start and at the final grasp (✓ = placed)")
-    ax.legend(fontsize=7, ncol=len(methods) + 1, loc="upper left")
+    ax.set_ylim(0, 105)
+    ax.set_title(f"{setting} ({len(scenes)} scenes): target visibility at the start (bar) and at the final grasp\n"
+                 "(marker per method: filled = target placed, hollow = not)", fontsize=9)
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -406,7 +413,8 @@ def make_table(config: TableConfig, command: str) -> tuple[int, list[str]]:
     write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", command, paired_rows(records), config.eval_dir)
     written = ["table1.md", "table1.csv"]
     if config.figures:
-        plot_challenging_visibility(records, config.out_dir / "fig7_challenging_visibility.png")
+        wide = "challenging30" if any(setting_of(r) == "challenging30" for r in records) else "challenging"
+        plot_challenging_visibility(records, config.out_dir / "fig7_challenging_visibility.png", wide)
         plot_grasp_vs_visibility(records, config.out_dir / "fig1_grasp_vs_visibility.png")
         written += ["fig7_challenging_visibility.png", "fig1_grasp_vs_visibility.png"]
     return len(records), written
