@@ -99,6 +99,7 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
         return "blocked", f"the arm stopped {short:.3f} m short of the release pose"
     tally.released_at = tcp_pose(planner.base_env) @ np.linalg.inv(tally.tcp_in_object)
     planner.base_env.agent.release()
+    planner.carry_box(None)  # else the retreat's fallback plan still carries the released object's box
     tally.sim_time_s += planner.hold(config.settle_steps).sim_time_s
     _retreat(planner, config, tally)
     return final, ""
@@ -185,20 +186,16 @@ def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: P
     return planner.plan_to_pose(pose_world=pose7(tcp_goal))
 
 
-def carried_box(task, tcp_in_object: np.ndarray, clearance_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """(3,) size, metres, and (4, 4) pose in the TCP frame of the held object's bounding box, cut back by
-    ``clearance_m`` on the face the cup holds (the bounding-box face its axis points into), so that the
-    cup's own contact does not count as a collision. The other faces keep their size: shrunk by 1 cm on
-    every side, the box let a carried cracker box run into a pile object (pile 300230, dropped)."""
-    lo, hi = (np.array(v, np.float64) for v in bbox_min_max(task.model_ids[task.target_index], task._asset_set))
-    axis = int(np.argmax(np.abs(tcp_in_object[:3, 2])))
-    if tcp_in_object[axis, 2] < 0:  # the cup points towards -axis: it holds the +axis face
-        hi[axis] -= clearance_m
-    else:
-        lo[axis] += clearance_m
+def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """(3,) size, metres, and (4, 4) pose in the TCP frame of the held object's bounding box, shrunk by
+    ``shrink_m`` per side: so that the face under the cup does not count as touching the cup, nor the face
+    let down at a release as touching the table (1 cm obstacle voxels at z = 0). Kept full size on the
+    faces not held, the box changed the release plans: two sugar boxes placed upright at the goal were
+    knocked over on the way back (piles 300222, 300263)."""
+    lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
     centre = np.eye(4)
     centre[:3, 3] = (lo + hi) / 2
-    return np.maximum(hi - lo, 0.005), np.linalg.inv(tcp_in_object) @ centre
+    return np.maximum(hi - lo - 2 * shrink_m, 0.005), np.linalg.inv(tcp_in_object) @ centre
 
 
 def set_scene_obstacles(planner: SuctionMotionPlanner) -> None:
