@@ -7,9 +7,9 @@ Each section's records are made by its command (2 workers, resumable), then this
     python scripts/evaluate.py --method random --first-seed 300200 --episodes 100 --workers 2 --out-dir results/diagnostics/place_chain/before
     python scripts/place_chain.py
 
-"before" ran at the commit before issue 19's changes (its records name it), "fb323fe" and "286ebba" at those
-commits (the first two rounds of fixes), "after" at the latest; the paired sections compare the last with
-the first and with the one before it. A
+"before" ran at the commit before issue 19's changes (its records name it), "fb323fe", "286ebba" and
+"a2ac233" at those commits (rounds of fixes), "after" at the latest; the paired sections compare the last
+with the first and with the one before it. A
 section whose folder has no records yet is left out.
 """
 
@@ -18,7 +18,7 @@ from pathlib import Path
 from aer.preflight import require_repo_root
 
 FOLDER = Path("results/diagnostics/place_chain")
-SECTIONS = ("before", "fb323fe", "286ebba", "after")
+SECTIONS = ("before", "fb323fe", "286ebba", "a2ac233", "after")
 
 if __name__ == "__main__":
     require_repo_root()

@@ -16,7 +16,7 @@ import re
 from collections import Counter
 from pathlib import Path
 
-from aer.evaluation.report import Estimate, load_records, mean_interval, scene_key, wilson_interval
+from aer.evaluation.report import Estimate, load_records, mcnemar_p, paired_success_interval, scene_key, wilson_interval
 
 VISIBLE = 0.9
 """A target at least this visible at its final grasp attempt should be grasped (issue 19)."""
@@ -113,13 +113,16 @@ def _per_class(records: list[dict]) -> list[str]:
 
 
 def _paired(first: str, before: list[dict], last: str, after: list[dict]) -> list[str]:
-    """Episode success on the piles both sections ran: the difference (paired t interval, points) and the
-    piles only one of them placed."""
+    """Episode success on the piles both sections ran: the difference (Newcombe's paired interval, points),
+    McNemar's exact p and the piles only one of them placed."""
     a, b = {scene_key(r): r for r in before}, {scene_key(r): r for r in after}
     common = [k for k in a if k in b]
-    difference = mean_interval(int(b[k]["success"]) - int(a[k]["success"]) for k in common)
+    only_last = sum(b[k]["success"] and not a[k]["success"] for k in common)
+    only_first = sum(a[k]["success"] and not b[k]["success"] for k in common)
+    both = sum(a[k]["success"] and b[k]["success"] for k in common)
+    difference = paired_success_interval(both, only_last, only_first, len(common) - both - only_last - only_first)
     return [f"## {last} vs {first}, paired on the same piles", "",
-            f"- episode success: {first} {sum(a[k]['success'] for k in common)}/{len(common)}, {last} {sum(b[k]['success'] for k in common)}/{len(common)}; "
-            f"difference {difference.text(100, ' pts')} (paired t, 95 %) over {len(common)} piles",
-            f"- placed only {last}: {sum(b[k]['success'] and not a[k]['success'] for k in common)} piles; "
-            f"only {first}: {sum(a[k]['success'] and not b[k]['success'] for k in common)}", ""]
+            f"- episode success: {first} {both + only_first}/{len(common)}, {last} {both + only_last}/{len(common)}; "
+            f"difference {difference.text(100, ' pts')} (Newcombe's paired interval, 95 %; McNemar exact p = {mcnemar_p(only_last, only_first):.3f}) "
+            f"over {len(common)} piles",
+            f"- placed only {last}: {only_last} piles; only {first}: {only_first}", ""]
