@@ -213,7 +213,7 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     env = AEReorientEnv(config.episode, seed=spec.get("seed", 0), scene_files=scene_files, render_mode="rgb_array" if filmed else None)
     recorder = env.on_robot_step = FrameRecorder(env.task, every=config.video_every) if filmed else None
     if filmed:
-        env.on_pushed = lambda: _show_view(env, recorder, f"after push {env.state.pushes}: visibility {env.state.visibility:.0%}")
+        env.on_pushed = lambda: _show_decision(env, recorder, None, f"after push {env.state.pushes}: visibility {env.state.visibility:.0%}")
     rng = np.random.default_rng(spec.get("seed", spec["episode"]))
     try:
         td = env.reset()
@@ -270,22 +270,14 @@ def _lookahead_cost(cost) -> dict:
 
 
 def _show_decision(env, recorder, action: int | None, caption: str) -> None:
-    """Show the top view with push ``action`` drawn (None: no push) beside the video from now on, and keep
-    it for the episode's strip."""
+    """Show the top view with push ``action`` drawn beside the video from now on, and keep it for the
+    episode's strip; with ``action`` None (the start, the view after a push) it stays in the strip only if
+    no push follows."""
     if recorder is None or not env.state.perception.target_seen:
         return
     from aer.evaluation.video import push_panel
 
     recorder.show(push_panel(env.state.perception, action, env.config.perception.action_mask.push.length_m, caption), provisional=action is None)
-
-
-def _show_view(env, recorder, caption: str) -> None:
-    """Show the top view after a push (its effect); it ends the strip if no push follows."""
-    if recorder is None or not env.state.perception.target_seen:
-        return
-    from aer.evaluation.video import push_panel
-
-    recorder.show(push_panel(env.state.perception, None, env.config.perception.action_mask.push.length_m, caption), provisional=True)
 
 
 def _place_held_target(env, config: EvalConfig):

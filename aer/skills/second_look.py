@@ -43,6 +43,7 @@ from aer.vision.pose_estimation import (
     target_pose,
     twin_closest_to,
 )
+from aer_tasks import layout
 from aer_tasks.objects import bbox_min_max
 from aer_tasks.poses import pose7, pose_from_rotation, sim_pose_matrix
 
@@ -73,9 +74,9 @@ def look_again(
     if not estimate.rivals:
         held = _estimate_held(task, pose_config, target_id, asset_set)
         if held.ok and held.appearance == "resolved":
-            seen_at_seal = _sealed(estimate, outcome) @ np.linalg.inv(_tcp(task)) @ held.matrix
-            chosen = twin_closest_to(estimate.matrix, seen_at_seal, task.model_ids[task.target_index], asset_set)
-            return _with_grasp(outcome, chosen, _sealed(estimate, outcome)), "resolved_after_lift"
+            sealed = _sealed(estimate, outcome)
+            chosen = twin_closest_to(estimate.matrix, sealed @ np.linalg.inv(_tcp(task)) @ held.matrix, task.model_ids[task.target_index], asset_set)
+            return _with_grasp(outcome, chosen, sealed), "resolved_after_lift"
     if not config.enabled:
         return outcome, "ambiguous"
     return _turn_and_look(planner, outcome, estimate, target_id, asset_set, pose_config, config)
@@ -87,14 +88,14 @@ def _turn_and_look(planner, outcome, estimate: PoseEstimate, target_id, asset_se
     sealed, tcp = _sealed(estimate, outcome), _tcp(task)
     now = [tcp @ np.linalg.inv(sealed) @ h for h in (estimate.matrix, *estimate.rivals)]
     shown = now + ([] if estimate.rivals else geometric_twins(now[0], model_id, asset_set)[1:])  # colour twins only differ in colour
-    camera = camera_centre(CameraFrame.capture(task).world_to_cam)
+    camera = np.asarray(layout.CAMERA_EYE)  # the top camera's centre (fixed)
     motions = _turns(now, model_id, asset_set, config)
     ranked = sorted(
         ((view_difference([m @ h for h in shown], model_id, asset_set, camera), -_turn_of(m), i) for i, m in enumerate(motions)), reverse=True
     )
     set_scene_obstacles(planner)
     planner.carry_box(*carried_box(task, outcome.tcp_in_object))
-    sim, planning = 0.0, 0.0
+    planning = 0.0
     for difference, _, index in ranked:
         if difference < config.min_difference_m:
             break
@@ -102,7 +103,7 @@ def _turn_and_look(planner, outcome, estimate: PoseEstimate, target_id, asset_se
         planning += plan.planning_time_s
         if not plan.ok:
             continue
-        sim += planner.execute(plan).sim_time_s
+        sim = planner.execute(plan).sim_time_s
         outcome = dataclasses.replace(outcome, sim_time_s=outcome.sim_time_s + sim, planning_time_s=outcome.planning_time_s + planning)
         if task.agent.attached() is None:
             return outcome, "dropped_while_turning"

@@ -223,21 +223,7 @@ def estimate_pose(
     choosing between geometric twins (up or down); None: geometry only. Returns an estimate flagged ``ok=False`` (never raises) when
     fewer than ``config.min_points`` points are given or the best fit's RMSE exceeds ``config.max_rmse_m``.
     """
-    points_world = np.asarray(points_world, np.float64).reshape(-1, 3)
-    if len(points_world) < config.min_points:
-        return _failed(len(points_world), f"{len(points_world)} visible points, fewer than min_points={config.min_points}")
-    rng = np.random.default_rng(_MODEL_SEED)
-    kept = rng.permutation(len(points_world))[: config.max_points]
-    observed = points_world[kept]
-    matcher = Matcher(*_model_samples(model_id, asset_set, config.model_point_count), camera_position)
-    few = observed[: config.hypothesis_points]
-    coarse = [
-        icp(few, matcher, start, config.hypothesis_iterations, config.tolerance_m, _COARSE_POINT_WEIGHT)
-        for start in pca_hypotheses(observed, matcher)
-    ]
-    coarse.sort(key=lambda fit: mean_square(matcher, few, fit))
-    colours = None if colours is None else np.asarray(colours)[kept]
-    return _best_refined(observed, colours, coarse[: config.candidates], matcher, len(points_world), model_id, asset_set, config)
+    return _register(points_world, None, model_id, asset_set, config, camera_position, colours)
 
 
 def choose_among(
@@ -252,13 +238,31 @@ def choose_among(
     """The estimate from a new view of an object whose pose is one of ``hypotheses`` (each (4, 4) model ->
     world, where that hypothesis puts the object now): each refined by ICP on this view, the best kept,
     then colour and rivals as in :func:`estimate_pose` (same arguments)."""
+    return _register(points_world, list(hypotheses), model_id, asset_set, config, camera_position, colours)
+
+
+def _register(
+    points_world: np.ndarray, hypotheses: list[np.ndarray] | None, model_id: str, asset_set: AssetSet, config: PoseEstimationConfig,
+    camera_position: np.ndarray | None, colours: np.ndarray | None,
+) -> PoseEstimate:
+    """:func:`estimate_pose` (``hypotheses`` None: the best ``candidates`` of the 24 PCA starts, ranked after
+    a few ICP steps on ``hypothesis_points``) or :func:`choose_among` (the given starts)."""
     points_world = np.asarray(points_world, np.float64).reshape(-1, 3)
     if len(points_world) < config.min_points:
         return _failed(len(points_world), f"{len(points_world)} visible points, fewer than min_points={config.min_points}")
     kept = np.random.default_rng(_MODEL_SEED).permutation(len(points_world))[: config.max_points]
+    observed = points_world[kept]
     matcher = Matcher(*_model_samples(model_id, asset_set, config.model_point_count), camera_position)
+    if hypotheses is None:
+        few = observed[: config.hypothesis_points]
+        coarse = [
+            icp(few, matcher, start, config.hypothesis_iterations, config.tolerance_m, _COARSE_POINT_WEIGHT)
+            for start in pca_hypotheses(observed, matcher)
+        ]
+        coarse.sort(key=lambda fit: mean_square(matcher, few, fit))
+        hypotheses = coarse[: config.candidates]
     colours = None if colours is None else np.asarray(colours)[kept]
-    return _best_refined(points_world[kept], colours, list(hypotheses), matcher, len(points_world), model_id, asset_set, config)
+    return _best_refined(observed, colours, hypotheses, matcher, len(points_world), model_id, asset_set, config)
 
 
 def _best_refined(
