@@ -73,7 +73,8 @@ VALIDATION = SeedRange(
     "validation", 300_000, 100_000, "validation",
     "Model and preset selection: training's validation rounds (300000-300005), push-ranking piles "
     "(300000-300029), the fresh piles never used to choose (300100-300159), the place chain's piles (300200-300299) "
-    "and the validation scene sets (occluded_val from 310000, challenging30_val from 320000).",
+    "the validation scene sets (occluded_val from 310000, challenging30_val from 320000) and the validation push "
+    "data (from 330000: the learner's model selection, never trained on).",
 )
 PLACE_CHAIN_FIRST = VALIDATION.first + 200
 """First of the place chain's 100 validation piles (scripts/place_chain.py: the downstream chain's losses)."""
@@ -81,6 +82,9 @@ OCCLUDED_VALIDATION_FIRST = VALIDATION.first + 10_000
 """First seed searched for the occluded validation scenes (``SCENE_SETS['occluded_val']``)."""
 CHALLENGING_30_VALIDATION_FIRST = VALIDATION.first + 20_000
 """First seed searched for the challenging validation scenes (``SCENE_SETS['challenging30_val']``)."""
+PUSH_VALIDATION_FIRST = VALIDATION.first + 30_000
+"""First pile of the validation push data (``configs/collect_val.yaml``): occluded start states, many pushes
+each, that choose the push learner's model and never train it."""
 SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (scripts/soak.py).")
 PUSH_DATA = SeedRange(
     "push_data", 600_000, 100_000, "training",

@@ -1,6 +1,6 @@
 """The branching collector: many pushes tried from each saved state, every object's outcome recorded.
 
-Per pile (a seed of ``aer.seeds.PUSH_DATA``): reset the episode; then at up to ``decisions_per_pile``
+Per pile (a seed of ``aer.seeds.PUSH_DATA``, or of the validation push data): reset the episode; then at up to ``decisions_per_pile``
 decision points, save the state, try ``pushes_per_decision`` valid pushes drawn uniformly, each from an
 exact restore, and continue the episode from the last of them, after a real grasp of the target tried as
 the env does (a pile ends when that grasp holds, the target leaves sight, nothing is valid to push or the
@@ -43,7 +43,8 @@ class CollectConfig:
     out_dir: str = "results/push_data"
     """The dataset folder: ``piles/<seed>.npz`` and ``manifest.json``."""
     first_seed: int = seeds.PUSH_DATA.first
-    """First pile seed (a registered training range: ``aer.seeds.PUSH_DATA``)."""
+    """First pile seed: a registered training range (``aer.seeds.PUSH_DATA``), or a validation range for data
+    that only chooses models (``aer.seeds.PUSH_VALIDATION_FIRST``, ``configs/collect_val.yaml``)."""
     piles: int = 750
     """Piles to collect (seeds ``first_seed`` ... ``first_seed + piles - 1``); most end after one or two
     decision points (the continuation's grasp holds), so 750 piles give about 1,000 decision points."""
@@ -62,8 +63,9 @@ class CollectConfig:
         check(self.pushes_per_decision >= 1, "pushes_per_decision", "must be >= 1")
         check(self.workers >= 1, "workers", "must be >= 1")
         last = self.first_seed + self.piles - 1
-        check(seeds.range_of(self.first_seed) is seeds.range_of(last) and seeds.range_of(last).role == "training",
-              "first_seed", f"piles {self.first_seed}-{last} must lie in one registered training range (aer.seeds.PUSH_DATA)")
+        check(seeds.range_of(self.first_seed) is seeds.range_of(last) and seeds.range_of(last).role in ("training", "validation"),
+              "first_seed", f"piles {self.first_seed}-{last} must lie in one registered training range (aer.seeds.PUSH_DATA) "
+              "or, for data that only chooses models, one validation range (aer.seeds.PUSH_VALIDATION_FIRST)")
 
     @property
     def pile_seeds(self) -> range:
