@@ -115,6 +115,25 @@ class PushFCN(nn.Module):
         """(B, 16, 224, 224) Q values (for images and analysis)."""
         return self(height, target_mask).reshape(-1, NUM_DIRECTIONS, ROI, ROI)
 
+    def q_at(self, height: torch.Tensor, target_mask: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """(B, K) Q values of (B, K) flat actions (-1: padding, Q 0) on (B, 1, 224, 224) inputs.
+
+        The same values as ``forward(...).gather``; in ``rotate`` mode only the rotations that some valid
+        action of a state points along are computed (a state with pushes in 6 directions costs 6 passes)."""
+        valid = action >= 0
+        safe = action.clamp(min=0)
+        if self.config.directions == "channels":
+            return torch.where(valid, self(height, target_mask).gather(1, safe), 0.0)
+        x = torch.cat([height / HEIGHT_SCALE_M, target_mask], 1)
+        direction, cell = safe // (ROI * ROI), safe % (ROI * ROI)
+        pairs = torch.unique(torch.stack([torch.arange(len(action))[:, None].expand_as(action)[valid], direction[valid]], 1), dim=0)
+        angles = -pairs[:, 1].to(x.dtype) * (2 * math.pi / NUM_DIRECTIONS)
+        maps = rotate_maps(self.net(rotate_maps(x[pairs[:, 0]], angles)), -angles).reshape(len(pairs), -1)  # (P, 224 * 224)
+        slot = torch.full((len(action), NUM_DIRECTIONS), -1, dtype=torch.long)
+        slot[pairs[:, 0], pairs[:, 1]] = torch.arange(len(pairs))
+        rows = slot.gather(1, direction).clamp(min=0)
+        return torch.where(valid, maps[rows, cell], 0.0)
+
     def _rotated(self, x: torch.Tensor) -> torch.Tensor:
         b = x.shape[0]
         angles = -torch.arange(NUM_DIRECTIONS, dtype=x.dtype) * (2 * math.pi / NUM_DIRECTIONS)
@@ -141,20 +160,11 @@ def rotate_transition(batch, k: torch.Tensor):
     masks (direction index shifted by k, nearest-cell rotation) and the action (its cell turned about the ROI centre, its direction
     shifted by k). Actions whose turned cell leaves the ROI or lands on an invalid cell keep k = 0.
     """
-    from aer.geometry import decode_action, encode_action
-
     batch = batch.clone()
     angles = k.to(torch.float32) * (2 * math.pi / NUM_DIRECTIONS)
-    direction, row, col = (torch.as_tensor(v) for v in decode_action(batch["action"].numpy()))
-    centre = (ROI - 1) / 2
-    cos, sin = torch.cos(angles), torch.sin(angles)
-    new_row = torch.round(centre + cos * (row - centre) - sin * (col - centre)).long()
-    new_col = torch.round(centre + sin * (row - centre) + cos * (col - centre)).long()
-    new_dir = (direction + k) % NUM_DIRECTIONS
-    inside = (new_row >= 0) & (new_row < ROI) & (new_col >= 0) & (new_col < ROI)
+    flat = turn_actions(batch["action"][:, None], k)[:, 0]
     new_mask = _rotate_action_mask(batch["action_mask"], angles, k)
-    flat = torch.as_tensor(encode_action(new_dir.numpy(), new_row.clamp(0, ROI - 1).numpy(), new_col.clamp(0, ROI - 1).numpy()))
-    keep = inside & new_mask.gather(1, flat[:, None])[:, 0]
+    keep = (flat >= 0) & new_mask.gather(1, flat.clamp(min=0)[:, None])[:, 0]
     angles, k = torch.where(keep, angles, 0.0), torch.where(keep, k, 0)
     for prefix in ((), ("next",)) if "next" in batch.keys() else ((),):
         for key in ("height", "target_mask"):
@@ -162,6 +172,25 @@ def rotate_transition(batch, k: torch.Tensor):
         batch[prefix + ("action_mask",)] = _rotate_action_mask(batch[prefix + ("action_mask",)], angles, k)
     batch["action"] = torch.where(keep, flat, batch["action"])
     return batch
+
+
+def turn_actions(action: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """(B, K) flat actions turned with their maps by ``k`` (B,) x 22.5 deg about the ROI centre (as
+    :func:`rotate_maps` turns them): the start cell turned (rounded to the nearest cell), the direction
+    shifted by k. An action whose turned cell leaves the ROI, or a -1 (padding), gives -1."""
+    from aer.geometry import decode_action, encode_action
+
+    angles = k.to(torch.float32) * (2 * math.pi / NUM_DIRECTIONS)
+    valid = action >= 0
+    direction, row, col = (torch.as_tensor(v) for v in decode_action(action.clamp(min=0).numpy()))
+    centre = (ROI - 1) / 2
+    cos, sin = torch.cos(angles)[:, None], torch.sin(angles)[:, None]
+    new_row = torch.round(centre + cos * (row - centre) - sin * (col - centre)).long()
+    new_col = torch.round(centre + sin * (row - centre) + cos * (col - centre)).long()
+    inside = valid & (new_row >= 0) & (new_row < ROI) & (new_col >= 0) & (new_col < ROI)
+    new_dir = (direction + k[:, None]) % NUM_DIRECTIONS
+    turned = torch.as_tensor(encode_action(new_dir.numpy(), new_row.clamp(0, ROI - 1).numpy(), new_col.clamp(0, ROI - 1).numpy()))
+    return torch.where(inside, turned, -1)
 
 
 def _rotate_action_mask(mask: torch.Tensor, angles: torch.Tensor, k: torch.Tensor) -> torch.Tensor:

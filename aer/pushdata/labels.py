@@ -85,7 +85,8 @@ def grasp_attempts(record: PileRecord) -> tuple[np.ndarray, np.ndarray]:
 
 def pile_examples(record: PileRecord, change_cells: int, grasp_term: GraspTerm, curve: GraspCurve | None) -> dict[str, np.ndarray]:
     """Every example of one pile as arrays of length E: ``decision``, ``push``, ``target``, ``action``,
-    ``reward`` (float32), ``own`` (bool: t is the episode's target), ``grasp_tried`` (bool), and the
+    ``reward`` (float32), ``own`` (bool: t is the episode's target), ``grasp_tried`` (bool), ``executed``
+    (bool: the planner found a plan and the push ran), and the
     ``visibility_before``/``visibility_after`` and ``changed_cells`` of t.
 
     Objects that are never targets (the wood blocks, ``NON_TARGET_MODEL_IDS``) label nothing; unplannable
@@ -112,8 +113,10 @@ def pile_examples(record: PileRecord, change_cells: int, grasp_term: GraspTerm, 
                 reward = push_reward(after[t] - before[t], bool(a["push_changed_cells"][p, t] >= change_cells))
                 if grasp_term == "curve":
                     reward += GRASP_BONUS * (float(a["push_grasp"][p] == "ok") if (t == target and tried) else float(curve(after[t : t + 1])[0]))
-            rows.append((d, p, t, action, reward, t == target, tried and t == target, before[t], after[t], int(a["push_changed_cells"][p, t])))
-    names = ("decision", "push", "target", "action", "reward", "own", "grasp_tried", "visibility_before", "visibility_after", "changed_cells")
-    dtypes = (np.int32, np.int32, np.int16, np.int64, np.float32, bool, bool, np.float32, np.float32, np.int32)
+            rows.append((d, p, t, action, reward, t == target, tried and t == target, bool(executed[p]), before[t], after[t],
+                         int(a["push_changed_cells"][p, t])))
+    names = ("decision", "push", "target", "action", "reward", "own", "grasp_tried", "executed", "visibility_before", "visibility_after",
+             "changed_cells")
+    dtypes = (np.int32, np.int32, np.int16, np.int64, np.float32, bool, bool, bool, np.float32, np.float32, np.int32)
     columns = list(zip(*rows)) if rows else [[] for _ in names]
     return {name: np.asarray(column, dtype) for name, column, dtype in zip(names, columns, dtypes)}

@@ -1,0 +1,271 @@
+"""Supervised pre-training of the push FCN on the push dataset: many labelled pushes per forward pass.
+
+Each update draws ``states_per_update`` (state, target) groups of the training dataset
+(:mod:`aer.learning.push_groups`: every push tried from one saved state, relabelled for one object),
+computes the FCN's Q of each group's pushes in one pass, and fits
+
+- the env's reward of each push (Huber, as DQN's TD(0) target with gamma = 0: each push's own reward is
+  its Q target, since every push is followed by a fresh look and choice), plus
+- ``rank_weight`` x a RankNet loss within the group: for two executed pushes whose visibility gains differ
+  by more than ``rank_margin``, -log sigmoid(``rank_sharpness`` (Q_better - Q_worse)), weighted by the gap
+  (at most 1 at 0.3): the paper's reward is a step function of the gain, and this keeps its order
+  inside a step.
+
+Model selection uses only the validation push data (``configs/collect_val.yaml``: validation seeds, 16
+pushes per occluded start state; the episode's own target), never trained on: every ``validate_every``
+updates, :func:`rank_metrics` gives the mean within-state Spearman(Q, gain) and the gain of each state's
+highest-Q push against the state's mean and best; the run keeps the model of the best Spearman
+(``model.pt``) and the last one (``last.pt``).
+
+A run folder (``runs/<name>__<seed>__<time>/``) holds ``config.yaml``, ``checkpoint.pt`` (weights,
+optimiser, update count, the best score; written at each validation), ``curve.jsonl`` (one line per
+validation) and the models. Each update's batch comes from ``numpy.random.default_rng([seed, update])``,
+so a resumed run makes the same updates as an uninterrupted one. Entry point: ``scripts/pretrain.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from aer.config import ConfigError, check, dump_config, load_config
+from aer.learning.fcn import FCNConfig, PushFCN
+from aer.learning.model_io import save_model
+from aer.learning.push_groups import StateGroups, group_inputs, state_groups, turn_batch
+from aer.pushdata.dataset import ObservationCache, PushDataset
+from aer.pushdata.labels import GraspTerm
+
+RESUMABLE_CHANGES = ("updates", "runs_root")
+"""Fields a resumed run may change (more updates); every other field must match the run's config."""
+
+
+@dataclass(frozen=True)
+class PretrainConfig:
+    """One pre-training run (``configs/pretrain.yaml``)."""
+
+    name: str = "pretrain"
+    """Run name: the folder is ``<runs_root>/<name>__<seed>__<time>/``."""
+    seed: int = 0
+    """Seeds the weights, the batches and the augmentation."""
+    dataset: Path = Path("results/push_data")
+    """The training push data (training seeds only: ``aer.seeds.PUSH_DATA``)."""
+    validation: Path = Path("results/push_data_val")
+    """The validation push data (validation seeds only): chooses the model, never trains it."""
+    cache_dir: Path = Path("runs/push_obs_cache")
+    """Where the regenerated heightmaps of both datasets are cached (``<seed>.npz``; made once)."""
+    targets: Literal["all", "own"] = "all"
+    """Train on every object relabelled as the target ('all') or the episode's own target only ('own')."""
+    grasp_term: GraspTerm = "curve"
+    """The reward's grasp term (``aer.pushdata.labels``): 'curve' (real grasps for the episode's target,
+    the fitted visibility-to-grasp curve for the others) or 'none'."""
+    updates: int = 6000
+    """Gradient updates in all (a resumed run may raise it)."""
+    states_per_update: int = 8
+    """(state, target) groups per update."""
+    directions_per_state: int = 0
+    """With ``network.directions='rotate'``: the pushes of at most this many directions of each group are
+    fitted per update (each direction is one rotated pass); 0: all of them."""
+    lr: float = 3.0e-4
+    """Adam learning rate."""
+    rank_weight: float = 1.0
+    """Weight of the within-state ranking loss (0: the reward regression alone)."""
+    rank_margin: float = 0.02
+    """Pairs whose visibility gains differ by at most this (fraction) are not ranked."""
+    rank_sharpness: float = 10.0
+    """RankNet's scale: a Q gap of 0.1 gives odds of e to 1."""
+    augment_rotations: bool = True
+    """Turn each group by a random k x 22.5 deg (maps and actions) before the update."""
+    validate_every: int = 500
+    """Updates between validations and checkpoints."""
+    runs_root: Path = Path("runs")
+    resume: Path | None = None
+    """A run folder to continue (its ``checkpoint.pt``)."""
+    network: FCNConfig = field(default_factory=FCNConfig)
+
+    def __post_init__(self):
+        check(self.updates >= 1 and self.states_per_update >= 1, "updates", "updates and states_per_update must be >= 1")
+        check(self.directions_per_state >= 0, "directions_per_state", f"must be >= 0, got {self.directions_per_state}")
+        check(self.lr > 0 and self.rank_weight >= 0, "lr", "lr must be > 0 and rank_weight >= 0")
+        check(self.rank_margin >= 0 and self.rank_sharpness > 0, "rank_margin", "rank_margin >= 0 and rank_sharpness > 0")
+        check(self.validate_every >= 1, "validate_every", f"must be >= 1, got {self.validate_every}")
+        check(self.targets in ("all", "own"), "targets", f"must be 'all' or 'own', got {self.targets!r}")
+        check(self.grasp_term in ("curve", "none"), "grasp_term", f"must be 'curve' or 'none', got {self.grasp_term!r}")
+
+
+def group_loss(q: torch.Tensor, reward: torch.Tensor, gain: torch.Tensor, fitted: torch.Tensor, executed: torch.Tensor,
+               config: PretrainConfig) -> tuple[torch.Tensor, dict[str, float]]:
+    """The loss of (B, K) Q values: Huber to ``reward`` over ``fitted`` entries, plus the weighted
+    RankNet loss over pairs of ``fitted & executed`` entries of one group whose ``gain`` differs by more
+    than ``rank_margin``. Returns the loss and its parts."""
+    huber = F.smooth_l1_loss(q[fitted], reward[fitted])
+    both = (fitted & executed)[:, :, None] & (fitted & executed)[:, None, :]
+    gap = gain[:, :, None] - gain[:, None, :]
+    pairs = both & (gap > config.rank_margin)
+    if pairs.any():
+        weight = (gap[pairs] / 0.3).clamp(max=1.0)
+        rank = (weight * F.softplus(-config.rank_sharpness * (q[:, :, None] - q[:, None, :])[pairs])).sum() / weight.sum()
+    else:
+        rank = q.sum() * 0.0
+    return huber + config.rank_weight * rank, {"huber": huber.item(), "rank": rank.item(), "pairs": int(pairs.sum())}
+
+
+def choose_directions(action: torch.Tensor, limit: int, rng: np.random.Generator) -> torch.Tensor:
+    """(B, K) actions with all but ``limit`` randomly drawn directions of each row set to -1 (0: keep all)."""
+    if limit == 0:
+        return action
+    out = action.clone()
+    for b in range(len(action)):
+        directions = np.unique((action[b][action[b] >= 0] // (224 * 224)).numpy())
+        if len(directions) > limit:
+            dropped = rng.choice(directions, len(directions) - limit, replace=False)
+            out[b][torch.isin(action[b] // (224 * 224), torch.as_tensor(dropped)) & (action[b] >= 0)] = -1
+    return out
+
+
+def rank_metrics(net: PushFCN, dataset: PushDataset, cache: ObservationCache, groups: StateGroups, batch: int = 8) -> dict[str, float]:
+    """Over ``groups`` with at least 3 executed pushes: mean within-state Spearman(Q, gain), and the mean
+    gain (visibility points) of each state's highest-Q executed push, of its mean push and of its best."""
+    rhos, chosen, means, bests = [], [], [], []
+    with torch.no_grad():
+        for start in range(0, len(groups), batch):
+            index = np.arange(start, min(start + batch, len(groups)))
+            height, mask = group_inputs(dataset, cache, groups, index)
+            action = torch.as_tensor(np.where(groups.executed[index], groups.action[index], -1))
+            q = net.q_at(height, mask, action).numpy()
+            for row, i in enumerate(index):
+                ran = groups.executed[i]
+                if ran.sum() < 3:
+                    continue
+                gains, values = groups.gain[i][ran], q[row][ran]
+                rhos.append(_spearman(values, gains))
+                chosen.append(gains[np.argmax(values)])
+                means.append(gains.mean())
+                bests.append(gains.max())
+    rhos = [r for r in rhos if np.isfinite(r)]
+    return {"states": len(chosen), "spearman": float(np.mean(rhos)), "chosen_gain_pts": 100 * float(np.mean(chosen)),
+            "mean_gain_pts": 100 * float(np.mean(means)), "best_gain_pts": 100 * float(np.mean(bests))}
+
+
+def _spearman(x: np.ndarray, y: np.ndarray) -> float:
+    rx, ry = _ranks(x), _ranks(y)
+    if rx.std() == 0 or ry.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def _ranks(x: np.ndarray) -> np.ndarray:
+    """Average ranks (ties share the mean rank)."""
+    order = np.argsort(x, kind="stable")
+    ranks = np.empty(len(x))
+    ranks[order] = np.arange(len(x))
+    for value in np.unique(x):
+        tied = x == value
+        ranks[tied] = ranks[tied].mean()
+    return ranks
+
+
+def load_groups(folder: Path, targets: str, grasp_term: GraspTerm = "curve") -> tuple[PushDataset, StateGroups]:
+    """A push dataset and its state groups (all targets, or the episode's own only); ``grasp_term`` as
+    ``PushDataset.examples`` (validation needs none: it ranks by the visibility gain)."""
+    dataset = PushDataset(folder)
+    groups = state_groups(dataset.examples(grasp_term=grasp_term))
+    return dataset, groups if targets == "all" else groups.subset(np.flatnonzero(groups.own))
+
+
+def check_splits(train: PushDataset, validation: PushDataset) -> None:
+    """Refuse a training dataset with non-training seeds or a validation dataset with non-validation seeds."""
+    from aer import seeds
+
+    for data, role in ((train, "training"), (validation, "validation")):
+        wrong = [s for s in data.piles if seeds.range_of(s).role != role]
+        if wrong:
+            raise ConfigError(f"{data.folder} holds piles outside the {role} seeds (e.g. {wrong[0]}): pass a {role} push dataset")
+
+
+def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
+    """Run (or resume) pre-training; returns the run folder (``model.pt``: the best on validation)."""
+    from tqdm import tqdm
+
+    run_dir = _open_run(config)
+    train, groups = load_groups(config.dataset, config.targets, config.grasp_term)
+    validation, val_groups = load_groups(config.validation, "own", grasp_term="none")
+    check_splits(train, validation)
+    cache = ObservationCache(config.cache_dir, train.episode)
+    val_cache = ObservationCache(config.cache_dir, validation.episode)
+    torch.manual_seed(config.seed)
+    net = PushFCN(config.network)
+    optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
+    update, best = 0, -np.inf
+    if (run_dir / "checkpoint.pt").is_file():
+        state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+        net.load_state_dict(state["net"])
+        optimizer.load_state_dict(state["optimizer"])
+        update, best = state["update"], state["best"]
+    start = time.time()
+    bar = tqdm(total=config.updates, initial=update, desc="pretrain", unit="update", disable=not progress)
+    while update < config.updates:
+        net.train()
+        rng = np.random.default_rng([config.seed, update])
+        index = rng.choice(len(groups), config.states_per_update, replace=False)
+        height, mask = group_inputs(train, cache, groups, index)
+        action = torch.as_tensor(groups.action[index])
+        if config.augment_rotations:
+            height, mask, action = turn_batch(height, mask, action, torch.as_tensor(rng.integers(0, 16, len(index))))
+        if config.network.directions == "rotate":
+            action = choose_directions(action, config.directions_per_state, rng)
+        q = net.q_at(height, mask, action)
+        loss, parts = group_loss(q, torch.as_tensor(groups.reward[index]), torch.as_tensor(groups.gain[index]), action >= 0,
+                                 torch.as_tensor(groups.executed[index]), config)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        update += 1
+        bar.update(1)
+        bar.set_postfix(loss=f"{float(loss):.3f}")
+        if update % config.validate_every == 0 or update == config.updates:
+            net.eval()
+            metrics = {"update": update, "wall_s": time.time() - start, **parts, "loss": float(loss),
+                       **rank_metrics(net, validation, val_cache, val_groups)}
+            with (run_dir / "curve.jsonl").open("a") as f:
+                f.write(json.dumps(metrics) + "\n")
+            save_model(net, config.network, run_dir / "last.pt")
+            if metrics["spearman"] > best:
+                best = metrics["spearman"]
+                save_model(net, config.network, run_dir / "model.pt")
+            _save_checkpoint(run_dir, net, optimizer, update, best)
+    bar.close()
+    return run_dir
+
+
+def _save_checkpoint(run_dir: Path, net: PushFCN, optimizer: torch.optim.Optimizer, update: int, best: float) -> None:
+    tmp = run_dir / "checkpoint.pt.tmp"
+    torch.save({"net": net.state_dict(), "optimizer": optimizer.state_dict(), "update": update, "best": best}, tmp)
+    tmp.replace(run_dir / "checkpoint.pt")
+
+
+def _open_run(config: PretrainConfig) -> Path:
+    """The run folder: a new one, or ``config.resume`` after checking its config matches."""
+    from aer.config import to_dict
+
+    if config.resume is not None:
+        run_dir = Path(config.resume)
+        if not (run_dir / "config.yaml").is_file():
+            raise ConfigError(f"resume: {run_dir} is not a pre-training run folder (no config.yaml)")
+        old = to_dict(load_config(PretrainConfig, run_dir / "config.yaml"))
+        new = to_dict(config)
+        changed = [k for k in new if k not in (*RESUMABLE_CHANGES, "resume") and old.get(k) != new[k]]
+        if changed:
+            raise ConfigError(f"resume: {', '.join(changed)} differ from {run_dir / 'config.yaml'}; only {RESUMABLE_CHANGES} may change")
+        dump_config(config, run_dir / "config.yaml")
+        return run_dir
+    run_dir = Path(config.runs_root) / f"{config.name}__{config.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+    run_dir.mkdir(parents=True)
+    dump_config(config, run_dir / "config.yaml")
+    return run_dir

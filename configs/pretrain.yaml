@@ -1,0 +1,22 @@
+# Supervised pre-training of the push FCN on the push dataset (fields: aer/learning/pretrain.py:PretrainConfig).
+# python scripts/pretrain.py --config configs/pretrain.yaml  (resumable: --resume runs/pretrain__0__<time>)
+name: pretrain
+seed: 0
+dataset: results/push_data  # training seeds (aer.seeds.PUSH_DATA)
+validation: results/push_data_val  # validation seeds: chooses the model, never trains it
+cache_dir: runs/push_obs_cache
+targets: all
+grasp_term: curve
+updates: 6000
+states_per_update: 8
+directions_per_state: 0
+lr: 0.0003
+rank_weight: 1.0
+rank_margin: 0.02
+rank_sharpness: 10.0
+augment_rotations: true
+validate_every: 500
+network:
+  directions: channels
+  width: 16
+  groups: 8

@@ -1,0 +1,72 @@
+"""Pre-training on the push dataset: state groups, the Q of a group's pushes in both network modes, the
+rotation augmentation, the ranking loss, and a resumed run making the same updates as an uninterrupted one."""
+
+import numpy as np
+import pytest
+import torch
+
+from aer.geometry import ROI, decode_action, encode_action
+from aer.learning.fcn import FCNConfig, PushFCN
+from aer.learning.pretrain import PretrainConfig, _spearman, group_loss
+from aer.learning.push_groups import state_groups, turn_batch
+
+
+@pytest.mark.parametrize("directions", ["channels", "rotate"])
+def test_q_of_a_groups_pushes_is_the_full_q_map_read_at_them(directions):
+    torch.manual_seed(0)
+    net = PushFCN(FCNConfig(directions=directions)).eval()
+    height, mask = torch.rand(2, 1, ROI, ROI) * 0.1, (torch.rand(2, 1, ROI, ROI) > 0.9).float()
+    action = torch.tensor([[encode_action(0, 100, 90), encode_action(3, 120, 130), -1],
+                           [encode_action(15, 112, 112), encode_action(4, 60, 150), encode_action(3, 100, 100)]])
+    with torch.no_grad():
+        full, part = net(height, mask), net.q_at(height, mask, action)
+    expected = torch.where(action >= 0, full.gather(1, action.clamp(min=0)), 0.0)
+    assert torch.allclose(part, expected, atol=1e-6) and (part[action >= 0] != 0).all()
+
+
+def test_turning_a_batch_moves_each_push_with_the_maps():
+    """A block at the push's start cell is still under the turned push's start, which points 4 directions
+    (90 deg) on; turning back by 12 more gives the push it was."""
+    height = torch.zeros(1, 1, ROI, ROI)
+    height[0, 0, 140:150, 60:70] = 0.1  # a 2 cm block off the centre
+    action = torch.tensor([[encode_action(2, 145, 65), -1]])
+    turned_height, _, turned = turn_batch(height, (height > 0).float(), action, torch.tensor([4]))
+    direction, row, col = decode_action(int(turned[0, 0]))
+    assert int(direction) == 6 and turned[0, 1] == -1
+    assert turned_height[0, 0, int(row), int(col)] == pytest.approx(0.1, abs=1e-3)
+    _, _, back = turn_batch(turned_height, (turned_height > 0).float(), turned, torch.tensor([12]))
+    assert int(back[0, 0]) == int(action[0, 0])
+
+
+def test_examples_group_by_state_and_target_with_refused_pushes_marked():
+    examples = {  # pile 7: decision 0 has 3 pushes for target 1 (one refused) and 1 for target 2; decision 1 one push
+        "pile": np.array([7, 7, 7, 7, 7]), "decision": np.array([0, 1, 0, 0, 0]), "target": np.array([1, 1, 2, 1, 1]),
+        "action": np.array([10, 11, 12, 13, 14]), "reward": np.array([0.3, 0.1, 0.5, 0.0, -0.1], np.float32),
+        "own": np.array([True, True, False, True, True]), "executed": np.array([True, True, True, False, True]),
+        "visibility_before": np.full(5, 0.2, np.float32), "visibility_after": np.array([0.4, 0.25, 0.6, 0.3, 0.1], np.float32),
+    }
+    groups = state_groups(examples)
+    assert len(groups) == 3 and groups.action.shape == (3, 3)
+    assert groups.decision.tolist() == [0, 0, 1] and groups.target.tolist() == [1, 2, 1] and groups.own.tolist() == [True, False, True]
+    assert groups.action[0].tolist() == [10, 13, 14] and groups.action[1].tolist() == [12, -1, -1]
+    assert np.allclose(groups.gain[0], [0.2, 0.0, -0.1]) and groups.executed[0].tolist() == [True, False, True]
+    assert groups.subset(groups.own).target.tolist() == [1, 1]
+
+
+def test_the_ranking_loss_counts_the_pairs_and_prefers_the_gains_order():
+    gain = torch.tensor([[0.3, 0.1, 0.1, -0.05]])
+    fitted, executed = torch.ones(1, 4, dtype=torch.bool), torch.ones(1, 4, dtype=torch.bool)
+    config = PretrainConfig(rank_weight=1.0)
+    reward = torch.zeros(1, 4)
+    _, right = group_loss(torch.tensor([[0.6, 0.3, 0.3, 0.0]]), reward, gain, fitted, executed, config)
+    _, wrong = group_loss(torch.tensor([[0.0, 0.3, 0.3, 0.6]]), reward, gain, fitted, executed, config)
+    assert right["pairs"] == wrong["pairs"] == 5  # (0,1) (0,2) (0,3) (1,3) (2,3); the tie 1-2 is not ranked
+    assert right["rank"] < 0.1 < 2.0 < wrong["rank"]
+    executed[0, 0] = False  # a refused push is fitted to its reward but never ranked
+    assert group_loss(torch.zeros(1, 4), reward, gain, fitted, executed, config)[1]["pairs"] == 2
+
+
+def test_spearman_averages_tied_ranks():
+    assert _spearman(np.array([1.0, 2.0, 3.0]), np.array([10.0, 20.0, 30.0])) == pytest.approx(1.0)
+    assert _spearman(np.array([1.0, 1.0, 3.0, 4.0]), np.array([4.0, 3.0, 2.0, 1.0])) == pytest.approx(-0.9486833, abs=1e-6)
+    assert np.isnan(_spearman(np.array([1.0, 1.0]), np.array([0.0, 1.0])))
