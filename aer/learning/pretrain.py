@@ -228,10 +228,10 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         optimizer.step()
         update += 1
         bar.update(1)
-        bar.set_postfix(loss=f"{float(loss):.3f}")
+        bar.set_postfix(loss=f"{loss.item():.3f}")
         if update % config.validate_every == 0 or update == config.updates:
             net.eval()
-            metrics = {"update": update, "wall_s": time.time() - start, **parts, "loss": float(loss),
+            metrics = {"update": update, "wall_s": time.time() - start, **parts, "loss": loss.item(),
                        **rank_metrics(net, validation, val_cache, val_groups)}
             with (run_dir / "curve.jsonl").open("a") as f:
                 f.write(json.dumps(metrics) + "\n")

@@ -70,3 +70,42 @@ def test_spearman_averages_tied_ranks():
     assert _spearman(np.array([1.0, 2.0, 3.0]), np.array([10.0, 20.0, 30.0])) == pytest.approx(1.0)
     assert _spearman(np.array([1.0, 1.0, 3.0, 4.0]), np.array([4.0, 3.0, 2.0, 1.0])) == pytest.approx(-0.9486833, abs=1e-6)
     assert np.isnan(_spearman(np.array([1.0, 1.0]), np.array([0.0, 1.0])))
+
+
+@pytest.mark.render
+def test_pretraining_on_collected_piles_resumes_to_the_same_weights(tmp_path):
+    """Real piles (proxy objects): one training pile, one validation pile. Four updates in one go and two
+    then a resume to four give bit-identical weights; the validation curve has a row per validation."""
+    import json
+
+    from aer import seeds
+    from aer.episode.config import EpisodeConfig
+    from aer.episode.env import AEReorientEnv
+    from aer.learning.model_io import load_model
+    from aer.learning.pretrain import pretrain
+    from aer.pushdata.collect import CollectConfig, collect_pile, write_manifest
+    from aer.pushdata.store import pile_path, save_pile
+    from aer_tasks.clutter import ClutterConfig
+
+    proxy = EpisodeConfig(task=ClutterConfig(num_objects=6, asset_set="proxy", target_visibility_range=(0.01, 0.9)))
+    env = AEReorientEnv(proxy, seed=seeds.PUSH_DATA.first)
+    for name, first in (("train", seeds.PUSH_DATA.first), ("val", seeds.PUSH_VALIDATION_FIRST)):
+        config = CollectConfig(out_dir=str(tmp_path / name), first_seed=first, piles=1, decisions_per_pile=1, pushes_per_decision=4, episode=proxy)
+        save_pile(collect_pile(env, config, first), pile_path(tmp_path / name, first))
+        write_manifest(config, "pytest", 0.0)
+    env.close()
+
+    def run(updates: int, resume=None):
+        config = PretrainConfig(dataset=tmp_path / "train", validation=tmp_path / "val", cache_dir=tmp_path / "cache", grasp_term="none",
+                                updates=updates, states_per_update=2, validate_every=2, runs_root=tmp_path / "runs", resume=resume,
+                                network=FCNConfig(width=8))
+        return pretrain(config, progress=False)
+
+    straight = run(4)
+    halted = run(2)
+    assert run(4, resume=halted) == halted
+    for a, b in zip(load_model(straight / "last.pt").state_dict().values(), load_model(halted / "last.pt").state_dict().values()):
+        assert torch.equal(a, b)
+    curve = [json.loads(line) for line in (halted / "curve.jsonl").read_text().splitlines()]
+    assert [row["update"] for row in curve] == [2, 4] and curve[0]["states"] == 1 and -1 <= curve[1]["spearman"] <= 1
+    assert (halted / "model.pt").is_file()
