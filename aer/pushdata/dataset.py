@@ -14,6 +14,7 @@ that bootstraps regenerates ``push_state`` rows instead).
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -100,7 +101,9 @@ class ObservationCache:
             path = self.dir / f"{seed}.npz"
             if not path.is_file():
                 self.dir.mkdir(parents=True, exist_ok=True)
-                np.savez_compressed(path, **regenerate(self._env(), record, record.arrays["decision_state"]))
+                tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")  # renamed into place: a reader never sees half a file
+                np.savez_compressed(tmp, **regenerate(self._env(), record, record.arrays["decision_state"]))
+                tmp.replace(path)
             with np.load(path) as data:
                 self._loaded[seed] = {k: data[k] for k in data.files}
         return self._loaded[seed]
