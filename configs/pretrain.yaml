@@ -16,6 +16,7 @@ rank_margin: 0.02
 rank_sharpness: 10.0
 augment_rotations: true
 validate_every: 500
+wandb: true
 network:
   directions: channels
   width: 16

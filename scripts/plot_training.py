@@ -2,7 +2,8 @@
 
     python scripts/plot_training.py --run-dir runs/train__0__20261214-232042 --out results/learned/training_curve.png
 
-A run with offline updates (configs/train_refit.yaml) gets its loss and validation against updates.
+A run with offline updates (configs/train_refit.yaml) gets its loss and validation against updates; a
+pre-training run (scripts/pretrain.py: it holds curve.jsonl) its validations against updates.
 """
 
 from dataclasses import dataclass
@@ -23,19 +24,24 @@ class PlotConfig:
 
     def __post_init__(self):
         if self.run_dir is not None:
-            check((Path(self.run_dir) / "metrics" / "scalars").is_dir(), "run_dir", f"{self.run_dir} has no metrics/scalars/: give a folder written by scripts/train.py")
+            run = Path(self.run_dir)
+            check((run / "metrics" / "scalars").is_dir() or (run / "curve.jsonl").is_file(), "run_dir",
+                  f"{self.run_dir} has no metrics/scalars/ nor curve.jsonl: give a folder written by scripts/train.py or scripts/pretrain.py")
         check(self.window >= 1, "window", "must be at least 1")
 
 
 if __name__ == "__main__":
     require_repo_root()
     from aer.config import load_config, parse_cli
-    from aer.evaluation.curves import plot_offline_curves, plot_training_curves
+    from aer.evaluation.curves import plot_offline_curves, plot_pretrain_curves, plot_training_curves
     from aer.learning.train_config import TrainConfig
 
     config = parse_cli(PlotConfig, description=__doc__)
     if config.run_dir is None:
         raise SystemExit("error: --run-dir is required: a folder written by scripts/train.py, e.g. runs/train__0__<time>")
-    refit = load_config(TrainConfig, Path(config.run_dir) / "config.yaml").offline_updates > 0
-    (plot_offline_curves if refit else plot_training_curves)(config.run_dir, config.out, config.window)
+    if (Path(config.run_dir) / "curve.jsonl").is_file():
+        plot_pretrain_curves(config.run_dir, config.out)
+    else:
+        refit = load_config(TrainConfig, Path(config.run_dir) / "config.yaml").offline_updates > 0
+        (plot_offline_curves if refit else plot_training_curves)(config.run_dir, config.out, config.window)
     print(f"training curves -> {config.out}")

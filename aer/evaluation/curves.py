@@ -5,7 +5,8 @@ transition count).
 - :func:`read_scalar`: one metric as (steps, values) arrays;
 - :func:`moving_average`: the trailing mean used to smooth per-episode values;
 - :func:`plot_training_curves`: the PNG committed beside a trained model (``scripts/plot_training.py``);
-- :func:`plot_offline_curves`: the same for an offline refit (``TrainConfig.offline_updates``), against updates.
+- :func:`plot_offline_curves`: the same for an offline refit (``TrainConfig.offline_updates``), against updates;
+- :func:`plot_pretrain_curves`: a pre-training run's validations (``curve.jsonl``, :mod:`aer.learning.pretrain`).
 """
 
 from __future__ import annotations
@@ -92,6 +93,28 @@ def plot_offline_curves(run_dir: Path, path: Path, window: int = 50) -> None:
     axes[1].plot(steps, 100 * grasp, "s--", label="grasp success, %")
     axes[1].set(title="validation (greedy, fixed scenes)", xlabel="offline updates", ylim=(0, 100))
     axes[1].legend(fontsize=8)
+    _save(fig, run_dir, path)
+
+
+def plot_pretrain_curves(run_dir: Path, path: Path) -> None:
+    """Three panels against updates, one point per validation (``curve.jsonl``): the within-state
+    Spearman(Q, gain) on the validation states; the gain of each state's highest-Q push beside the
+    state's mean and best push; the batch's Huber and ranking losses at that update."""
+    import json
+
+    rows = [json.loads(line) for line in (Path(run_dir) / "curve.jsonl").read_text().splitlines()]
+    updates = [r["update"] for r in rows]
+    fig, axes = _panels(3, (15, 4))
+    axes[0].plot(updates, [r["spearman"] for r in rows], "o-")
+    axes[0].set(title="within-state Spearman(Q, gain), validation", xlabel="updates", ylim=(-0.1, 1.0))
+    for key, label in (("chosen_gain_pts", "highest-Q push"), ("mean_gain_pts", "mean push"), ("best_gain_pts", "best push")):
+        axes[1].plot(updates, [r[key] for r in rows], "o-" if key == "chosen_gain_pts" else "--", label=label)
+    axes[1].set(title="gain of the pushes tried per validation state", xlabel="updates", ylabel="visibility points")
+    axes[1].legend(fontsize=8)
+    for key in ("huber", "rank"):
+        axes[2].plot(updates, [r[key] for r in rows], "o-", label=f"{key} (the update's batch)")
+    axes[2].set(title="training loss", xlabel="updates", yscale="log")
+    axes[2].legend(fontsize=8)
     _save(fig, run_dir, path)
 
 

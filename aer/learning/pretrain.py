@@ -19,7 +19,7 @@ highest-Q push against the state's mean and best; the run keeps the model of the
 
 A run folder (``runs/<name>__<seed>__<time>/``) holds ``config.yaml``, ``checkpoint.pt`` (weights,
 optimiser, update count, the best score; written at each validation), ``curve.jsonl`` (one line per
-validation) and the models. Each update's batch comes from ``numpy.random.default_rng([seed, update])``,
+validation; also sent to TorchRL's CSV logger, ``metrics/``, and an offline wandb run) and the models. Each update's batch comes from ``numpy.random.default_rng([seed, update])``,
 so a resumed run makes the same updates as an uninterrupted one. Entry point: ``scripts/pretrain.py``.
 """
 
@@ -39,10 +39,11 @@ from aer.config import ConfigError, check, dump_config, load_config
 from aer.learning.fcn import FCNConfig, PushFCN
 from aer.learning.model_io import save_model
 from aer.learning.push_groups import StateGroups, group_inputs, state_groups, turn_batch
+from aer.learning.trainer import make_loggers
 from aer.pushdata.dataset import ObservationCache, PushDataset
 from aer.pushdata.labels import GraspTerm
 
-RESUMABLE_CHANGES = ("updates", "runs_root")
+RESUMABLE_CHANGES = ("updates", "runs_root", "wandb")
 """Fields a resumed run may change (more updates); every other field must match the run's config."""
 
 
@@ -85,6 +86,8 @@ class PretrainConfig:
     validate_every: int = 500
     """Updates between validations and checkpoints."""
     runs_root: Path = Path("runs")
+    wandb: bool = True
+    """Log to wandb (offline, into ``wandb_offline/``) besides the CSV metrics and ``curve.jsonl``."""
     resume: Path | None = None
     """A run folder to continue (its ``checkpoint.pt``)."""
     network: FCNConfig = field(default_factory=FCNConfig)
@@ -208,6 +211,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         net.load_state_dict(state["net"])
         optimizer.load_state_dict(state["optimizer"])
         update, best = state["update"], state["best"]
+    loggers = make_loggers(config.wandb, run_dir)
     start = time.time()
     bar = tqdm(total=config.updates, initial=update, desc="pretrain", unit="update", disable=not progress)
     while update < config.updates:
@@ -235,6 +239,11 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
                        **rank_metrics(net, validation, val_cache, val_groups)}
             with (run_dir / "curve.jsonl").open("a") as f:
                 f.write(json.dumps(metrics) + "\n")
+            for logger in loggers:
+                for key in ("spearman", "chosen_gain_pts", "mean_gain_pts", "best_gain_pts"):
+                    logger.log_scalar(f"validation/{key}", metrics[key], step=update)
+                for key in ("loss", "huber", "rank"):
+                    logger.log_scalar(f"train/{key}", metrics[key], step=update)
             save_model(net, config.network, run_dir / "last.pt")
             if metrics["spearman"] > best:
                 best = metrics["spearman"]

@@ -126,7 +126,7 @@ def build(config: TrainConfig, run_dir: Path) -> Trainer:
     optimizer = torch.optim.Adam(loss.parameters(), lr=config.lr)
 
     # logger
-    loggers = make_loggers(config, run_dir)
+    loggers = make_loggers(config.wandb, run_dir)
 
     return Trainer(
         config, run_dir, env, actor, exploration, buffer, loss, target_updater, optimizer, loggers,
@@ -134,12 +134,12 @@ def build(config: TrainConfig, run_dir: Path) -> Trainer:
     )
 
 
-def make_loggers(config: TrainConfig, run_dir: Path) -> list:
-    """CSV metrics in ``run_dir/metrics/``; with ``config.wandb`` also an offline wandb run in ``wandb_offline/``."""
+def make_loggers(wandb: bool, run_dir: Path) -> list:
+    """CSV metrics in ``run_dir/metrics/``; with ``wandb`` also an offline wandb run in ``wandb_offline/``."""
     from torchrl.record.loggers import CSVLogger
 
     loggers = [CSVLogger(exp_name="metrics", log_dir=str(run_dir))]
-    if config.wandb:
+    if wandb:
         from torchrl.record.loggers import WandbLogger
 
         os.environ.setdefault("WANDB_SILENT", "true")

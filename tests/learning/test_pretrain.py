@@ -98,7 +98,7 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(tmp_path):
     def run(updates: int, resume=None):
         config = PretrainConfig(dataset=tmp_path / "train", validation=tmp_path / "val", cache_dir=tmp_path / "cache", grasp_term="none",
                                 updates=updates, states_per_update=2, validate_every=2, runs_root=tmp_path / "runs", resume=resume,
-                                network=FCNConfig(width=8))
+                                network=FCNConfig(width=8), wandb=False)
         return pretrain(config, progress=False)
 
     straight = run(4)
