@@ -61,6 +61,8 @@ class PretrainConfig:
     """The validation push data (validation seeds only): chooses the model, never trains it."""
     cache_dir: Path = Path("runs/push_obs_cache")
     """Where the regenerated heightmaps of both datasets are cached (``<seed>.npz``; made once)."""
+    max_piles: int = 0
+    """Train on the first this many piles of ``dataset`` by seed (0: all): the data-size curve."""
     targets: Literal["all", "own"] = "all"
     """Train on every object relabelled as the target ('all') or the episode's own target only ('own')."""
     grasp_term: GraspTerm = "curve"
@@ -97,6 +99,7 @@ class PretrainConfig:
         check(self.directions_per_state >= 0, "directions_per_state", f"must be >= 0, got {self.directions_per_state}")
         check(self.lr > 0 and self.rank_weight >= 0, "lr", "lr must be > 0 and rank_weight >= 0")
         check(self.rank_margin >= 0 and self.rank_sharpness > 0, "rank_margin", "rank_margin >= 0 and rank_sharpness > 0")
+        check(self.max_piles >= 0, "max_piles", f"must be >= 0, got {self.max_piles}")
         check(self.validate_every >= 1, "validate_every", f"must be >= 1, got {self.validate_every}")
         check(self.targets in ("all", "own"), "targets", f"must be 'all' or 'own', got {self.targets!r}")
         check(self.grasp_term in ("curve", "none"), "grasp_term", f"must be 'curve' or 'none', got {self.grasp_term!r}")
@@ -198,6 +201,8 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
 
     run_dir = _open_run(config)
     train, groups = load_groups(config.dataset, config.targets, config.grasp_term)
+    if config.max_piles:
+        groups = groups.subset(np.isin(groups.pile, sorted(train.piles)[: config.max_piles]))
     validation, val_groups = load_groups(config.validation, "own", grasp_term="none")
     check_splits(train, validation)
     cache = ObservationCache(config.cache_dir, train.episode)
