@@ -32,16 +32,11 @@ class PlotConfig:
 
 if __name__ == "__main__":
     require_repo_root()
-    from aer.config import load_config, parse_cli
-    from aer.evaluation.curves import plot_offline_curves, plot_pretrain_curves, plot_training_curves
-    from aer.learning.train_config import TrainConfig
+    from aer.config import parse_cli
+    from aer.evaluation.curves import plot_run
 
     config = parse_cli(PlotConfig, description=__doc__)
     if config.run_dir is None:
         raise SystemExit("error: --run-dir is required: a folder written by scripts/train.py, e.g. runs/train__0__<time>")
-    if (Path(config.run_dir) / "curve.jsonl").is_file():
-        plot_pretrain_curves(config.run_dir, config.out)
-    else:
-        refit = load_config(TrainConfig, Path(config.run_dir) / "config.yaml").offline_updates > 0
-        (plot_offline_curves if refit else plot_training_curves)(config.run_dir, config.out, config.window)
+    plot_run(config.run_dir, config.out, config.window)
     print(f"training curves -> {config.out}")

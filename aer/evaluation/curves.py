@@ -6,7 +6,8 @@ transition count).
 - :func:`moving_average`: the trailing mean used to smooth per-episode values;
 - :func:`plot_training_curves`: the PNG committed beside a trained model (``scripts/plot_training.py``);
 - :func:`plot_offline_curves`: the same for an offline refit (``TrainConfig.offline_updates``), against updates;
-- :func:`plot_pretrain_curves`: a pre-training run's validations (``curve.jsonl``, :mod:`aer.learning.pretrain`).
+- :func:`plot_pretrain_curves`: a pre-training run's validations (``curve.jsonl``, :mod:`aer.learning.pretrain`);
+- :func:`plot_run`: whichever of the three suits a run folder.
 """
 
 from __future__ import annotations
@@ -116,6 +117,17 @@ def plot_pretrain_curves(run_dir: Path, path: Path) -> None:
     axes[2].set(title="training loss", xlabel="updates", yscale="log")
     axes[2].legend(fontsize=8)
     _save(fig, run_dir, path)
+
+
+def plot_run(run_dir: Path, path: Path, window: int = 50) -> None:
+    """The curves of a DQN run, an offline refit or a pre-training run (``curve.jsonl``), to ``path``."""
+    if (Path(run_dir) / "curve.jsonl").is_file():
+        return plot_pretrain_curves(run_dir, path)
+    from aer.config import load_config
+    from aer.learning.train_config import TrainConfig
+
+    refit = load_config(TrainConfig, Path(run_dir) / "config.yaml").offline_updates > 0
+    (plot_offline_curves if refit else plot_training_curves)(run_dir, path, window)
 
 
 def _panels(count: int, size: tuple[float, float]):
