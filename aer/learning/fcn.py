@@ -124,6 +124,8 @@ class PushFCN(nn.Module):
         safe = action.clamp(min=0)
         if self.config.directions == "channels":
             return torch.where(valid, self(height, target_mask).gather(1, safe), 0.0)
+        if not valid.any():
+            return torch.zeros(action.shape, dtype=height.dtype)
         x = torch.cat([height / HEIGHT_SCALE_M, target_mask], 1)
         direction, cell = safe // (ROI * ROI), safe % (ROI * ROI)
         pairs = torch.unique(torch.stack([torch.arange(len(action))[:, None].expand_as(action)[valid], direction[valid]], 1), dim=0)

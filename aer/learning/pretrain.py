@@ -217,6 +217,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         optimizer.load_state_dict(state["optimizer"])
         update, best = state["update"], state["best"]
     loggers = make_loggers(config.wandb, run_dir)
+    parts = {"huber": float("nan"), "rank": float("nan"), "pairs": 0, "loss": float("nan")}  # the last fitted batch's
     start = time.time()
     bar = tqdm(total=config.updates, initial=update, desc="pretrain", unit="update", disable=not progress)
     while update < config.updates:
@@ -229,19 +230,20 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
             height, mask, action = turn_batch(height, mask, action, torch.as_tensor(rng.integers(0, 16, len(index))))
         if config.network.directions == "rotate":
             action = choose_directions(action, config.directions_per_state, rng)
-        q = net.q_at(height, mask, action)
-        loss, parts = group_loss(q, torch.as_tensor(groups.reward[index]), torch.as_tensor(groups.gain[index]), action >= 0,
-                                 torch.as_tensor(groups.executed[index]), config)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
         update += 1
         bar.update(1)
-        bar.set_postfix(loss=f"{loss.item():.3f}")
+        if (action >= 0).any():  # else every push of the batch turned out of its ROI: nothing to fit
+            q = net.q_at(height, mask, action)
+            loss, parts = group_loss(q, torch.as_tensor(groups.reward[index]), torch.as_tensor(groups.gain[index]), action >= 0,
+                                     torch.as_tensor(groups.executed[index]), config)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            parts["loss"] = loss.item()
+            bar.set_postfix(loss=f"{parts['loss']:.3f}")
         if update % config.validate_every == 0 or update == config.updates:
             net.eval()
-            metrics = {"update": update, "wall_s": time.time() - start, **parts, "loss": loss.item(),
-                       **rank_metrics(net, validation, val_cache, val_groups)}
+            metrics = {"update": update, "wall_s": time.time() - start, **parts, **rank_metrics(net, validation, val_cache, val_groups)}
             with (run_dir / "curve.jsonl").open("a") as f:
                 f.write(json.dumps(metrics) + "\n")
             for logger in loggers:

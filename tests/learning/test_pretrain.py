@@ -109,3 +109,10 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(tmp_path):
     curve = [json.loads(line) for line in (halted / "curve.jsonl").read_text().splitlines()]
     assert [row["update"] for row in curve] == [2, 4] and curve[0]["states"] == 1 and -1 <= curve[1]["spearman"] <= 1
     assert (halted / "model.pt").is_file()
+
+
+def test_a_rotate_batch_with_no_push_left_gives_no_q_pass():
+    """Every push of a rotate-mode batch can turn out of its ROI; q_at must then not fail (the loop skips the step)."""
+    net = PushFCN(FCNConfig(directions="rotate"))
+    q = net.q_at(torch.zeros(2, 1, ROI, ROI), torch.zeros(2, 1, ROI, ROI), torch.full((2, 3), -1))
+    assert q.shape == (2, 3) and (q == 0).all()
