@@ -6,6 +6,7 @@ dataset: results/push_data  # training seeds (aer.seeds.PUSH_DATA)
 validation: results/push_data_val  # validation seeds: chooses the model, never trains it
 cache_dir: runs/push_obs_cache
 max_piles: 0
+max_visibility: 0.9  # the env pushes only below explore_below_visibility
 targets: all
 grasp_term: curve
 updates: 6000

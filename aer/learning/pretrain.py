@@ -65,6 +65,11 @@ class PretrainConfig:
     """Train on the first this many piles of ``dataset`` by seed (0: all): the data-size curve."""
     targets: Literal["all", "own"] = "all"
     """Train on every object relabelled as the target ('all') or the episode's own target only ('own')."""
+    max_visibility: float = 0.9
+    """Train only on (state, target) groups whose target is less visible than this (the env pushes only
+    below ``EpisodeConfig.explore_below_visibility``, 0.9). In the training data, 5,365 of 8,615 groups have
+    their target at or above 0.9, where pushes gain 0.0 points on average with a within-state spread of
+    0.9 points (against 14.0 below 0.5): nothing to rank, a dilution of the rest."""
     grasp_term: GraspTerm = "curve"
     """The reward's grasp term (``aer.pushdata.labels``): 'curve' (real grasps for the episode's target,
     the fitted visibility-to-grasp curve for the others) or 'none'."""
@@ -100,6 +105,7 @@ class PretrainConfig:
         check(self.lr > 0 and self.rank_weight >= 0, "lr", "lr must be > 0 and rank_weight >= 0")
         check(self.rank_margin >= 0 and self.rank_sharpness > 0, "rank_margin", "rank_margin >= 0 and rank_sharpness > 0")
         check(self.max_piles >= 0, "max_piles", f"must be >= 0, got {self.max_piles}")
+        check(0 < self.max_visibility <= 1.01, "max_visibility", f"must be in (0, 1.01] (above 1: every group), got {self.max_visibility}")
         check(self.validate_every >= 1, "validate_every", f"must be >= 1, got {self.validate_every}")
         check(self.targets in ("all", "own"), "targets", f"must be 'all' or 'own', got {self.targets!r}")
         check(self.grasp_term in ("curve", "none"), "grasp_term", f"must be 'curve' or 'none', got {self.grasp_term!r}")
@@ -201,8 +207,10 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
 
     run_dir = _open_run(config)
     train, groups = load_groups(config.dataset, config.targets, config.grasp_term)
+    keep = groups.visibility < config.max_visibility
     if config.max_piles:
-        groups = groups.subset(np.isin(groups.pile, sorted(train.piles)[: config.max_piles]))
+        keep &= np.isin(groups.pile, sorted(train.piles)[: config.max_piles])
+    groups = groups.subset(np.flatnonzero(keep))
     validation, val_groups = load_groups(config.validation, "own", grasp_term="none")
     check_splits(train, validation)
     cache = ObservationCache(config.cache_dir, train.episode)

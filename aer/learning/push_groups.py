@@ -33,6 +33,8 @@ class StateGroups:
     """(G,) int16 object index taken as the target."""
     own: np.ndarray
     """(G,) bool: the target is the episode's own target (the one the pile was drawn for)."""
+    visibility: np.ndarray
+    """(G,) float32 the target's visibility at the decision point, fraction in [0, 1]."""
     action: np.ndarray
     """(G, K) int64 flat actions in the target's ROI (``aer.geometry.encode_action``), -1 padding."""
     reward: np.ndarray
@@ -67,7 +69,7 @@ def state_groups(examples: dict[str, np.ndarray]) -> StateGroups:
 
     return StateGroups(
         pile=key[starts, 0], decision=key[starts, 1].astype(np.int32), target=key[starts, 2].astype(np.int16),
-        own=examples["own"][order][starts], action=padded(examples["action"], -1, np.int64),
+        own=examples["own"][order][starts], visibility=examples["visibility_before"][order][starts].astype(np.float32), action=padded(examples["action"], -1, np.int64),
         reward=padded(examples["reward"], 0.0, np.float32), gain=padded(gain, 0.0, np.float32),
         executed=padded(examples["executed"], False, bool),
     )

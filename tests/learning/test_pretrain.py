@@ -50,7 +50,7 @@ def test_examples_group_by_state_and_target_with_refused_pushes_marked():
     assert groups.decision.tolist() == [0, 0, 1] and groups.target.tolist() == [1, 2, 1] and groups.own.tolist() == [True, False, True]
     assert groups.action[0].tolist() == [10, 13, 14] and groups.action[1].tolist() == [12, -1, -1]
     assert np.allclose(groups.gain[0], [0.2, 0.0, -0.1]) and groups.executed[0].tolist() == [True, False, True]
-    assert groups.subset(groups.own).target.tolist() == [1, 1]
+    assert groups.subset(groups.own).target.tolist() == [1, 1] and np.allclose(groups.visibility, 0.2)
 
 
 def test_the_ranking_loss_counts_the_pairs_and_prefers_the_gains_order():
@@ -97,7 +97,7 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(tmp_path):
 
     def run(updates: int, resume=None):
         config = PretrainConfig(dataset=tmp_path / "train", validation=tmp_path / "val", cache_dir=tmp_path / "cache", grasp_term="none",
-                                updates=updates, states_per_update=2, validate_every=2, runs_root=tmp_path / "runs", resume=resume,
+                                updates=updates, states_per_update=2, max_visibility=1.01, validate_every=2, runs_root=tmp_path / "runs", resume=resume,
                                 network=FCNConfig(width=8), wandb=False)
         return pretrain(config, progress=False)
 
