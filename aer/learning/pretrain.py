@@ -142,9 +142,8 @@ def choose_directions(action: torch.Tensor, limit: int, rng: np.random.Generator
 
 
 def rank_metrics(net: PushFCN, dataset: PushDataset, cache: ObservationCache, groups: StateGroups, batch: int = 8) -> dict[str, float]:
-    """Over ``groups`` with at least 3 executed pushes: mean within-state Spearman(Q, gain), and the mean
-    gain (visibility points) of each state's highest-Q executed push, of its mean push and of its best."""
-    rhos, chosen, means, bests = [], [], [], []
+    """:func:`ranking_summary` of ``net``'s Q over the executed pushes of each of ``groups``."""
+    values, gains = [], []
     with torch.no_grad():
         for start in range(0, len(groups), batch):
             index = np.arange(start, min(start + batch, len(groups)))
@@ -152,17 +151,20 @@ def rank_metrics(net: PushFCN, dataset: PushDataset, cache: ObservationCache, gr
             action = torch.as_tensor(np.where(groups.executed[index], groups.action[index], -1))
             q = net.q_at(height, mask, action).numpy()
             for row, i in enumerate(index):
-                ran = groups.executed[i]
-                if ran.sum() < 3:
-                    continue
-                gains, values = groups.gain[i][ran], q[row][ran]
-                rhos.append(_spearman(values, gains))
-                chosen.append(gains[np.argmax(values)])
-                means.append(gains.mean())
-                bests.append(gains.max())
-    rhos = [r for r in rhos if np.isfinite(r)]
-    return {"states": len(chosen), "spearman": float(np.mean(rhos)), "chosen_gain_pts": 100 * float(np.mean(chosen)),
-            "mean_gain_pts": 100 * float(np.mean(means)), "best_gain_pts": 100 * float(np.mean(bests))}
+                values.append(q[row][groups.executed[i]])
+                gains.append(groups.gain[i][groups.executed[i]])
+    return ranking_summary(values, gains)
+
+
+def ranking_summary(values: list[np.ndarray], gains: list[np.ndarray]) -> dict[str, float]:
+    """Over the states with at least 3 executed pushes (per state: (K,) Q values and (K,) visibility gains,
+    fractions): the mean within-state Spearman(Q, gain) and the mean gain, in points, of each state's
+    highest-Q push, of its mean push and of its best push."""
+    kept = [(v, g) for v, g in zip(values, gains) if len(g) >= 3]
+    rhos = [r for r in (_spearman(v, g) for v, g in kept) if np.isfinite(r)]
+    return {"states": len(kept), "spearman": float(np.mean(rhos)),
+            "chosen_gain_pts": 100 * float(np.mean([g[np.argmax(v)] for v, g in kept])),
+            "mean_gain_pts": 100 * float(np.mean([g.mean() for _, g in kept])), "best_gain_pts": 100 * float(np.mean([g.max() for _, g in kept]))}
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> float:
