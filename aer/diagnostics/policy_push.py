@@ -90,24 +90,30 @@ def pile_push(env, brancher_for, record, seed: int, policy, radius_m: float) -> 
             "random_gains": [float(g) for g in random_gains]}
 
 
-def run(config: PolicyPushConfig, progress: bool = True) -> list[dict]:
-    """Every pile of ``config.dataset`` (or the first ``piles``): :func:`pile_push` with one env."""
-    from tqdm import tqdm
-
-    from aer.episode.branching import Brancher
-    from aer.episode.env import AEReorientEnv
+def make_policy(config: PolicyPushConfig):
+    """``(height, target_mask, action_mask) -> action`` of ``config.policy`` (the heuristic's ties drawn by seed 0)."""
     from aer.learning.policies import heuristic_push, learned_push
 
-    dataset = PushDataset(config.dataset)
-    episode = dataset.episode
     if config.policy == "learned":
         from aer.learning.model_io import load_model
 
         net = load_model(config.model)
-        policy = lambda h, t, m: learned_push(net, h, t, m)  # noqa: E731
-    else:
-        rng = np.random.default_rng(0)
-        policy = lambda h, t, m: heuristic_push(h, t, m, rng)  # noqa: E731
+        return lambda h, t, m: learned_push(net, h, t, m)
+    rng = np.random.default_rng(0)
+    return lambda h, t, m: heuristic_push(h, t, m, rng)
+
+
+def run(config: PolicyPushConfig, progress: bool = True, policy=None) -> list[dict]:
+    """Every pile of ``config.dataset`` (or the first ``piles``): :func:`pile_push` with one env; ``policy``
+    (``(height, target_mask, action_mask) -> action``) replaces ``config.policy`` when given."""
+    from tqdm import tqdm
+
+    from aer.episode.branching import Brancher
+    from aer.episode.env import AEReorientEnv
+
+    dataset = PushDataset(config.dataset)
+    episode = dataset.episode
+    policy = policy or make_policy(config)
     seeds = [s for s in sorted(dataset.piles) if dataset.piles[s].num_decisions][: config.piles or None]
     env = AEReorientEnv(episode, seed=seeds[0])
     rows = [pile_push(env, lambda e: Brancher(e.task, episode, perceiver=e.perceiver), dataset.piles[s], s, policy, episode.unplannable_radius_m)

@@ -72,33 +72,40 @@ def test_spearman_averages_tied_ranks():
     assert np.isnan(_spearman(np.array([1.0, 1.0]), np.array([0.0, 1.0])))
 
 
-@pytest.mark.render
-def test_pretraining_on_collected_piles_resumes_to_the_same_weights(tmp_path):
-    """Real piles (proxy objects): one training pile, one validation pile. Four updates in one go and two
-    then a resume to four give bit-identical weights; the validation curve has a row per validation."""
-    import json
-
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory):
+    """Real piles (proxy objects) in two dataset folders: one training pile and one validation pile."""
     from aer import seeds
     from aer.episode.config import EpisodeConfig
     from aer.episode.env import AEReorientEnv
-    from aer.learning.model_io import load_model
-    from aer.learning.pretrain import pretrain
     from aer.pushdata.collect import CollectConfig, collect_pile, write_manifest
     from aer.pushdata.store import pile_path, save_pile
     from aer_tasks.clutter import ClutterConfig
 
+    root = tmp_path_factory.mktemp("push_data")
     proxy = EpisodeConfig(task=ClutterConfig(num_objects=6, asset_set="proxy", target_visibility_range=(0.01, 0.9)))
     env = AEReorientEnv(proxy, seed=seeds.PUSH_DATA.first)
     for name, first in (("train", seeds.PUSH_DATA.first), ("val", seeds.PUSH_VALIDATION_FIRST)):
-        config = CollectConfig(out_dir=str(tmp_path / name), first_seed=first, piles=1, decisions_per_pile=1, pushes_per_decision=4, episode=proxy)
-        save_pile(collect_pile(env, config, first), pile_path(tmp_path / name, first))
+        config = CollectConfig(out_dir=str(root / name), first_seed=first, piles=1, decisions_per_pile=1, pushes_per_decision=4, episode=proxy)
+        save_pile(collect_pile(env, config, first), pile_path(root / name, first))
         write_manifest(config, "pytest", 0.0)
     env.close()
+    return root
+
+
+@pytest.mark.render
+def test_pretraining_on_collected_piles_resumes_to_the_same_weights(collected, tmp_path):
+    """Four updates in one go and two then a resume to four give bit-identical weights; the validation
+    curve has a row per validation."""
+    import json
+
+    from aer.learning.model_io import load_model
+    from aer.learning.pretrain import pretrain
 
     def run(updates: int, resume=None):
-        config = PretrainConfig(dataset=tmp_path / "train", validation=tmp_path / "val", cache_dir=tmp_path / "cache", grasp_term="none",
-                                updates=updates, states_per_update=2, max_visibility=1.01, validate_every=2, runs_root=tmp_path / "runs", resume=resume,
-                                network=FCNConfig(width=8), wandb=False)
+        config = PretrainConfig(dataset=collected / "train", validation=collected / "val", cache_dir=tmp_path / "cache", grasp_term="none",
+                                updates=updates, states_per_update=2, max_visibility=1.01, validate_every=2, runs_root=tmp_path / "runs",
+                                resume=resume, network=FCNConfig(width=8), wandb=False)
         return pretrain(config, progress=False)
 
     straight = run(4)
@@ -109,6 +116,26 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(tmp_path):
     curve = [json.loads(line) for line in (halted / "curve.jsonl").read_text().splitlines()]
     assert [row["update"] for row in curve] == [2, 4] and curve[0]["states"] == 1 and -1 <= curve[1]["spearman"] <= 1
     assert (halted / "model.pt").is_file()
+
+
+@pytest.mark.render
+def test_a_policy_that_picks_a_recorded_push_gains_what_the_collector_recorded(collected):
+    """The validation push choice rebuilds the start state exactly: replaying the pile's first recorded
+    executed push through it gives that push's recorded gain, and the random pushes are the record's."""
+    from aer.diagnostics.policy_push import PolicyPushConfig, run
+    from aer.episode.branching import visibilities
+    from aer.pushdata.dataset import PushDataset
+
+    record = next(iter(PushDataset(collected / "val").piles.values()))
+    first = int(np.flatnonzero(record.executed)[0])
+    target = int(record.meta["scene"]["target_index"])
+    before = visibilities(record.arrays["decision_visible"][0], record.arrays["decision_alone"][0])[target]
+    recorded = visibilities(record.arrays["push_visible"][first], record.arrays["push_alone"][first])[target] - before
+    replay = lambda height, target_mask, action_mask: int(record.arrays["push_action"][first])  # noqa: E731
+    (row,) = run(PolicyPushConfig(dataset=collected / "val"), progress=False, policy=replay)
+    assert row["same_start"] and row["executed"] and row["picks"] == 1
+    assert row["gain"] == pytest.approx(float(recorded), abs=1e-9)
+    assert len(row["random_gains"]) == int(record.executed.sum())
 
 
 def test_a_rotate_batch_with_no_push_left_gives_no_q_pass():
