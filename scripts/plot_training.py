@@ -1,6 +1,6 @@
 """Training curves of a run folder as a PNG.
 
-    python scripts/plot_training.py --run-dir runs/train__0__20261214-232042 --out results/learned/training_curve.png
+    python scripts/plot_training.py --run-dir runs/train__0__20261214-232042 --out results/learned/dqn_run2/training_curve.png
 
 A run with offline updates (configs/train_refit.yaml) gets its loss and validation against updates; a
 pre-training run (scripts/pretrain.py: it holds curve.jsonl) its validations against updates.
@@ -17,7 +17,7 @@ from aer.preflight import require_repo_root
 class PlotConfig:
     run_dir: Path | None = None
     """A folder written by scripts/train.py (it holds metrics/scalars/); required."""
-    out: Path = Path("results/learned/training_curve.png")
+    out: Path = Path("results/learned/dqn_run2/training_curve.png")
     """The PNG to write."""
     window: int = 50
     """Episodes (or updates) in the moving average."""
