@@ -1,0 +1,25 @@
+name: pretrain_rotate_500
+seed: 0
+dataset: /work/main/results/push_data
+validation: /work/main/results/push_data_val
+cache_dir: /work/main/runs/push_obs_cache
+max_piles: 500
+targets: all
+max_visibility: 0.9
+grasp_term: curve
+updates: 8000
+states_per_update: 2
+directions_per_state: 4
+lr: 0.0003
+rank_weight: 1.0
+rank_margin: 0.02
+rank_sharpness: 10.0
+augment_rotations: true
+validate_every: 500
+runs_root: /work/main/runs
+wandb: true
+resume: null
+network:
+  directions: rotate
+  width: 16
+  groups: 8
