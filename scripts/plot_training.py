@@ -17,7 +17,7 @@ from aer.preflight import require_repo_root
 class PlotConfig:
     run_dir: Path | None = None
     """A folder written by scripts/train.py (it holds metrics/scalars/); required."""
-    out: Path = Path("results/learned/dqn_run2/training_curve.png")
+    out: Path = Path("runs/training_curve.png")
     """The PNG to write."""
     window: int = 50
     """Episodes (or updates) in the moving average."""
