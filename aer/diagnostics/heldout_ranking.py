@@ -40,12 +40,12 @@ def rank_states(config: HeldoutConfig, progress: bool = True) -> list[dict]:
     from tqdm import tqdm
 
     from aer.diagnostics.ceiling import CeilingConfig
+    from aer.diagnostics.ceiling_report import load_states
     from aer.episode.env import AEReorientEnv
     from aer.learning.model_io import load_model
 
     net = load_model(config.model)
-    records = [json.loads(line) for path in sorted(Path(config.ceiling_dir).glob("states-*.jsonl")) for line in path.read_text().splitlines()]
-    records = [r for r in records if not r["skipped"]]
+    records = load_states(config.ceiling_dir)
     env = AEReorientEnv(CeilingConfig().episode, seed=records[0]["seed"])
     rows = []
     for record in tqdm(records, desc="held-out states", disable=not progress):

@@ -4,8 +4,9 @@ For each pile of a push dataset (by default the validation data, ``configs/colle
 pushes drawn uniformly and tried from each occluded start state), the start state is rebuilt exactly
 (the pile from its scene file, the stored state restored), the policy picks one push from the env's
 observation there, and the push is tried from that state as the collector tried the random ones (the
-branching push, no grasp). A refused push (no plan) is masked out within ``EpisodeConfig.unplannable_radius_m``
-and the policy picks again, as in an episode. The policy's gain is paired with the mean and the best of the
+branching push, no grasp). After a refused push (no plan) the pushes starting within
+``EpisodeConfig.unplannable_radius_m`` of it are masked out in every direction (an episode keeps the other
+directions when only the push segment had no plan) and the policy picks again, at most ``MAX_PICKS`` times. The policy's gain is paired with the mean and the best of the
 pile's recorded random pushes. This is a push choice measured on validation states: it chooses between
 models without running whole episodes. Writes ``<out>.json`` (per pile) and ``<out>.md``. Entry point:
 ``scripts/policy_push.py``.
@@ -23,7 +24,6 @@ import numpy as np
 import torch
 
 from aer.config import check
-from aer.geometry import CELL_M, ROI
 from aer.pushdata.dataset import PushDataset
 
 MAX_PICKS = 5
@@ -57,37 +57,33 @@ def pick(policy, point, mask: np.ndarray) -> int:
     return policy(height, target, torch.from_numpy(mask))
 
 
-def pile_push(env, brancher_for, record, seed: int, policy, radius_m: float) -> dict:
-    """One pile: rebuild its start, let ``policy`` pick (again after a refusal), try the push."""
+def pile_push(env, record, seed: int, policy) -> dict:
+    """One pile: rebuild its start in ``env``, let ``policy`` pick (again after a refusal), try the push."""
+    from aer.episode.action_mask import without_pushes_near
+    from aer.episode.branching import Brancher, visibilities
     from aer_tasks.physx_state import restore_state
 
     env.task.reset(options={"scene": record.meta["scene"]})
     restore_state(env.task, record.state_dict(record.arrays["decision_state"][0]))
-    brancher = brancher_for(env)
+    brancher = Brancher(env.task, env.config, perceiver=env.perceiver)
     point = brancher.save(int(record.arrays["decision_seed"][0]))
-    mask = point.perception.action_mask.reshape(-1).copy()
-    rows, cols = np.ogrid[:ROI, :ROI]
-    picks = 0
+    valid, refused = point.perception.action_mask, []
     while True:
-        picks += 1
+        mask = without_pushes_near(valid, point.perception.window, refused, env.config.unplannable_radius_m).reshape(-1)
+        if not mask.any():
+            break
         action = pick(policy, point, mask)
         outcome = brancher.try_push(point, action)
-        if outcome.push.swept or picks == MAX_PICKS:
-            break
-        row, col = point.perception.window.world_to_cell(np.array(outcome.push.start_xy))
-        near = (rows - row) ** 2 + (cols - col) ** 2 <= (radius_m / CELL_M) ** 2
-        mask &= ~np.broadcast_to(near, (16, ROI, ROI)).reshape(-1)
-        if not mask.any():
+        refused.append((None, outcome.push.start_xy))  # every direction, whatever part had no plan
+        if outcome.push.swept or len(refused) == MAX_PICKS:
             break
     ran = record.executed & (record.arrays["push_decision"] == 0)
     target = int(record.meta["scene"]["target_index"])
-    from aer.episode.branching import visibilities
-
     before = float(visibilities(record.arrays["decision_visible"][0], record.arrays["decision_alone"][0])[target])
     random_gains = visibilities(record.arrays["push_visible"][ran], record.arrays["push_alone"][ran])[:, target] - before
     return {"seed": seed, "start_visibility": before, "same_start": abs(point.visibility - before) < 1e-6,
-            "action": int(action), "executed": bool(outcome.push.swept), "picks": picks, "gain": float(outcome.gain) if outcome.push.swept else 0.0,
-            "random_gains": [float(g) for g in random_gains]}
+            "action": int(action), "executed": bool(outcome.push.swept), "picks": len(refused),
+            "gain": float(outcome.gain) if outcome.push.swept else 0.0, "random_gains": [float(g) for g in random_gains]}
 
 
 def make_policy(config: PolicyPushConfig):
@@ -108,7 +104,6 @@ def run(config: PolicyPushConfig, progress: bool = True, policy=None) -> list[di
     (``(height, target_mask, action_mask) -> action``) replaces ``config.policy`` when given."""
     from tqdm import tqdm
 
-    from aer.episode.branching import Brancher
     from aer.episode.env import AEReorientEnv
 
     dataset = PushDataset(config.dataset)
@@ -116,8 +111,7 @@ def run(config: PolicyPushConfig, progress: bool = True, policy=None) -> list[di
     policy = policy or make_policy(config)
     seeds = [s for s in sorted(dataset.piles) if dataset.piles[s].num_decisions][: config.piles or None]
     env = AEReorientEnv(episode, seed=seeds[0])
-    rows = [pile_push(env, lambda e: Brancher(e.task, episode, perceiver=e.perceiver), dataset.piles[s], s, policy, episode.unplannable_radius_m)
-            for s in tqdm(seeds, desc="piles", disable=not progress)]
+    rows = [pile_push(env, dataset.piles[s], s, policy) for s in tqdm(seeds, desc="piles", disable=not progress)]
     env.close()
     return rows
 

@@ -77,6 +77,22 @@ def push_action_mask(
     return mask
 
 
+def without_pushes_near(mask: np.ndarray, window: RoiWindow, refused: list[tuple[int | None, tuple[float, float]]], radius_m: float) -> np.ndarray:
+    """A copy of the (16, 224, 224) ``mask`` without the pushes that start within ``radius_m`` of a refused
+    push's start (``refused``: (direction, start xy in world metres) each): in that direction only when one
+    is given, in every direction for None."""
+    mask = mask.copy()
+    rows, cols = np.ogrid[:ROI, :ROI]
+    for direction, start_xy in refused:
+        row, col = window.world_to_cell(np.array(start_xy))
+        outside = (rows - row) ** 2 + (cols - col) ** 2 > (radius_m / CELL_M) ** 2
+        if direction is None:
+            mask &= outside
+        else:
+            mask[direction] &= outside
+    return mask
+
+
 @lru_cache(maxsize=4)
 def _path_offsets(push_length_m: float, samples: int) -> np.ndarray:
     """(16, samples, 2) int grid offsets of the points checked along each direction's path, start to end."""

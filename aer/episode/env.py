@@ -37,7 +37,8 @@ from tensordict import TensorDict
 from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from aer import geometry, seeds
+from aer import seeds
+from aer.episode.action_mask import without_pushes_near
 from aer.episode.config import EpisodeConfig
 from aer.episode.perception import Perceiver, Perception
 from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
@@ -268,16 +269,7 @@ class AEReorientEnv(EnvBase):
         """``perception`` with the pushes near the unplannable ones (``state.unplannable``) masked out."""
         if not self.state.unplannable or not perception.target_seen or self.config.unplannable_radius_m == 0:
             return perception
-        mask = perception.action_mask.copy()
-        radius = self.config.unplannable_radius_m / geometry.CELL_M
-        rows, cols = np.ogrid[:ROI, :ROI]
-        for direction, start_xy in self.state.unplannable:
-            row, col = perception.window.world_to_cell(np.array(start_xy))
-            outside = (rows - row) ** 2 + (cols - col) ** 2 > radius**2
-            if direction is None:
-                mask &= outside
-            else:
-                mask[direction] &= outside
+        mask = without_pushes_near(perception.action_mask, perception.window, self.state.unplannable, self.config.unplannable_radius_m)
         return replace(perception, action_mask=mask)
 
     def grasp_now(self) -> GraspOutcome:

@@ -36,6 +36,7 @@ import torch
 from torch.nn import functional as F
 
 from aer.config import ConfigError, check, dump_config, load_config
+from aer.geometry import ROI
 from aer.learning.fcn import FCNConfig, PushFCN
 from aer.learning.model_io import save_model
 from aer.learning.push_groups import StateGroups, group_inputs, state_groups, turn_batch
@@ -134,10 +135,10 @@ def choose_directions(action: torch.Tensor, limit: int, rng: np.random.Generator
         return action
     out = action.clone()
     for b in range(len(action)):
-        directions = np.unique((action[b][action[b] >= 0] // (224 * 224)).numpy())
+        directions = np.unique((action[b][action[b] >= 0] // (ROI * ROI)).numpy())
         if len(directions) > limit:
             dropped = rng.choice(directions, len(directions) - limit, replace=False)
-            out[b][torch.isin(action[b] // (224 * 224), torch.as_tensor(dropped)) & (action[b] >= 0)] = -1
+            out[b][torch.isin(action[b] // (ROI * ROI), torch.as_tensor(dropped)) & (action[b] >= 0)] = -1
     return out
 
 
@@ -168,29 +169,17 @@ def ranking_summary(values: list[np.ndarray], gains: list[np.ndarray]) -> dict[s
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> float:
-    rx, ry = _ranks(x), _ranks(y)
-    if rx.std() == 0 or ry.std() == 0:
-        return float("nan")
-    return float(np.corrcoef(rx, ry)[0, 1])
+    """Spearman's rank correlation (ties share their mean rank); nan when either sample is constant."""
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(x, y).statistic) if len(np.unique(x)) > 1 and len(np.unique(y)) > 1 else float("nan")
 
 
-def _ranks(x: np.ndarray) -> np.ndarray:
-    """Average ranks (ties share the mean rank)."""
-    order = np.argsort(x, kind="stable")
-    ranks = np.empty(len(x))
-    ranks[order] = np.arange(len(x))
-    for value in np.unique(x):
-        tied = x == value
-        ranks[tied] = ranks[tied].mean()
-    return ranks
-
-
-def load_groups(folder: Path, targets: str, grasp_term: GraspTerm = "curve") -> tuple[PushDataset, StateGroups]:
-    """A push dataset and its state groups (all targets, or the episode's own only); ``grasp_term`` as
-    ``PushDataset.examples`` (validation needs none: it ranks by the visibility gain)."""
+def load_groups(folder: Path, grasp_term: GraspTerm = "curve") -> tuple[PushDataset, StateGroups]:
+    """A push dataset and all its state groups; ``grasp_term`` as ``PushDataset.examples`` (validation needs
+    none: it ranks by the visibility gain)."""
     dataset = PushDataset(folder)
-    groups = state_groups(dataset.examples(grasp_term=grasp_term))
-    return dataset, groups if targets == "all" else groups.subset(np.flatnonzero(groups.own))
+    return dataset, state_groups(dataset.examples(grasp_term=grasp_term))
 
 
 def check_splits(train: PushDataset, validation: PushDataset) -> None:
@@ -208,12 +197,13 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
     from tqdm import tqdm
 
     run_dir = _open_run(config)
-    train, groups = load_groups(config.dataset, config.targets, config.grasp_term)
-    keep = groups.visibility < config.max_visibility
+    train, groups = load_groups(config.dataset, config.grasp_term)
+    keep = (groups.visibility < config.max_visibility) & (groups.own | (config.targets == "all"))
     if config.max_piles:
         keep &= np.isin(groups.pile, sorted(train.piles)[: config.max_piles])
     groups = groups.subset(np.flatnonzero(keep))
-    validation, val_groups = load_groups(config.validation, "own", grasp_term="none")
+    validation, val_groups = load_groups(config.validation, grasp_term="none")
+    val_groups = val_groups.subset(np.flatnonzero(val_groups.own))
     check_splits(train, validation)
     cache = ObservationCache(config.cache_dir, train.episode)
     val_cache = ObservationCache(config.cache_dir, validation.episode)
@@ -277,21 +267,22 @@ def _save_checkpoint(run_dir: Path, net: PushFCN, optimizer: torch.optim.Optimiz
 
 
 def _open_run(config: PretrainConfig) -> Path:
-    """The run folder: a new one, or ``config.resume`` after checking its config matches."""
-    from aer.config import to_dict
+    """A new run folder (``aer.rundir.make_run_dir``), or ``config.resume`` once its saved config agrees
+    with ``config`` but for :data:`RESUMABLE_CHANGES`."""
+    from dataclasses import replace
 
-    if config.resume is not None:
-        run_dir = Path(config.resume)
-        if not (run_dir / "config.yaml").is_file():
-            raise ConfigError(f"resume: {run_dir} is not a pre-training run folder (no config.yaml)")
-        old = to_dict(load_config(PretrainConfig, run_dir / "config.yaml"))
-        new = to_dict(config)
-        changed = [k for k in new if k not in (*RESUMABLE_CHANGES, "resume") and old.get(k) != new[k]]
-        if changed:
-            raise ConfigError(f"resume: {', '.join(changed)} differ from {run_dir / 'config.yaml'}; only {RESUMABLE_CHANGES} may change")
-        dump_config(config, run_dir / "config.yaml")
-        return run_dir
-    run_dir = Path(config.runs_root) / f"{config.name}__{config.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
-    run_dir.mkdir(parents=True)
+    from aer.config import to_dict
+    from aer.rundir import attach_log_file, make_run_dir
+
+    if config.resume is None:
+        return make_run_dir(config.name, config.seed, config, root=config.runs_root)
+    run_dir = Path(config.resume)
+    if not (run_dir / "config.yaml").is_file():
+        raise ConfigError(f"resume: {run_dir} is not a pre-training run folder (no config.yaml)")
+    mine, theirs = to_dict(replace(config, resume=None)), to_dict(replace(load_config(PretrainConfig, run_dir / "config.yaml"), resume=None))
+    differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in RESUMABLE_CHANGES)
+    if differ:
+        raise ConfigError(f"resume: {', '.join(differ)} differ from {run_dir / 'config.yaml'}; only {RESUMABLE_CHANGES} may change")
     dump_config(config, run_dir / "config.yaml")
+    attach_log_file(run_dir)
     return run_dir
