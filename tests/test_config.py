@@ -107,16 +107,20 @@ CONFIGS = Path(__file__).parents[1] / "configs"
 
 
 def preset_class(path: Path) -> type:
-    """The dataclass a preset in configs/ fills, from its name: train*, demo*, eval*, collect*."""
+    """The dataclass a preset in configs/ fills, from its name: train*, pretrain*, demo*, eval*, collect*."""
     from aer.evaluation.demo import DemoConfig
     from aer.evaluation.runner import EvalConfig
+    from aer.learning.pretrain import PretrainConfig
     from aer.learning.train_config import TrainConfig
     from aer.pushdata.collect import CollectConfig
 
-    for prefix, cls in (("train", TrainConfig), ("demo", DemoConfig), ("eval", EvalConfig), ("collect", CollectConfig)):
+    prefixes = (("train", TrainConfig), ("pretrain", PretrainConfig), ("demo", DemoConfig), ("eval", EvalConfig),
+                ("collect", CollectConfig))
+    for prefix, cls in prefixes:
         if path.name.startswith(prefix):
             return cls
-    raise AssertionError(f"{path.name}: no dataclass for this preset; name it train*, demo*, eval* or collect* (tests/test_config.py:preset_class)")
+    names = ", ".join(f"{prefix}*" for prefix, _ in prefixes)
+    raise AssertionError(f"{path.name}: no dataclass for this preset; name it {names} (tests/test_config.py:preset_class)")
 
 
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("*")), ids=lambda p: p.name)
