@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from aer.config import dump_config
+from aer.config import check, dump_config, load_config, to_dict
 
 RUNS_ROOT = Path("runs")
 
@@ -32,6 +32,25 @@ def make_run_dir(name: str, seed: int, config: Any, root: str | Path = RUNS_ROOT
             n += 1
             run_dir = base.with_name(f"{base.name}-{n}")
     dump_config(config, run_dir / "config.yaml")
+    attach_log_file(run_dir)
+    return run_dir
+
+
+def open_run_dir(config: Any, resumable: tuple[str, ...], needs: str) -> Path:
+    """A new run folder for ``config`` (a dataclass with ``name``, ``seed``, ``runs_root`` and ``resume``), or
+    ``config.resume`` once it holds ``needs`` and its saved ``config.yaml`` agrees with ``config`` in every
+    field but ``resumable`` (and ``resume``); its ``log.txt`` then receives the ``aer`` loggers' lines."""
+    from dataclasses import replace
+
+    if config.resume is None:
+        return make_run_dir(config.name, config.seed, config, root=config.runs_root)
+    run_dir = Path(config.resume)
+    check((run_dir / needs).is_file(), "resume", f"{run_dir} has no {needs}: give a run folder this script wrote")
+    saved = load_config(type(config), run_dir / "config.yaml")
+    mine, theirs = to_dict(replace(config, resume=None)), to_dict(replace(saved, resume=None))
+    differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in resumable)
+    check(not differ, "resume", f"the run in {run_dir} was made with other values of: {', '.join(differ)}; "
+                                f"resume with its config.yaml (only {', '.join(resumable)} may change)")
     attach_log_file(run_dir)
     return run_dir
 

@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from aer.config import ConfigError, check, dump_config, load_config
+from aer.config import ConfigError, check, dump_config
 from aer.geometry import ROI
 from aer.learning.fcn import FCNConfig, PushFCN
 from aer.learning.model_io import save_model
@@ -267,22 +267,11 @@ def _save_checkpoint(run_dir: Path, net: PushFCN, optimizer: torch.optim.Optimiz
 
 
 def _open_run(config: PretrainConfig) -> Path:
-    """A new run folder (``aer.rundir.make_run_dir``), or ``config.resume`` once its saved config agrees
-    with ``config`` but for :data:`RESUMABLE_CHANGES`."""
-    from dataclasses import replace
+    """A new run folder, or ``config.resume`` (``aer.rundir.open_run_dir``: only :data:`RESUMABLE_CHANGES`
+    may differ), whose ``config.yaml`` then records this invocation's values (its ``updates``)."""
+    from aer.rundir import open_run_dir
 
-    from aer.config import to_dict
-    from aer.rundir import attach_log_file, make_run_dir
-
-    if config.resume is None:
-        return make_run_dir(config.name, config.seed, config, root=config.runs_root)
-    run_dir = Path(config.resume)
-    if not (run_dir / "config.yaml").is_file():
-        raise ConfigError(f"resume: {run_dir} is not a pre-training run folder (no config.yaml)")
-    mine, theirs = to_dict(replace(config, resume=None)), to_dict(replace(load_config(PretrainConfig, run_dir / "config.yaml"), resume=None))
-    differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in RESUMABLE_CHANGES)
-    if differ:
-        raise ConfigError(f"resume: {', '.join(differ)} differ from {run_dir / 'config.yaml'}; only {RESUMABLE_CHANGES} may change")
-    dump_config(config, run_dir / "config.yaml")
-    attach_log_file(run_dir)
+    run_dir = open_run_dir(config, RESUMABLE_CHANGES, needs="config.yaml")
+    if config.resume is not None:
+        dump_config(config, run_dir / "config.yaml")
     return run_dir

@@ -26,14 +26,13 @@ import logging
 import shutil
 import signal
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 
-from aer.config import check, load_config, to_dict
+from aer.config import check
 from aer.geometry import NUM_DIRECTIONS
 from aer.learning.checkpoint import CHECKPOINT, load_checkpoint, rng_state, save_checkpoint, set_rngs, stored_transitions
 from aer.learning.fcn import rotate_transition
@@ -93,20 +92,11 @@ def _check_sources(config: TrainConfig) -> None:
 
 
 def open_run_dir(config: TrainConfig) -> Path:
-    """A new run folder, or ``config.resume`` once its saved config agrees with ``config`` (but for
-    :data:`RESUMABLE_CHANGES`); its ``log.txt`` then receives the ``aer`` loggers' lines."""
-    from aer.rundir import attach_log_file, make_run_dir
+    """A new run folder, or ``config.resume`` (``aer.rundir.open_run_dir``: only :data:`RESUMABLE_CHANGES`
+    may differ from its saved config)."""
+    from aer import rundir
 
-    if config.resume is None:
-        return make_run_dir(config.name, config.seed, config, root=config.runs_root)
-    run_dir = Path(config.resume)
-    check((run_dir / CHECKPOINT).is_file(), "resume", f"{run_dir} has no {CHECKPOINT}: give a run folder written by scripts/train.py")
-    saved = load_config(TrainConfig, run_dir / "config.yaml")
-    mine, theirs = to_dict(replace(config, resume=None)), to_dict(replace(saved, resume=None))
-    differ = sorted(k for k in mine if mine[k] != theirs[k] and k not in RESUMABLE_CHANGES)
-    check(not differ, "resume", f"the run in {run_dir} was made with other values of: {', '.join(differ)}; resume with its config.yaml")
-    attach_log_file(run_dir)
-    return run_dir
+    return rundir.open_run_dir(config, RESUMABLE_CHANGES, needs=CHECKPOINT)
 
 
 def _start_from(trainer: Trainer) -> None:
