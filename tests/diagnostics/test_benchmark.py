@@ -44,6 +44,7 @@ def test_without_torchvision_the_report_says_how_to_install_it(tmp_path, monkeyp
     for name in ("perception_stages", "primitive_stages", "policy_stages", "learning_stages", "collection_stages"):
         monkeypatch.setattr(stages, name, lambda *args, **kwargs: [])  # nothing timed: only the report is under test
     monkeypatch.setattr(stages, "transition_stages", lambda *args: ([], {"rss_after_transitions_mib": 1000.0}))
+    monkeypatch.setattr(benchmark, "branching_stages", lambda *args: [])
     run_benchmark(BenchmarkConfig(out=tmp_path / "bench.md"), "python scripts/benchmark.py")
     assert "- VPG-style DenseNet-121 baseline: skipped: torchvision is not installed (pip install -e .[benchmark])" in (tmp_path / "bench.md").read_text()
 
@@ -55,6 +56,7 @@ def test_sections_times_only_those_and_keeps_the_other_rows_from_the_previous_re
     write_report(old, out, "python scripts/benchmark.py", notes={"rss_mib": 1224.4})
     for name in ("perception_stages", "policy_stages", "learning_stages", "collection_stages", "transition_stages"):
         monkeypatch.setattr(stages, name, lambda *args, **kwargs: (_ for _ in ()).throw(AssertionError("timed a section not asked for")))
+    monkeypatch.setattr(benchmark, "branching_stages", lambda *args: (_ for _ in ()).throw(AssertionError("timed a section not asked for")))
     new = StageTiming("push: simulated robot time", 5000.0, 5000.0, 5000.0, 10, 6000.0)
     monkeypatch.setattr(stages, "primitive_stages", lambda repeats: [new])
     run_benchmark(BenchmarkConfig(out=out, sections=("primitives",)), "python scripts/benchmark.py --sections primitives")

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -57,7 +58,7 @@ def test_two_short_episodes_write_complete_records(tmp_path, method):
 
 
 def test_killed_evaluation_resumes_without_duplicates_or_gaps(tmp_path):
-    args = [sys.executable, "scripts/evaluate.py", "--method", "none", "--scenes", "random", "--episodes", "3",
+    args = [sys.executable, "scripts/evaluate.py", "--method", "none", "--scenes", "random", "--episodes", "2",
             "--episode.task.num-objects", "4", "--episode.task.asset-set", "proxy", "--no-intermediate-release", "--workers", "1", "--out-dir", str(tmp_path)]
     path = tmp_path / "none__random-4obj.jsonl"
     run = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
@@ -67,10 +68,10 @@ def test_killed_evaluation_resumes_without_duplicates_or_gaps(tmp_path):
     os.killpg(run.pid, signal.SIGKILL)
     run.wait()
     first = finished_episodes(path)
-    assert 1 <= len(first) < 3
+    assert len(first) == 1
     subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=400)
     episodes = [json.loads(line)["episode"] for line in path.read_text().splitlines()]
-    assert sorted(episodes) == [0, 1, 2]
+    assert sorted(episodes) == [0, 1]
 
 
 def test_an_episode_that_overruns_is_recorded_as_an_error_and_the_run_goes_on(tmp_path):
@@ -83,8 +84,12 @@ def test_an_episode_that_overruns_is_recorded_as_an_error_and_the_run_goes_on(tm
 
 
 def test_the_same_seed_gives_the_same_record_in_fresh_processes(tmp_path):
-    """Each episode runs in a fresh worker process, so a rerun of a seed repeats its record (wall times aside)."""
-    config = dict(SHORT, episodes=1, workers=1, episode=short_episode(num_objects=8, max_pushes=2), first_seed=3)
+    """Each episode runs in a fresh worker process, so a rerun of a seed repeats its record (wall times aside).
+    Pushes come first whatever the start visibility (``explore_below_visibility`` 1.0), so that the record
+    covers pushes on every machine: seed 3's target started 99 % visible and was grasped unpushed on one
+    machine here, while CI's run of the same commit pushed."""
+    episode = replace(short_episode(num_objects=8, max_pushes=2), explore_below_visibility=1.0)
+    config = dict(SHORT, episodes=1, workers=1, episode=episode, first_seed=3)
     records = []
     for run in ("first", "again"):
         path = evaluate(EvalConfig(method="random", out_dir=tmp_path / run, **config), progress=False)

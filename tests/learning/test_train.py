@@ -6,6 +6,7 @@ loss), so every test that starts one is ``slow`` and ``render``; the others are 
 
 import json
 import math
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -56,6 +57,18 @@ def run_train(*args, timeout=900) -> Path:
     return Path(done.stdout.strip().splitlines()[-1].split("run in ")[1].split(" (")[0])
 
 
+@pytest.fixture(scope="module")
+def one_episode_run(tmp_path_factory) -> Path:
+    """A debug-preset run stopped after its first episode (asked for 5 transitions): tests copy it before
+    they resume or change it."""
+    return run_train("--runs-root", str(tmp_path_factory.mktemp("one_episode")), "--total-transitions", "5", "--stop-after-episodes", "1")
+
+
+def copy_run(run_dir: Path, into: Path) -> Path:
+    """A copy of the run folder ``run_dir`` under ``into``, same folder name."""
+    return Path(shutil.copytree(run_dir, into / run_dir.name))
+
+
 def updates(run_dir: Path) -> list[dict]:
     """The run's ``updates.jsonl`` lines."""
     return [json.loads(line) for line in (run_dir / "updates.jsonl").read_text().splitlines()]
@@ -63,7 +76,7 @@ def updates(run_dir: Path) -> list[dict]:
 
 @pytest.mark.slow
 @pytest.mark.render
-def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
+def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path, one_episode_run):
     """Train one episode, checkpoint, resume to the end == train to the end in one go: same losses, same
     sampled indices, same transition counts. The uninterrupted run also shows what a run writes."""
     from aer.learning.model_io import load_model
@@ -85,7 +98,7 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
     plot_training_curves(whole, tmp_path / "curve.png")
     assert (tmp_path / "curve.png").stat().st_size > 10_000
 
-    part = run_train("--runs-root", str(tmp_path / "part"), "--total-transitions", "5", "--stop-after-episodes", "1")
+    part = copy_run(one_episode_run, tmp_path / "part")
     first = len(updates(part))
     resumed = run_train("--resume", str(part), "--total-transitions", "5")
     assert resumed == part
@@ -99,12 +112,12 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.render
-def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path):
+def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path, one_episode_run):
     """A run started from another run's model and replay makes updates on those transitions without
     collecting; stopped after 2 of its 4 offline updates and resumed, it repeats the uninterrupted run."""
     from aer.learning.checkpoint import stored_transitions
 
-    source = run_train("--runs-root", str(tmp_path / "source"), "--total-transitions", "3", "--stop-after-episodes", "1")
+    source = copy_run(one_episode_run, tmp_path / "source")
     stored, episodes = stored_transitions(source)
     source_lines = (source / "transitions.jsonl").read_text()
     assert len(stored) == len(source_lines.splitlines()) >= 1 and episodes == 1
@@ -156,13 +169,13 @@ def test_sigterm_finishes_the_episode_writes_a_checkpoint_and_exits_cleanly(tmp_
 @pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("cut", ["while_writing", "at_the_rename"])
-def test_a_checkpoint_cut_off_while_written_leaves_the_previous_one_whole(tmp_path, monkeypatch, cut):
+def test_a_checkpoint_cut_off_while_written_leaves_the_previous_one_whole(tmp_path, monkeypatch, cut, one_episode_run):
     """A checkpoint whose writing stops (disk full, kill) before its rename leaves the previous checkpoint
     and the buffer folder it names as they were, and the run resumes from them."""
     from aer.learning.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
     from aer.learning.trainer import build
 
-    run_dir = run_train("--runs-root", str(tmp_path), "--total-transitions", "5", "--stop-after-episodes", "1")
+    run_dir = copy_run(one_episode_run, tmp_path)
     good = torch.load(run_dir / CHECKPOINT, weights_only=False)
     trainer = build(replace(load_config(TrainConfig, run_dir / "config.yaml"), resume=run_dir), run_dir)
     try:
