@@ -28,6 +28,17 @@ def test_report_lists_unmet_goals_with_their_limits(tmp_path):
     assert [row["verdict"] for row in data["B"]] == ["NOT met", "met"] and data["A"][1]["limit"] == "push and grasp take 80 %"
 
 
+TIMED_SECTIONS = [(stages, name) for name in ("perception_stages", "primitive_stages", "policy_stages", "learning_stages",
+                                            "collection_stages", "transition_stages")] + [(benchmark, "branching_stages")]
+"""Every function run_benchmark times a section with (module, name): a test that stubs them all times nothing."""
+
+
+def stub_timed_sections(monkeypatch, stub) -> None:
+    """Replace every timed section's function by ``stub``."""
+    for module, name in TIMED_SECTIONS:
+        monkeypatch.setattr(module, name, stub)
+
+
 def test_without_torchvision_the_decision_rows_leave_the_densenet_out(monkeypatch):
     def no_densenet():
         raise AssertionError("the DenseNet baseline was built without torchvision")
@@ -41,10 +52,8 @@ def test_without_torchvision_the_decision_rows_leave_the_densenet_out(monkeypatc
 
 def test_without_torchvision_the_report_says_how_to_install_it(tmp_path, monkeypatch):
     monkeypatch.setattr(benchmark, "torchvision_available", lambda: False)
-    for name in ("perception_stages", "primitive_stages", "policy_stages", "learning_stages", "collection_stages"):
-        monkeypatch.setattr(stages, name, lambda *args, **kwargs: [])  # nothing timed: only the report is under test
+    stub_timed_sections(monkeypatch, lambda *args, **kwargs: [])  # nothing timed: only the report is under test
     monkeypatch.setattr(stages, "transition_stages", lambda *args: ([], {"rss_after_transitions_mib": 1000.0}))
-    monkeypatch.setattr(benchmark, "branching_stages", lambda *args: [])
     run_benchmark(BenchmarkConfig(out=tmp_path / "bench.md"), "python scripts/benchmark.py")
     assert "- VPG-style DenseNet-121 baseline: skipped: torchvision is not installed (pip install -e .[benchmark])" in (tmp_path / "bench.md").read_text()
 
@@ -54,9 +63,7 @@ def test_sections_times_only_those_and_keeps_the_other_rows_from_the_previous_re
     old = {benchmark.SECTIONS["perception"]: [StageTiming("perceive", 15.0, 14.0, 16.0, 30, 20.0)],
            benchmark.SECTIONS["primitives"]: [StageTiming("push: simulated robot time", 16700.0, 16700.0, 16700.0, 10)]}
     write_report(old, out, "python scripts/benchmark.py", notes={"rss_mib": 1224.4})
-    for name in ("perception_stages", "policy_stages", "learning_stages", "collection_stages", "transition_stages"):
-        monkeypatch.setattr(stages, name, lambda *args, **kwargs: (_ for _ in ()).throw(AssertionError("timed a section not asked for")))
-    monkeypatch.setattr(benchmark, "branching_stages", lambda *args: (_ for _ in ()).throw(AssertionError("timed a section not asked for")))
+    stub_timed_sections(monkeypatch, lambda *args, **kwargs: (_ for _ in ()).throw(AssertionError("timed a section not asked for")))
     new = StageTiming("push: simulated robot time", 5000.0, 5000.0, 5000.0, 10, 6000.0)
     monkeypatch.setattr(stages, "primitive_stages", lambda repeats: [new])
     run_benchmark(BenchmarkConfig(out=out, sections=("primitives",)), "python scripts/benchmark.py --sections primitives")
