@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aer.evaluation.report import wilson_interval
+from aer.evaluation.stats import wilson_interval
 from aer.pushdata.dataset import PushDataset
 from aer.pushdata.labels import GraspCurve, grasp_attempts
 

@@ -16,7 +16,8 @@ import re
 from collections import Counter
 from pathlib import Path
 
-from aer.evaluation.report import Estimate, load_records, mcnemar_p, paired_success_interval, scene_key, wilson_interval
+from aer.evaluation.report import load_records, scene_key
+from aer.evaluation.stats import Estimate, mcnemar_p, paired_success_interval, wilson_interval
 
 VISIBLE = 0.9
 """A target at least this visible at its final grasp attempt should be grasped (issue 19)."""

@@ -118,7 +118,7 @@ def run(config: PolicyPushConfig, progress: bool = True, policy=None) -> list[di
 
 def summary(rows: list[dict]) -> dict:
     """Means over piles (visibility points) and the paired differences with Student-t 95 % intervals."""
-    from aer.evaluation.report import mean_interval
+    from aer.evaluation.stats import mean_interval
 
     have = [r for r in rows if r["random_gains"]]
     policy = np.array([100 * r["gain"] for r in have])

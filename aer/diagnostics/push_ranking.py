@@ -141,7 +141,7 @@ def summarize(piles: list[dict]) -> dict:
 def _highest_q(executed: list[list[dict]]) -> dict:
     """Over piles with >= 2 executed pushes: the mean gain of each pile's executed push of highest Q, of its
     mean and of its best executed push, and highest-Q minus mean (Student-t 95 % interval)."""
-    from aer.evaluation.report import mean_interval
+    from aer.evaluation.stats import mean_interval
 
     piles = [pushes for pushes in executed if len(pushes) >= 2]
     top = [max(pushes, key=lambda p: p["q"])["gain"] for pushes in piles]
@@ -156,7 +156,7 @@ def _mean(values: list[float]) -> float | None:
 
 
 def _interval(estimate) -> dict:
-    """An ``aer.evaluation.report.Estimate`` as the report stores it: mean, low, high, piles."""
+    """An ``aer.evaluation.stats.Estimate`` as the report stores it: mean, low, high, piles."""
     return {"mean": estimate.value, "low": estimate.low, "high": estimate.high, "piles": estimate.count}
 
 
@@ -168,7 +168,7 @@ def _points_interval(interval: dict) -> str:
 def _paired_vs_random(executed: list[list[dict]], kind: str) -> dict:
     """A kind's gain minus the mean gain of the same pile's random pushes, over the piles where both were
     executed: mean, Student-t 95 % interval and number of piles."""
-    from aer.evaluation.report import mean_interval
+    from aer.evaluation.stats import mean_interval
 
     differences = []
     for pushes in executed:

@@ -8,8 +8,9 @@ in a separate, labelled reference table.
   time over successful episodes (mean, t 95 % interval), plus the mean visibility gain per push over
   episodes that pushed, and the episode counts.
 - :func:`paired_rows`: each method against a baseline on the scenes both ran (same seed or scene file):
-  success and gain-per-push differences with paired t 95 % intervals, which remove the scene-to-scene
-  spread the unpaired intervals carry.
+  the success difference (Newcombe's paired interval, McNemar's test) and the other measures' paired
+  t 95 % intervals (:mod:`aer.evaluation.stats`), which remove the scene-to-scene spread the unpaired
+  intervals carry.
 - :func:`plot_challenging_visibility` (the paper's Fig. 7) and :func:`plot_grasp_vs_visibility` (Fig. 1).
 - :func:`make_table`: all of them from a folder of records (``scripts/make_table.py``, :class:`TableConfig`).
 
@@ -20,13 +21,14 @@ from __future__ import annotations
 
 import csv
 import json
-import math
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from aer.config import check
+from aer.evaluation.stats import mcnemar_p, mean_interval, paired_success_interval, wilson_interval
 
 METHOD_ORDER = ("none", "random", "heuristic", "learned", "lookahead")
 PAPER_REFERENCE = (
@@ -38,45 +40,6 @@ PAPER_REFERENCE = (
     "| challenging | AE-Reorient | 16.7 % | +34.1 points | |\n"
 )
 """The paper's reported numbers (from the design notes), shown for comparison only."""
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """A mean (or rate) with its 95 % interval and the number of values behind it."""
-
-    value: float
-    low: float
-    high: float
-    count: int
-
-    def text(self, scale: float = 1.0, unit: str = "", digits: int = 1) -> str:
-        if self.count == 0:
-            return "n/a"
-        return f"{self.value * scale:.{digits}f}{unit} [{self.low * scale:.{digits}f}, {self.high * scale:.{digits}f}]"
-
-
-def wilson_interval(successes: int, trials: int, z: float = 1.96) -> Estimate:
-    """Success rate with its Wilson score interval (95 % for z = 1.96); good at small n and rates near 0 or 1."""
-    if trials == 0:
-        return Estimate(math.nan, math.nan, math.nan, 0)
-    rate = successes / trials
-    centre = (rate + z * z / (2 * trials)) / (1 + z * z / trials)
-    half = z * math.sqrt(rate * (1 - rate) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
-    return Estimate(rate, max(0.0, centre - half), min(1.0, centre + half), trials)
-
-
-def mean_interval(values) -> Estimate:
-    """Mean with Student-t 95 % interval (the mean alone when there is one value)."""
-    from scipy.stats import t
-
-    values = np.asarray(list(values), np.float64)
-    if values.size == 0:
-        return Estimate(math.nan, math.nan, math.nan, 0)
-    mean = float(values.mean())
-    if values.size == 1:
-        return Estimate(mean, mean, mean, 1)
-    half = float(t.ppf(0.975, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size))
-    return Estimate(mean, mean - half, mean + half, int(values.size))
 
 
 def load_records(eval_dir: Path) -> list[dict]:
@@ -121,6 +84,7 @@ def table1_rows(records: list[dict]) -> list[dict]:
             "refused_pushes": mean_interval(r["unplannable_pushes"] for r in ran if "unplannable_pushes" in r),
             "gain_per_push": mean_interval(gain_per_push(r) for r in pushed),
             "commits": _commit_counts(group),
+            "refusal_rules": refusal_rules(group),
         })
     return rows
 
@@ -138,34 +102,6 @@ def _grouped(records: list[dict]) -> dict[tuple[str, str], list[dict]]:
 def scene_key(record: dict) -> str:
     """The scene an episode ran: its scene file's stem for saved scenes, else its seed."""
     return Path(record["scene_file"]).stem if record.get("scene_file") else f"seed {record['seed']}"
-
-
-def paired_success_interval(both: int, only_method: int, only_baseline: int, neither: int, z: float = 1.96) -> Estimate:
-    """Success difference (method minus baseline, a fraction) over paired scenes, with Newcombe's hybrid
-    score interval (1998, method 10): each rate's Wilson interval, combined with the correlation of the
-    paired outcomes. Counts: scenes both placed, only the method, only the baseline, neither. Unlike an
-    interval conditional on the discordant scenes, it does not collapse onto its estimate when those all
-    go one way, and it stays inside [-1, 1]."""
-    scenes = both + only_method + only_baseline + neither
-    if scenes == 0:
-        return Estimate(math.nan, math.nan, math.nan, 0)
-    method, baseline = wilson_interval(both + only_method, scenes, z), wilson_interval(both + only_baseline, scenes, z)
-    margins = (both + only_method) * (only_baseline + neither) * (both + only_baseline) * (only_method + neither)
-    phi = (both * neither - only_method * only_baseline) / math.sqrt(margins) if margins > 0 else 0.0
-    below = math.sqrt(max(0.0, (method.value - method.low) ** 2 - 2 * phi * (method.value - method.low) * (baseline.high - baseline.value)
-                          + (baseline.high - baseline.value) ** 2))
-    above = math.sqrt(max(0.0, (method.high - method.value) ** 2 - 2 * phi * (method.high - method.value) * (baseline.value - baseline.low)
-                          + (baseline.value - baseline.low) ** 2))
-    difference = method.value - baseline.value
-    return Estimate(difference, difference - below, difference + above, scenes)
-
-
-def mcnemar_p(only_method: int, only_baseline: int) -> float:
-    """Two-sided exact McNemar p-value: the binomial test of ``only_method`` of the discordant scenes at 1/2."""
-    from scipy.stats import binomtest
-
-    discordant = only_method + only_baseline
-    return 1.0 if discordant == 0 else float(binomtest(only_method, discordant, 0.5).pvalue)
 
 
 PAIRED_MEASURES = {
@@ -209,18 +145,47 @@ def paired_rows(records: list[dict], baseline: str = "random") -> list[dict]:
 
 
 def _commit_counts(records: list[dict]) -> dict[str, int]:
-    """Episodes per code version (the record's ``commit``; 'not recorded' for records older than that field),
-    with the rule for pushes that failed to plan where the record names one (older records name none)."""
-    counts: dict[str, int] = {}
+    """Episodes per code version: the record's ``commit``, 'not recorded' for records older than that field."""
+    return dict(Counter(record.get("commit", "not recorded") for record in records))
+
+
+def refusal_rules(records: list[dict]) -> dict[str, str]:
+    """What each code version did with a push the planner found no plan for, from the fields its records
+    carry (the oldest records carry none and are left out): {commit: rule}."""
+    rules = {}
     for record in records:
-        key = record.get("commit", "not recorded")
         if "unplannable_pushes" in record:
-            key += (f" (pushes the planner refused: not executed, not counted as pushes, masked out within "
-                    f"{100 * record['unplannable_radius_m']:g} cm, at most {record['max_unplannable_pushes']} per episode)")
+            rules[record.get("commit", "not recorded")] = (
+                f"refused: not executed, not counted as a push, masked out within {100 * record['unplannable_radius_m']:g} cm, "
+                f"at most {record['max_unplannable_pushes']} per episode")
         elif record.get("unplannable_radius_m"):
-            key += f" (pushes within {100 * record['unplannable_radius_m']:g} cm of one that failed to plan masked out)"
-        counts[key] = counts.get(key, 0) + 1
-    return counts
+            rules[record.get("commit", "not recorded")] = (
+                f"counted as a push; pushes within {100 * record['unplannable_radius_m']:g} cm of it masked out")
+    return rules
+
+
+def _commit_lines(rows: list[dict]) -> list[str]:
+    """The code-versions section: the commit most episodes name, the rows that did not run there alone,
+    each row's episodes per commit, and each commit's rule for pushes with no plan."""
+    totals, rules = Counter(), {}
+    for row in rows:
+        totals.update(row["commits"])
+        rules.update(row["refusal_rules"])
+    if not totals:
+        return []
+    named = [commit for commit, _ in totals.most_common() if commit != "not recorded"]
+    if named:
+        mixed = [f"{row['setting']} / {row['method']}" for row in rows if set(row["commits"]) != {named[0]}]
+        headline = f"Every row ran at `{named[0]}`" + (f" except: {'; '.join(mixed)}." if mixed else ".")
+    else:
+        headline = "No record names its commit."
+    lines = ["", "## Code versions behind the records", "", headline, "", "| Setting | Method | Episodes per commit |", "|---|---|---|"]
+    for row in rows:
+        lines.append(f"| {row['setting']} | {row['method']} | " + ", ".join(f"{c}: {n}" for c, n in sorted(row["commits"].items())) + " |")
+    if rules:
+        lines += ["", "A push the planner found no plan for, by commit:", ""]
+        lines += [f"- `{commit}`: {rule}" for commit, rule in sorted(rules.items())]
+    return lines
 
 
 def method_label(method: str) -> str:
@@ -262,9 +227,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
             f"| {row['gain_per_push'].text(100, ' pts', 2)} (n={row['gain_per_push'].count}) |"
         )
     lines += _paired_lines(paired)
-    lines += ["", "## Code versions behind the records", "", "| Setting | Method | Episodes per commit |", "|---|---|---|"]
-    for row in rows:
-        lines.append(f"| {row['setting']} | {row['method']} | " + ", ".join(f"{c}: {n}" for c, n in sorted(row["commits"].items())) + " |")
+    lines += _commit_lines(rows)
     lines += ["", "## The paper's reported numbers (for reference; not our runs)", "", PAPER_REFERENCE]
     md_path.write_text("\n".join(lines))
     estimates = ("success", "grasp_success", "visibility_final_grasp", "execution_time_s", "pushes", "refused_pushes", "gain_per_push")

@@ -62,8 +62,20 @@ def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     assert len(table) == 4 and float(table[1]["success_mean"]) == 0.5
     assert random["commits"] == {"abc1234": 1, "not recorded": 1}
     assert "| random, 12 objects | random | abc1234: 1, not recorded: 1 |" in text
-    assert none["commits"] == {"not recorded": 2, "def5678 (pushes within 2 cm of one that failed to plan masked out)": 1,
-                               "fed8765 (pushes the planner refused: not executed, not counted as pushes, masked out within 2 cm, at most 20 per episode)": 1}
+    assert none["commits"] == {"not recorded": 2, "def5678": 1, "fed8765": 1}
+    assert "- `def5678`: counted as a push; pushes within 2 cm of it masked out" in text
+    assert "- `fed8765`: refused: not executed, not counted as a push, masked out within 2 cm, at most 20 per episode" in text
+
+
+def test_the_code_versions_section_names_the_shared_commit_and_the_rows_off_it(tmp_path):
+    records = [record(m, True, commit="abc1234", seed=i) for i in range(2) for m in ("none", "random")]
+    write_table1(table1_rows(records), tmp_path / "t.md", tmp_path / "t.csv", "cmd")
+    text = (tmp_path / "t.md").read_text()
+    assert "Every row ran at `abc1234`." in text and "except" not in text
+    assert "by commit" not in text  # no record says what happened to a push with no plan
+    records += [record("heuristic", True, commit="def5678"), record("heuristic", True, commit="abc1234"), record("none", True, n=6)]
+    write_table1(table1_rows(records), tmp_path / "t.md", tmp_path / "t.csv", "cmd")
+    assert "Every row ran at `abc1234` except: random, 12 objects / heuristic; random, 6 objects / none." in (tmp_path / "t.md").read_text()
 
 
 def test_paired_rows_compare_each_method_with_random_on_the_scenes_both_ran(tmp_path):
