@@ -3,19 +3,15 @@ many are placed within the task's 2 cm / 15 deg; of the targets that reached 90 
 were grasped; each with a Wilson interval, and every loss by its reason. One section per evaluation
 folder (e.g. before and after a change, on the same piles), the command that made each beside it.
 
-A failed place is named by what its record says: the place primitive's status, and for a target that was
-released but missed the goal ('placed_off_goal'), how: upside down (more than 135 deg off), tilted
-(more than 15 deg), or off the goal (more than 2 cm away); a turned one whose grasp-time estimate stayed in
-doubt says so. Records made before the goal error had its own
-fields carry it in their reason text ("goal error 0.146 m, 91.7 deg"), read from there.
+A failed place is named as :func:`aer.evaluation.losses.place_loss` names it.
 """
 
 from __future__ import annotations
 
-import re
 from collections import Counter
 from pathlib import Path
 
+from aer.evaluation.losses import place_loss
 from aer.evaluation.report import load_records, scene_key
 from aer.evaluation.stats import Estimate, mcnemar_p, paired_success_interval, wilson_interval
 
@@ -23,23 +19,6 @@ VISIBLE = 0.9
 """A target at least this visible at its final grasp attempt should be grasped (issue 19)."""
 PLACED_GOAL = GRASPED_GOAL = 0.95
 """Goals: the share of grasped targets placed, and of visible targets grasped."""
-_GOAL_ERROR = re.compile(r"goal error ([0-9.]+) m, ([0-9.]+) deg")
-
-
-def place_loss(record: dict) -> str:
-    """Why a grasped target was not placed: the place status, or for 'placed_off_goal' how it missed."""
-    status = record["place_status"] or "not_placed"
-    if status != "placed_off_goal":
-        return status
-    distance, angle = record.get("goal_distance_m"), record.get("goal_angle_deg")
-    if distance is None:
-        distance, angle = (float(v) for v in _GOAL_ERROR.search(record["failure_reason"]).groups())
-    doubt = " (estimate in doubt, undecided)" if record.get("pose_appearance") == "ambiguous" else ""
-    if angle > 135:
-        return "placed upside down" + doubt
-    if angle > 15:
-        return "placed tilted" + doubt
-    return "placed off the goal (> 2 cm)" if distance > 0.02 else "placed_off_goal"
 
 
 def chain_summary(records: list[dict]) -> dict:

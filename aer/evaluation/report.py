@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from aer.config import check
+from aer.evaluation.losses import place_loss
 from aer.evaluation.stats import mcnemar_p, mean_interval, paired_success_interval, wilson_interval
 
 METHOD_ORDER = ("none", "random", "heuristic", "learned", "lookahead")
@@ -83,6 +84,9 @@ def table1_rows(records: list[dict]) -> list[dict]:
             "pushes": mean_interval(r["pushes"] for r in ran),
             "refused_pushes": mean_interval(r["unplannable_pushes"] for r in ran if "unplannable_pushes" in r),
             "gain_per_push": mean_interval(gain_per_push(r) for r in pushed),
+            "not_grasped": sum(not r["grasp_success"] for r in ran),
+            "place_losses": Counter(place_loss(r) for r in ran if r["grasp_success"] and not r["success"]),
+            "placed_of_grasped": wilson_interval(sum(r["success"] for r in ran), sum(r["grasp_success"] for r in ran)),
             "commits": _commit_counts(group),
             "refusal_rules": refusal_rules(group),
         })
@@ -164,6 +168,22 @@ def refusal_rules(records: list[dict]) -> dict[str, str]:
     return rules
 
 
+def _loss_lines(rows: list[dict]) -> list[str]:
+    """The section on where each row lost its targets: before the grasp, or after it and why."""
+    lines = ["", "## Where the targets were lost", "",
+             "Of each row's episodes (errors left out): those that ended without the target held, and those that held it",
+             "and did not place it, by the place's reason (`aer.evaluation.losses.place_loss`); placed of grasped with its",
+             "Wilson 95 % interval. A push policy changes what reaches the grasp; what is lost after it is the downstream",
+             "chain's (issue 19).", "",
+             "| Setting | Method | Not grasped | Grasped, not placed | Placed of grasped | Losses after the grasp |", "|---|---|---|---|---|---|"]
+    for row in rows:
+        losses = ", ".join(f"{reason} {n}" for reason, n in row["place_losses"].most_common()) or "none"
+        placed = row["placed_of_grasped"]
+        lines.append(f"| {row['setting']} | {method_label(row['method'])} | {row['not_grasped']} | {sum(row['place_losses'].values())} "
+                     f"| {placed.text(100, ' %')} ({round(placed.value * placed.count) if placed.count else 0}/{placed.count}) | {losses} |")
+    return lines
+
+
 def _commit_lines(rows: list[dict]) -> list[str]:
     """The code-versions section: the commit most episodes name, the rows that did not run there alone,
     each row's episodes per commit, and each commit's rule for pushes with no plan."""
@@ -227,6 +247,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
             f"| {row['gain_per_push'].text(100, ' pts', 2)} (n={row['gain_per_push'].count}) |"
         )
     lines += _paired_lines(paired)
+    lines += _loss_lines(rows)
     lines += _commit_lines(rows)
     lines += ["", "## The paper's reported numbers (for reference; not our runs)", "", PAPER_REFERENCE]
     md_path.write_text("\n".join(lines))

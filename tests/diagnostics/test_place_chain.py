@@ -1,6 +1,7 @@
 """The place-chain report (aer.diagnostics.place_chain) on hand-made records."""
 
-from aer.diagnostics.place_chain import chain_summary, place_loss, write_report
+from aer.diagnostics.place_chain import chain_summary, write_report
+from aer.evaluation.losses import place_loss
 
 
 def record(success, grasped, visibility, place_status=None, grasp_status="ok", reason="", **extra):
@@ -9,12 +10,12 @@ def record(success, grasped, visibility, place_status=None, grasp_status="ok", r
 
 
 def test_a_missed_place_is_named_by_how_it_missed_also_from_old_reason_texts():
-    assert place_loss(record(False, True, 0.5, "placed_off_goal", goal_distance_m=0.01, goal_angle_deg=178.0)) == "placed upside down"
+    assert place_loss(record(False, True, 0.5, "placed_off_goal", goal_distance_m=0.01, goal_angle_deg=178.0)) == "placed turned > 135 deg"
     assert place_loss(record(False, True, 0.5, "placed_off_goal", reason="goal error 0.012 m, 91.7 deg")) == "placed tilted"
     assert place_loss(record(False, True, 0.5, "placed_off_goal", reason="goal error 0.146 m, 3.0 deg")) == "placed off the goal (> 2 cm)"
     assert place_loss(record(False, True, 0.5, "dropped")) == "dropped"
     in_doubt = record(False, True, 0.5, "placed_off_goal", goal_distance_m=0.01, goal_angle_deg=176.0, pose_appearance="ambiguous")
-    assert place_loss(in_doubt) == "placed upside down (estimate in doubt, undecided)"
+    assert place_loss(in_doubt) == "placed turned > 135 deg (estimate in doubt, undecided)"
 
 
 def test_grasped_and_placed_targets_are_counted_per_verdict_of_the_grasp_time_estimate(tmp_path):

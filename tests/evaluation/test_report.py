@@ -102,6 +102,18 @@ def test_paired_rows_compare_each_method_with_random_on_the_scenes_both_ran(tmp_
     assert "| challenging | heuristic | 2 (0) | 100.0 pts [7.0, 100.0] | 2 / 0 | 0.500 | 30.00 pts [30.00, 30.00] (n=2) |" in (tmp_path / "t.md").read_text()
 
 
+def test_the_loss_section_splits_each_rows_failures_at_the_grasp_and_names_the_losses_after_it(tmp_path):
+    records = [record("random", True, place_status="ok"), record("random", False, pushes=2, place_status="dropped"),
+               record("random", False, pushes=2, place_status="placed_off_goal", goal_distance_m=0.004, goal_angle_deg=179.0),
+               record("random", False, pushes=2, place_status="dropped"), record("random", False, place_status=None),
+               record("random", False, pushes=1, error="boom")]
+    (row,) = table1_rows(records)
+    assert row["not_grasped"] == 1 and row["place_losses"] == {"dropped": 2, "placed turned > 135 deg": 1}  # the error left out
+    assert (row["placed_of_grasped"].value, row["placed_of_grasped"].count) == (0.25, 4)
+    write_table1([row], tmp_path / "t.md", tmp_path / "t.csv", "cmd")
+    assert "| random, 12 objects | random | 1 | 3 | 25.0 % [4.6, 69.9] (1/4) | dropped 2, placed turned > 135 deg 1 |" in (tmp_path / "t.md").read_text()
+
+
 def test_the_paired_success_interval_is_newcombes_and_leaves_out_unpaired_scenes():
     """10 scenes both ran: both placed 4, the method alone 3, random alone 1, neither 2; one more scene only
     the method ran (left out, counted). By hand: rates 0.7 and 0.5, difference 0.2; Wilson intervals
