@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import string
 import tempfile
 from dataclasses import dataclass
@@ -141,6 +142,19 @@ class _Touch:
     normals: np.ndarray
 
 
+@dataclass(frozen=True)
+class Drop:
+    """The slip check's last drop: how far the object had slipped (m) and what else it touched then
+    (entity names, the cup excluded; empty: it slid out in free air, the hold's force or torque limit)."""
+
+    slip_m: float
+    touching: tuple[str, ...]
+
+    def text(self) -> str:
+        where = f"while touching {', '.join(self.touching)}" if self.touching else "touching nothing else"
+        return f"slipped {100 * self.slip_m:.1f} cm in the cup {where}"
+
+
 ARM_JOINT_NAMES = [f"panda_joint{i}" for i in range(1, 8)]
 
 
@@ -208,6 +222,8 @@ class PandaSuction(BaseAgent):
         self.suction_config = SuctionConfig()
         self._held: Actor | None = None
         self._drive: physx.PhysxDriveComponent | None = None
+        self.last_drop: Drop | None = None
+        """The slip check's last drop since the last :meth:`activate` that attached (None: none)."""
 
     # ------------------------------------------------------------------ #
     # Suction: public API
@@ -269,7 +285,9 @@ class PandaSuction(BaseAgent):
         cfg = self.suction_config
         if self._drive is None or cfg.ideal or cfg.max_slip_m is None:
             return None
-        if self.slip_m() > cfg.max_slip_m:
+        slip = self.slip_m()
+        if slip > cfg.max_slip_m:
+            self.last_drop = Drop(slip, self._held_contacts())
             return self.release()
         return None
 
@@ -329,6 +347,18 @@ class PandaSuction(BaseAgent):
             touching[other] = _Touch(pickable[other], sep, normals)
         return touching
 
+    def _held_contacts(self) -> tuple[str, ...]:
+        """Names of the actors the held object touches now (a contact point within ``max_contact_distance_m``),
+        as they were built (without ManiSkill's ``scene-0_`` prefix), the cup excluded, sorted."""
+        held, cup = self._held_body().entity, self._cup_body().entity
+        limit = self.suction_config.max_contact_distance_m
+        names = set()
+        for contact in self.scene.px.get_contacts():
+            entities = [b.entity for b in contact.bodies]
+            if held in entities and cup not in entities and any(p.separation <= limit for p in contact.points):
+                names.add(re.sub(r"^scene-\d+_", "", entities[1 - entities.index(held)].name))  # ManiSkill's sub-scene prefix
+        return tuple(sorted(names))
+
     def _seals(self, normals: np.ndarray) -> bool:
         """Whether every contact normal ((N, 3), either sign) is within the seal angle of the cup axis."""
         max_angle = self.suction_config.max_seal_angle_deg
@@ -357,4 +387,4 @@ class PandaSuction(BaseAgent):
                 set_drive(cfg.hold_stiffness, cfg.hold_damping, cfg.hold_force_limit_n * dt)
             drive.set_drive_property_slerp(cfg.hold_rot_stiffness, cfg.hold_rot_damping, cfg.hold_torque_limit_nm * dt)
         drive.set_drive_target(sapien.Pose())
-        self._held, self._drive = actor, drive
+        self._held, self._drive, self.last_drop = actor, drive, None

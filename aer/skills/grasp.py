@@ -234,7 +234,7 @@ def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: 
         return GraspOutcome("ok", "", held_index, candidate, tried, sim, planning, tcp_in_object=sealed_at)
     agent.release()
     if held_index is None:
-        return GraspOutcome("dropped", "the object slipped off during the lift", None, candidate, tried, sim, planning)
+        return GraspOutcome("dropped", f"the object slipped off during the lift: {drop_detail(task)}", None, candidate, tried, sim, planning)
     return GraspOutcome("wrong_object", f"attached object {held_index}, not the target", held_index, candidate, tried, sim, planning)
 
 
@@ -243,6 +243,17 @@ def _in_object_frame(outcome: GraspOutcome, object_pose: np.ndarray | None) -> G
     if outcome.tcp_in_object is None or object_pose is None:
         return dataclasses.replace(outcome, tcp_in_object=None)
     return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(object_pose) @ outcome.tcp_in_object)
+
+
+def drop_detail(task) -> str:
+    """How the held object last fell from the cup (the slip check's :class:`aer_tasks.agent.Drop`), with
+    the pile's objects named by class: 'slipped 1.2 cm in the cup while touching 035_power_drill (obj_03),
+    table'."""
+    drop = task.agent.last_drop
+    if drop is None:
+        return "the slip check recorded no drop"
+    names = {f"obj_{i:02d}": f"{model_id} (obj_{i:02d})" for i, model_id in enumerate(getattr(task, "model_ids", ()))}
+    return dataclasses.replace(drop, touching=tuple(names.get(n, n) for n in drop.touching)).text()
 
 
 def _index_of(task, actor) -> int | None:

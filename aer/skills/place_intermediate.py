@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial import cKDTree
 
-from aer.skills.grasp import grasp
+from aer.skills.grasp import drop_detail, grasp
 from aer.skills.motion import cup_down_quat
 from aer.skills.place_config import PlaceConfig
 from aer.skills.place_motions import (
@@ -196,11 +196,11 @@ def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
     tally.sim_time_s += outcome.sim_time_s
     tally.planning_time_s += outcome.planning_time_s
     if outcome.status == "dropped":
-        return "dropped", "the target fell from the cup during the regrasp lift"
+        return "dropped", f"the target fell from the cup during the regrasp lift: {drop_detail(task)}"
     if not outcome.ok:
         return "regrasp_failed", f"{outcome.status}: {outcome.reason}"
     if task.agent.attached() is None:
-        return "dropped", "the target fell from the cup while turned for a second look"
+        return "dropped", f"the target fell from the cup while turned for a second look: {drop_detail(task)}"
     tally.tcp_in_object = outcome.tcp_in_object
     return "regrasped", ""
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from aer.skills.grasp import drop_detail
 from aer.skills.place_config import PlaceConfig
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.layout import ROBOT_BASE_XYZ
@@ -85,10 +86,13 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     (``final``, ''), ('dropped', reason) when the object fell before the release, or ('blocked', reason)
     when the arm stopped more than ``release_reach_m`` short of the release pose (a link on another
     object): the cup then lifts ``approach_m`` back up, still holding the object."""
-    for plan in plans:
+    fell_in = None
+    for motion, plan in zip(("on the way above the release", "in the descent to the release"), plans):
         tally.sim_time_s += planner.execute(plan).sim_time_s
-    if planner.base_env.agent.attached() is None:
-        return "dropped", "the object fell from the cup before the release"
+        if fell_in is None and planner.base_env.agent.attached() is None:
+            fell_in = motion
+    if fell_in is not None:
+        return "dropped", f"the object fell from the cup {fell_in}: {drop_detail(planner.base_env)}"
     short = float(np.linalg.norm(tcp_pose(planner.base_env)[:3, 3] - planner.tcp_position_world(plans[-1].trajectory[-1])))
     if short > config.release_reach_m:
         up = tcp_pose(planner.base_env)

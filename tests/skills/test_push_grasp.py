@@ -96,6 +96,25 @@ def test_lone_cracker_box_is_grasped_and_lifted(env, ordering):
     task.agent.release()
 
 
+@pytest.mark.slow
+def test_a_hold_too_weak_for_the_box_drops_it_in_the_lift_and_says_where_it_slipped(env):
+    """A 1 N hold cannot lift the 0.41 kg cracker box: the cup rises without it, and the grasp's reason
+    says what the slip check saw when it let go (the box still on the table)."""
+    from aer_tasks.agent import SuctionConfig
+
+    obs, task, planner = start(env, [("003_cracker_box", [0.45, 0.05, 0.0359, *FLAT])])
+    task.agent.configure_suction(SuctionConfig(hold_force_limit_n=1.0))
+    try:
+        outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=int(obs["extra"]["target_seg_id"]),
+                        target_index=0, config=GraspConfig(), rng=np.random.default_rng(0))
+    finally:
+        task.agent.configure_suction(SuctionConfig())
+    assert outcome.status == "dropped" and task.agent.attached() is None, outcome
+    assert 0.01 < task.agent.last_drop.slip_m < 0.02
+    assert outcome.reason.startswith("the object slipped off during the lift: slipped 1.")
+    assert outcome.reason.endswith("cm in the cup while touching table"), outcome.reason
+
+
 def test_fully_buried_target_is_not_grasped(env):
     target = ("004_sugar_box", [0.45, 0.0, 0.0226, *FLAT])
     cover = ("003_cracker_box", [0.45, 0.0, 0.0452 + 0.0359 + 0.003, *FLAT])

@@ -236,3 +236,6 @@ def test_weak_hold_slips_unless_ideal(scene, planner, ideal):
     else:
         assert env.agent.attached() is None
         assert box_z(env) == pytest.approx(BOX_HALF_HEIGHT, abs=0.005)
+        drop = env.agent.last_drop  # the box never left the table: the 1 N hold let the cup rise without it
+        assert 0.01 < drop.slip_m < 0.02 and drop.touching == ("table",)
+        assert drop.text() == f"slipped {100 * drop.slip_m:.1f} cm in the cup while touching table"
