@@ -8,7 +8,8 @@ This module owns:
   suction cup instead of the hand, its controllers and keyframes (``rest``, ``observe``);
 - the suction tool on that agent, as Ravens' suction gripper has it: :meth:`PandaSuction.activate`,
   :meth:`PandaSuction.release`, :meth:`PandaSuction.attached`, :meth:`PandaSuction.is_contacting`,
-  with the realism switches of :class:`SuctionConfig`.
+  :meth:`PandaSuction.held_contacts`, with the realism switches of :class:`SuctionConfig` (and
+  :class:`Drop`, what the slip check saw when it let an object go).
 
 Frames: the TCP link ``suction_tip`` sits at the cup's free end; its +z axis is the cup axis and points
 out of the cup. Suction works on the CPU sim with a single env only.
@@ -287,7 +288,7 @@ class PandaSuction(BaseAgent):
             return None
         slip = self.slip_m()
         if slip > cfg.max_slip_m:
-            self.last_drop = Drop(slip, self._held_contacts())
+            self.last_drop = Drop(slip, self.held_contacts())
             return self.release()
         return None
 
@@ -347,9 +348,12 @@ class PandaSuction(BaseAgent):
             touching[other] = _Touch(pickable[other], sep, normals)
         return touching
 
-    def _held_contacts(self) -> tuple[str, ...]:
+    def held_contacts(self) -> tuple[str, ...]:
         """Names of the actors the held object touches now (a contact point within ``max_contact_distance_m``),
-        as they were built (without ManiSkill's ``scene-0_`` prefix), the cup excluded, sorted."""
+        as they were built (without ManiSkill's ``scene-0_`` prefix), the cup excluded, sorted; () when
+        nothing is held."""
+        if self._held is None:
+            return ()
         held, cup = self._held_body().entity, self._cup_body().entity
         limit = self.suction_config.max_contact_distance_m
         names = set()

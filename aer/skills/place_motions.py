@@ -85,16 +85,22 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     """Execute the (approach, descent) ``plans``, release the object, let it settle and retreat; returns
     (``final``, ''), ('dropped', reason) when the object fell before the release, or ('blocked', reason)
     when the arm stopped more than ``release_reach_m`` short of the release pose (a link on another
-    object): the cup then lifts ``approach_m`` back up, still holding the object."""
-    fell_in = None
-    for motion, plan in zip(("on the way above the release", "in the descent to the release"), plans):
-        tally.sim_time_s += planner.execute(plan).sim_time_s
-        if fell_in is None and planner.base_env.agent.attached() is None:
-            fell_in = motion
+    object): the cup then lifts ``approach_m`` back up, still holding the object. The descent stops where
+    the held object touches the table, and it is released there: an estimate that puts the object's
+    lowest point higher than it is would otherwise press it into the table, out of the compliant hold."""
+    task = planner.base_env
+    approach, descent = plans
+    tally.sim_time_s += planner.execute(approach).sim_time_s
+    fell_in = "on the way above the release" if task.agent.attached() is None else None
+    on_table = lambda: task.table.name in task.agent.held_contacts()  # noqa: E731
+    touched = planner.execute(descent, stop_when=on_table)
+    tally.sim_time_s += touched.sim_time_s
+    if fell_in is None and task.agent.attached() is None:
+        fell_in = "in the descent to the release"
     if fell_in is not None:
-        return "dropped", f"the object fell from the cup {fell_in}: {drop_detail(planner.base_env)}"
-    short = float(np.linalg.norm(tcp_pose(planner.base_env)[:3, 3] - planner.tcp_position_world(plans[-1].trajectory[-1])))
-    if short > config.release_reach_m:
+        return "dropped", f"the object fell from the cup {fell_in}: {drop_detail(task)}"
+    short = float(np.linalg.norm(tcp_pose(task)[:3, 3] - planner.tcp_position_world(descent.trajectory[-1])))
+    if short > config.release_reach_m and not touched.stopped:
         up = tcp_pose(planner.base_env)
         up[2, 3] += config.approach_m
         back = tally.plan(planner.plan_straight(pose_world=pose7(up)))

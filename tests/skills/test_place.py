@@ -224,6 +224,25 @@ def test_a_box_stood_up_by_a_side_grasp_stays_at_its_goal_for_every_goal_yaw(env
 
 @pytest.mark.render
 @pytest.mark.slow
+def test_a_box_that_reaches_the_table_early_is_let_go_there_not_pressed_out_of_the_cup(env, config):
+    """An estimate that puts the standing sugar box 2 cm higher than it is (the cup 2 cm nearer its centre):
+    the box meets the table 1.5 cm before the descent's end. Pressed on, the hold slipped past 1 cm and the
+    box counted as dropped; the descent stops where the box touches the table, and it is released there,
+    standing at the goal."""
+    model_id = "004_sugar_box"
+    planner = reset_lone_box(env, model_id, Rotation.identity(), seed=2)
+    task = env.unwrapped
+    sealed = suction(planner, top_face_tcp(task, target_pose(task)))
+    assert sealed is not None, "test grasp failed"
+    believed = target_pose(task)
+    believed[2, 3] += 0.02
+    outcome = place(planner, config=config, tcp_in_object=np.linalg.inv(believed) @ sim_pose_matrix(task.agent.tcp.pose),
+                    settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
+    assert outcome.status == "ok" and not outcome.used_intermediate, outcome
+
+
+@pytest.mark.render
+@pytest.mark.slow
 def test_ideal_weld_keeps_a_box_held_by_its_base_rigid_in_the_cup(env):
     """Held by its base (cup horizontal, the box's weight as a lever on the cup), the ideal weld keeps the
     grasp: the box turns under 0.2 deg and moves under 1 mm in the cup over a 1 s hold and a 20 cm lift."""
