@@ -187,13 +187,15 @@ def box_surface_points(lo: np.ndarray, hi: np.ndarray, step_m: float) -> np.ndar
 
 def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> PlanResult:
     """RRTConnect to a TCP world pose around the obstacle cloud, with the held object's bounding box
-    attached to the TCP in the collision checks (``carry_attached_box``)."""
+    attached to the TCP in the collision checks (``carry_attached_box``), the path checked densely
+    (``checked=True``): OMPL tests an edge only every ~0.15 rad, and a held object carried between those
+    tests went through pile objects, the table and the arm's own links, and was knocked out of the cup."""
     carry = config.carry_attached_box and planner.base_env.agent.attached() is not None
     if carry:
         planner.carry_box(*carried_box(planner.base_env, tally.tcp_in_object))
     else:
         planner.carry_box(None)
-    return planner.plan_to_pose(pose_world=pose7(tcp_goal))
+    return planner.plan_to_pose(pose_world=pose7(tcp_goal), checked=True)
 
 
 def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
