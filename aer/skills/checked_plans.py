@@ -40,7 +40,10 @@ def plan_until_clear(planner, checked: bool, query: Callable[[], dict]):
 
 def path_is_clear(planner, trajectory: np.ndarray) -> bool:
     """Whether the arm (and the carried box) stays clear of the obstacle cloud along ``trajectory`` (T, 7)
-    from the current joints, tested every ``dense_check_rad`` of the largest joint step."""
+    from the current joints, tested every ``dense_check_rad`` of the largest joint step. Not tested: the
+    carried box against the arm's own links, which mplib 0.1.1 leaves out of its self-collision check too
+    (a 0.6 m box attached at the TCP gives no self-collision); a held sugar box was knocked out of the cup
+    by link 2 so (occluded test pile 2)."""
     waypoints = np.vstack([planner.current_qpos()[None], trajectory])
     steps = np.ceil(np.abs(np.diff(waypoints, axis=0)).max(axis=1) / planner.config.dense_check_rad).astype(int)
     mp = planner.planner
