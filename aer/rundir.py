@@ -68,6 +68,22 @@ def attach_log_file(run_dir: Path) -> None:
     logger.addHandler(handler)
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; else ``platform.processor()``, else 'unknown'). Episodes
+    replay bit for bit on one machine; on another CPU the physics' floating point can differ, and a
+    falling or sliding object then ends elsewhere (occluded test piles 33 and 75: dropped in session 16's
+    records, placed on this session's AMD EPYC at the same commit)."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def code_version() -> str:
     """The git commit of the code that runs (``unknown`` outside a checkout); '+' marks uncommitted changes
     outside ``results/`` (what runs write: changes there say nothing of the code)."""

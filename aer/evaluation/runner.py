@@ -20,7 +20,7 @@ from aer import seeds
 from aer.config import check
 from aer.episode.config import EpisodeConfig
 from aer.episode.lookahead import LookaheadConfig
-from aer.rundir import code_version
+from aer.rundir import code_version, cpu_model
 from aer.skills.place import PlaceConfig
 from aer_tasks.scene_sets import scene_set_paths, shipped_scene_sets
 
@@ -148,11 +148,11 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Path:
     _drop_torn_line(path)
     done = finished_episodes(path)
     pending = [spec for spec in episode_specs(config) if spec["episode"] not in done]
-    commit = code_version()
+    commit, cpu = code_version(), cpu_model()
     with ThreadPoolExecutor(config.workers) as threads, path.open("a") as out:
         futures = [threads.submit(_run_episode_process, config, spec) for spec in pending]
         for future in tqdm(as_completed(futures), total=len(pending), desc=f"{config.method} on {config.scenes}", unit="episode", disable=not progress):
-            out.write(json.dumps({**future.result(), "commit": commit}) + "\n")
+            out.write(json.dumps({**future.result(), "commit": commit, "cpu": cpu}) + "\n")
             out.flush()
             os.fsync(out.fileno())
     return path
