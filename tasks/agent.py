@@ -8,7 +8,7 @@ This module owns:
   suction cup instead of the hand, its controllers and keyframes (``rest``, ``observe``);
 - the suction tool on that agent, as Ravens' suction gripper has it: :meth:`PandaSuction.activate`,
   :meth:`PandaSuction.release`, :meth:`PandaSuction.attached`, :meth:`PandaSuction.is_contacting`,
-  :meth:`PandaSuction.held_contacts`, with the realism switches of :class:`SuctionConfig` (and
+  :meth:`PandaSuction.held_touches`, :meth:`PandaSuction.held_contacts`, with the realism switches of :class:`SuctionConfig` (and
   :class:`Drop`, what the slip check saw when it let an object go).
 
 Frames: the TCP link ``suction_tip`` sits at the cup's free end; its +z axis is the cup axis and points
@@ -326,27 +326,32 @@ class PandaSuction(BaseAgent):
         actors = candidates if candidates is not None else list(self.scene.actors.values())
         return {a._objs[0]: a for a in actors if a.px_body_type == "dynamic"}
 
+    def _contact_points(self, entity: sapien.Entity) -> dict[sapien.Entity, list]:
+        """The contact points, within ``max_contact_distance_m``, between ``entity`` and each entity it
+        touches now, keyed by the other entity."""
+        limit = self.suction_config.max_contact_distance_m
+        points: dict[sapien.Entity, list] = {}
+        for contact in self.scene.px.get_contacts():
+            entities = [b.entity for b in contact.bodies]
+            if entity not in entities:
+                continue
+            close = [p for p in contact.points if p.separation <= limit]
+            if close:
+                points.setdefault(entities[1 - entities.index(entity)], []).extend(close)
+        return points
+
     def _touching(self, candidates: list[Actor] | None) -> dict[sapien.Entity, _Touch]:
         """Touching pickable actors, keyed by entity (Actor equality compares tensors)."""
         pickable = self._pickable(candidates)
-        cup_entity = self._cup_body().entity
-        limit = self.suction_config.max_contact_distance_m
-        touching: dict[sapien.Entity, _Touch] = {}
-        for contact in self.scene.px.get_contacts():
-            entities = [b.entity for b in contact.bodies]
-            if cup_entity not in entities:
-                continue
-            other = entities[1 - entities.index(cup_entity)]
-            points = [p for p in contact.points if p.separation <= limit]
-            if other not in pickable or not points:
-                continue
-            sep = min(p.separation for p in points)
-            normals = np.array([p.normal for p in points], dtype=np.float64)
-            if other in touching:
-                sep = min(sep, touching[other].separation_m)
-                normals = np.concatenate([touching[other].normals, normals])
-            touching[other] = _Touch(pickable[other], sep, normals)
-        return touching
+        return {
+            other: _Touch(pickable[other], min(p.separation for p in points), np.array([p.normal for p in points], dtype=np.float64))
+            for other, points in self._contact_points(self._cup_body().entity).items() if other in pickable
+        }
+
+    def held_touches(self, actor: Actor) -> bool:
+        """Whether the held object touches ``actor`` (a contact point within ``max_contact_distance_m``);
+        False when nothing is held."""
+        return self._held is not None and actor._objs[0] in self._contact_points(self._held_body().entity)
 
     def held_contacts(self) -> tuple[str, ...]:
         """Names of the actors the held object touches now (a contact point within ``max_contact_distance_m``),
@@ -354,14 +359,9 @@ class PandaSuction(BaseAgent):
         nothing is held."""
         if self._held is None:
             return ()
-        held, cup = self._held_body().entity, self._cup_body().entity
-        limit = self.suction_config.max_contact_distance_m
-        names = set()
-        for contact in self.scene.px.get_contacts():
-            entities = [b.entity for b in contact.bodies]
-            if held in entities and cup not in entities and any(p.separation <= limit for p in contact.points):
-                names.add(re.sub(r"^scene-\d+_", "", entities[1 - entities.index(held)].name))  # ManiSkill's sub-scene prefix
-        return tuple(sorted(names))
+        cup = self._cup_body().entity
+        return tuple(sorted(re.sub(r"^scene-\d+_", "", other.name)  # ManiSkill's sub-scene prefix
+                            for other in self._contact_points(self._held_body().entity) if other is not cup))
 
     def _seals(self, normals: np.ndarray) -> bool:
         """Whether every contact normal ((N, 3), either sign) is within the seal angle of the cup axis."""

@@ -178,9 +178,8 @@ def _loss_lines(rows: list[dict]) -> list[str]:
              "| Setting | Method | Not grasped | Grasped, not placed | Placed of grasped | Losses after the grasp |", "|---|---|---|---|---|---|"]
     for row in rows:
         losses = ", ".join(f"{reason} {n}" for reason, n in row["place_losses"].most_common()) or "none"
-        placed = row["placed_of_grasped"]
         lines.append(f"| {row['setting']} | {method_label(row['method'])} | {row['not_grasped']} | {sum(row['place_losses'].values())} "
-                     f"| {placed.text(100, ' %')} ({round(placed.value * placed.count) if placed.count else 0}/{placed.count}) | {losses} |")
+                     f"| {row['placed_of_grasped'].rate_text()} | {losses} |")
     return lines
 
 
@@ -238,7 +237,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
     for row in rows:
         lines.append(
             f"| {row['setting']} | {method_label(row['method'])} | {row['episodes']} | {row['errors']} "
-            f"| {row['success'].text(100, ' %')} ({round(row['success'].value * row['episodes'])}/{row['episodes']}) "
+            f"| {row['success'].rate_text()} "
             f"| {row['grasp_success'].text(100, ' %')} "
             f"| {row['visibility_final_grasp'].text(100, ' %')} "
             f"| {row['execution_time_s'].text()} (n={row['execution_time_s'].count}) "

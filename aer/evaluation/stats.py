@@ -28,6 +28,10 @@ class Estimate:
             return "n/a"
         return f"{self.value * scale:.{digits}f}{unit} [{self.low * scale:.{digits}f}, {self.high * scale:.{digits}f}]"
 
+    def rate_text(self) -> str:
+        """A rate of :func:`wilson_interval` as '25.0 % [4.6, 69.9] (1/4)'."""
+        return f"{self.text(100, ' %')} ({round(self.value * self.count) if self.count else 0}/{self.count})"
+
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> Estimate:
     """Success rate with its Wilson score interval (95 % for z = 1.96); good at small n and rates near 0 or 1."""

@@ -252,7 +252,7 @@ def drop_detail(task) -> str:
     drop = task.agent.last_drop
     if drop is None:
         return "the slip check recorded no drop"
-    names = {f"obj_{i:02d}": f"{model_id} (obj_{i:02d})" for i, model_id in enumerate(getattr(task, "model_ids", ()))}
+    names = {obj.name: f"{model_id} ({obj.name})" for obj, model_id in zip(getattr(task, "objects", ()), getattr(task, "model_ids", ()))}
     return dataclasses.replace(drop, touching=tuple(names.get(n, n) for n in drop.touching)).text()
 
 

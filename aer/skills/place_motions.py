@@ -92,8 +92,7 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     approach, descent = plans
     tally.sim_time_s += planner.execute(approach).sim_time_s
     fell_in = "on the way above the release" if task.agent.attached() is None else None
-    on_table = lambda: task.table.name in task.agent.held_contacts()  # noqa: E731
-    touched = planner.execute(descent, stop_when=on_table)
+    touched = planner.execute(descent, stop_when=lambda: task.agent.held_touches(task.table))
     tally.sim_time_s += touched.sim_time_s
     if fell_in is None and task.agent.attached() is None:
         fell_in = "in the descent to the release"
@@ -101,14 +100,14 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
         return "dropped", f"the object fell from the cup {fell_in}: {drop_detail(task)}"
     short = float(np.linalg.norm(tcp_pose(task)[:3, 3] - planner.tcp_position_world(descent.trajectory[-1])))
     if short > config.release_reach_m and not touched.stopped:
-        up = tcp_pose(planner.base_env)
+        up = tcp_pose(task)
         up[2, 3] += config.approach_m
         back = tally.plan(planner.plan_straight(pose_world=pose7(up)))
         if back.ok:
             tally.sim_time_s += planner.execute(back).sim_time_s
         return "blocked", f"the arm stopped {short:.3f} m short of the release pose"
-    tally.released_at = tcp_pose(planner.base_env) @ np.linalg.inv(tally.tcp_in_object)
-    planner.base_env.agent.release()
+    tally.released_at = tcp_pose(task) @ np.linalg.inv(tally.tcp_in_object)
+    task.agent.release()
     planner.carry_box(None)  # else the retreat's fallback plan still carries the released object's box
     tally.sim_time_s += planner.hold(config.settle_steps).sim_time_s
     _retreat(planner, config, tally)
