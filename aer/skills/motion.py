@@ -186,6 +186,8 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         )
         self.config, self.fast = config, fast
         self._carrying = False
+        self.carried_box: tuple[np.ndarray, np.ndarray] | None = None
+        """(3,) size, metres, and (4, 4) pose in the TCP frame of the box carried in collision checks; None: none."""
         self._obstacle_source = None
         self._set_limits(carrying=False)
         self.on_step = None
@@ -227,6 +229,7 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
     def carry_box(self, size: np.ndarray | None, pose_in_tcp: np.ndarray | None = None) -> None:
         """Carry a box of ``size`` (3,) metres at ``pose_in_tcp`` (4, 4) in collision checks; None stops."""
         self._carrying = size is not None
+        self.carried_box = (np.asarray(size, np.float64), np.asarray(pose_in_tcp, np.float64)) if self._carrying else None
         if self._carrying:
             rotation, position = pose_in_tcp[:3, :3], pose_in_tcp[:3, 3]
             self.planner.update_attached_box(np.asarray(size, np.float64), np.concatenate([position, nearest_quat(rotation)]))
