@@ -263,7 +263,8 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         max_tcp_speed_m_s: float | None = None,
     ) -> PlanResult:
         """Straight-line TCP path (screw motion) to a world pose, from the current joints or ``start_qpos``
-        (e.g. the end of a plan not executed yet); obstacles ignored unless asked. ``max_tcp_speed_m_s``:
+        (e.g. the end of a plan not executed yet); obstacles ignored unless asked, and then the carried box
+        (:meth:`carry_box`) avoids them too (mplib leaves it out unless told). ``max_tcp_speed_m_s``:
         slow the motion so that the TCP never moves faster (a motion into contact), m/s; None: joint limits only."""
         start = self.current_qpos() if start_qpos is None else np.asarray(start_qpos, np.float64)
         return self._plan(
@@ -272,6 +273,7 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
                 start,
                 time_step=self.base_env.control_timestep,
                 use_point_cloud=avoid_obstacles and self.use_point_cloud,
+                use_attach=avoid_obstacles and self._carrying,
             ),
             max_tcp_speed_m_s,
         )

@@ -1,14 +1,15 @@
 """Checked plans (aer.skills.checked_plans) on the real planner: mplib 0.1.1 tests a carried box against
-the world only, so a wrist bend that swings a held box into the arm's own base column passes its checks;
-the dense check sees it."""
+the world only, so a wrist bend that swings a held box into the arm's own base column passes its checks
+(the dense check sees it), and a straight descent checks the box only when told to."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 from aer.skills.checked_plans import carried_box_hits_arm, path_is_clear
-from aer.skills.motion import SuctionMotionPlanner
+from aer.skills.motion import SuctionMotionPlanner, cup_down_pose, cup_down_quat
 from aer_tasks.envs import TASK_ID
+from aer_tasks.layout import ROBOT_BASE_XYZ
 
 BOX_SIZE_M = np.array([0.08, 0.08, 0.38])
 """A long box held by one end face, hanging along the cup axis."""
@@ -58,4 +59,30 @@ def test_without_a_carried_box_the_same_bend_is_clear(planner):
     try:
         assert path_is_clear(planner, bend_path(planner, wrist_bent(planner)))
     finally:
+        planner.carry_box(*carried)
+
+
+def test_a_straight_descent_that_would_lower_the_carried_box_into_an_obstacle_has_no_plan(planner):
+    """The cup down 30 cm above the table, a slab 5-8 cm below the held 10 cm box: an 8 cm descent pushes
+    the box 3 cm into it, while the cup itself stays 8 cm above it; mplib checks the box only when told to
+    (``use_attach``)."""
+    carried = planner.carried_box
+    box_in_tcp = np.eye(4)
+    box_in_tcp[2, 3] = 0.06
+    planner.carry_box(np.array([0.08, 0.08, 0.10]), box_in_tcp)
+    above = np.array([ROBOT_BASE_XYZ[0] + 0.5, ROBOT_BASE_XYZ[1], 0.30])
+    status, solutions = planner.planner.IK(cup_down_pose(above), planner.current_qpos())
+    assert status == "Success"
+    start = solutions[0][:7]
+    box_bottom = above - [0, 0, 0.11]
+    xs, ys, zs = np.meshgrid(*(np.arange(-0.04, 0.041, 0.01) + box_bottom[i] for i in range(2)), box_bottom[2] - np.arange(0.05, 0.081, 0.01))
+    planner.set_obstacles(np.stack([xs.ravel(), ys.ravel(), zs.ravel()], 1))
+    down = np.concatenate([above - [0, 0, 0.08], cup_down_quat()])
+    try:
+        assert not planner.plan_straight(pose_world=down, avoid_obstacles=True, start_qpos=start).ok
+        assert planner.plan_straight(pose_world=down, avoid_obstacles=False, start_qpos=start).ok
+        planner.carry_box(None)
+        assert planner.plan_straight(pose_world=down, avoid_obstacles=True, start_qpos=start).ok
+    finally:
+        planner.set_obstacles(None)
         planner.carry_box(*carried)
