@@ -58,7 +58,10 @@ class GraspConfig:
     overshoot_m: float = 0.02
     """The approach aims this far past the surface and stops on contact, metres."""
     lift_m: float = 0.10
-    """Lift after sealing, metres."""
+    """Lift after sealing, metres; where no straight lift that high has a plan (the pose out of reach at
+    the cup's orientation, or a joint limit on the way), half of it, then a quarter: a drill sealed
+    beside the robot's base with the wrist near its limits (validation pile 300258) could lift 6 cm and
+    not 10, and left on the table it had no way out for the planner with its box attached."""
     approach_speed_m_s: float = 0.1
     """Largest TCP speed of the straight approach into contact, m/s: the cup meets the object at most this fast
     (at 0.2 m/s a lying cracker box rocked on the impact and the cup touched an edge outside the seal angle)."""
@@ -146,8 +149,9 @@ def grasp(
     ``object_pose``: (4, 4) estimated model -> world pose of the target (``aer.vision.pose_estimation``); when
     given, the outcome carries the grasp in the object's frame.
 
-    On success the arm holds the target ``lift_m`` above where it was; otherwise whatever was attached is
-    released and the arm is left where the attempt ended (the caller sends it back to observe).
+    On success the arm holds the target ``lift_m`` above where it was (or the highest fallback lift that had
+    a plan); otherwise whatever was attached is released and the arm is left where the attempt ended (the
+    caller sends it back to observe).
     """
     task = planner.base_env
     candidates = grasp_candidates(frame, target_id, config, rng)
@@ -224,11 +228,12 @@ def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: 
         return GraspOutcome("no_seal", "touching, but no contact normal within the seal angle", None, candidate, tried, sim, planning)
     tcp = task.agent.tcp.pose
     sealed_at = sim_pose_matrix(tcp)
-    lift_goal = np.concatenate([tcp.p[0].numpy() + [0.0, 0.0, config.lift_m], tcp.q[0].numpy()])
-    lift = planner.plan_straight(pose_world=lift_goal)
-    planning += lift.planning_time_s
-    if lift.ok:
-        sim += planner.execute(lift).sim_time_s
+    for fraction in (1.0, 0.5, 0.25):
+        lift = planner.plan_straight(pose_world=np.concatenate([tcp.p[0].numpy() + [0.0, 0.0, fraction * config.lift_m], tcp.q[0].numpy()]))
+        planning += lift.planning_time_s
+        if lift.ok:
+            sim += planner.execute(lift).sim_time_s
+            break
     held_index = _index_of(task, agent.attached())
     if held_index == target_index:
         return GraspOutcome("ok", "", held_index, candidate, tried, sim, planning, tcp_in_object=sealed_at)
