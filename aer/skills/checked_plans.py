@@ -51,7 +51,7 @@ def path_is_clear(planner, trajectory: np.ndarray) -> bool:
     for a, b, n in zip(waypoints[:-1], waypoints[1:], steps):
         for t in np.arange(1, n + 1) / max(n, 1):
             qpos = a + t * (b - a)
-            if mp.check_for_env_collision(mp.robot, qpos, with_point_cloud=True, use_attach=planner._carrying):
+            if mp.check_for_env_collision(mp.robot, qpos, with_point_cloud=True, use_attach=planner.carrying):
                 return False
             if planner.carried_box is not None and carried_box_hits_arm(planner, qpos):
                 return False

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -185,7 +186,6 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             print_env_info=False,
         )
         self.config, self.fast = config, fast
-        self._carrying = False
         self.carried_box: tuple[np.ndarray, np.ndarray] | None = None
         """(3,) size, metres, and (4, 4) pose in the TCP frame of the box carried in collision checks; None: none."""
         self._obstacle_source = None
@@ -216,6 +216,19 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         self.use_point_cloud = True
         return len(cloud)
 
+    @contextmanager
+    def obstacles_left_out(self, leave_out: np.ndarray):
+        """Plan inside this block without the obstacle voxels where ``leave_out`` ((N,) bool, aligned with
+        :meth:`obstacle_cloud_world`) is True; the whole cloud is back after it, not voxelised again."""
+        if not np.any(leave_out):
+            yield
+            return
+        self.planner.update_point_cloud(self.all_collision_pts[~leave_out])
+        try:
+            yield
+        finally:
+            self.planner.update_point_cloud(self.all_collision_pts)
+
     def obstacle_cloud_world(self) -> np.ndarray:
         """(N, 3) centres of the obstacle voxels in use, world metres ((0, 3) when none)."""
         if not self.use_point_cloud or len(self.all_collision_pts) == 0:
@@ -228,11 +241,15 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
 
     def carry_box(self, size: np.ndarray | None, pose_in_tcp: np.ndarray | None = None) -> None:
         """Carry a box of ``size`` (3,) metres at ``pose_in_tcp`` (4, 4) in collision checks; None stops."""
-        self._carrying = size is not None
-        self.carried_box = (np.asarray(size, np.float64), np.asarray(pose_in_tcp, np.float64)) if self._carrying else None
-        if self._carrying:
+        self.carried_box = None if size is None else (np.asarray(size, np.float64), np.asarray(pose_in_tcp, np.float64))
+        if self.carrying:
             rotation, position = pose_in_tcp[:3, :3], pose_in_tcp[:3, 3]
-            self.planner.update_attached_box(np.asarray(size, np.float64), np.concatenate([position, nearest_quat(rotation)]))
+            self.planner.update_attached_box(self.carried_box[0], np.concatenate([position, nearest_quat(rotation)]))
+
+    @property
+    def carrying(self) -> bool:
+        """Whether a box is carried in the collision checks (:meth:`carry_box`)."""
+        return self.carried_box is not None
 
     def plan_to_pose(self, *, pose_world: np.ndarray, avoid_obstacles: bool = True, checked: bool = False) -> PlanResult:
         """Joint-space path (RRTConnect) to a TCP world pose [x, y, z, qw, qx, qy, qz] (carrying what
@@ -240,7 +257,7 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         (``ik_joint_margin_rad``), and the path is tested densely against the obstacles
         (:func:`aer.skills.checked_plans.path_is_clear`), planned again while it is not."""
         use_cloud = avoid_obstacles and self.use_point_cloud
-        carrying = self._carrying
+        carrying = self.carrying
         # mplib 0.1.1 runs IK's collision check before it applies these flags: set them first
         self.planner.planning_world.set_use_point_cloud(use_cloud)
         self.planner.planning_world.set_use_attach(carrying)
@@ -273,7 +290,7 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
                 start,
                 time_step=self.base_env.control_timestep,
                 use_point_cloud=avoid_obstacles and self.use_point_cloud,
-                use_attach=avoid_obstacles and self._carrying,
+                use_attach=avoid_obstacles and self.carrying,
             ),
             max_tcp_speed_m_s,
         )

@@ -190,33 +190,25 @@ def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: P
     (``checked=True``): OMPL tests an edge only every ~0.15 rad, and a held object carried between those
     tests went through pile objects, the table and the arm's own links, and was knocked out of the cup.
     The obstacle voxels inside the box where it starts are left out of this plan
-    (:func:`_without_voxels_in_held_box`)."""
+    (:func:`_voxels_in_held_box`)."""
     carry = config.carry_attached_box and planner.base_env.agent.attached() is not None
     if not carry:
         planner.carry_box(None)
         return planner.plan_to_pose(pose_world=pose7(tcp_goal), checked=True)
     planner.carry_box(*carried_box(planner.base_env, tally.tcp_in_object))
-    full_cloud = _without_voxels_in_held_box(planner)
-    try:
+    with planner.obstacles_left_out(_voxels_in_held_box(planner)):
         return planner.plan_to_pose(pose_world=pose7(tcp_goal), checked=True)
-    finally:
-        if full_cloud is not None:
-            planner.set_obstacles(full_cloud)
 
 
-def _without_voxels_in_held_box(planner: SuctionMotionPlanner) -> np.ndarray | None:
-    """Drop the obstacle voxels within one voxel of the carried box where it is now; returns the (N, 3)
-    world cloud to restore afterwards, or None when none was dropped. The box bounds the held object, and
-    a neighbour nested in its empty part (beside a drill's handle) put the start in collision: every plan
+def _voxels_in_held_box(planner: SuctionMotionPlanner) -> np.ndarray:
+    """(N,) bool over the obstacle voxels (:meth:`~aer.skills.motion.SuctionMotionPlanner.obstacle_cloud_world`):
+    those within one voxel of the carried box where it is now. The box bounds the held object, and a
+    neighbour nested in its empty part (beside a drill's handle) put the start in collision: every plan
     then failed (validation pile 300258: 34 of 34). Those points can only be left by moving away."""
     size, box_in_tcp = planner.carried_box
     box = tcp_pose(planner.base_env) @ box_in_tcp
     cloud = planner.obstacle_cloud_world()
-    in_box = np.all(np.abs((cloud - box[:3, 3]) @ box[:3, :3]) <= size / 2 + planner.config.obstacle_voxel_m, axis=1)
-    if not in_box.any():
-        return None
-    planner.set_obstacles(cloud[~in_box])
-    return cloud
+    return np.all(np.abs((cloud - box[:3, 3]) @ box[:3, :3]) <= size / 2 + planner.config.obstacle_voxel_m, axis=1)
 
 
 def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
