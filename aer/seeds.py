@@ -73,8 +73,8 @@ VALIDATION = SeedRange(
     "validation", 300_000, 100_000, "validation",
     "Model and preset selection: training's validation rounds (300000-300005), push-ranking piles "
     "(300000-300029), the fresh piles never used to choose (300100-300159), the place chain's piles (300200-300299) "
-    "the validation scene sets (occluded_val from 310000, challenging30_val from 320000) and the validation push "
-    "data (from 330000: the learner's model selection, never trained on).",
+    "the validation scene sets (occluded_val from 310000, challenging30_val from 320000), the validation push "
+    "data (from 330000: the learner's model selection, never trained on) and the teleported-branch check (from 340000).",
 )
 PLACE_CHAIN_FIRST = VALIDATION.first + 200
 """First of the place chain's 100 validation piles (scripts/place_chain.py: the downstream chain's losses)."""
@@ -85,6 +85,9 @@ CHALLENGING_30_VALIDATION_FIRST = VALIDATION.first + 20_000
 PUSH_VALIDATION_FIRST = VALIDATION.first + 30_000
 """First pile of the validation push data (``configs/collect_val.yaml``): occluded start states, many pushes
 each, that choose the push learner's model and never train it."""
+TELEPORT_CHECK_FIRST = VALIDATION.first + 40_000
+"""First pile of the teleported-branch check (``scripts/teleport_check.py``): whether a branch may skip the
+arm's free-space moves, a choice of the collector's, so made on validation piles."""
 SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (scripts/soak.py).")
 PUSH_DATA = SeedRange(
     "push_data", 600_000, 100_000, "training",

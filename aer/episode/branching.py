@@ -30,7 +30,7 @@ from aer.episode.perception import Perceiver, Perception
 from aer.geometry import RoiWindow, roi_window
 from aer.skills.grasp import GraspOutcome, grasp
 from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
-from aer.skills.push import PushOutcome, push_action
+from aer.skills.push import FreeMotion, PushOutcome, push_action
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.physx_state import canonical_state, restore_state
 from aer_tasks.scene_file import SceneSpec
@@ -57,9 +57,14 @@ class BranchingConfig:
     The target's alone count is re-measured whenever its pose changed at all: its visibility is exact."""
     alone_reuse_deg: float = 0.5
     """See ``alone_reuse_m``, degrees."""
+    free_motion: FreeMotion = "simulated"
+    """'simulated': each branch is the env's push, bit for bit; 'teleported': the arm's two moves through
+    free space are not simulated (``aer.skills.push``), a fidelity trade for labels a minute measured in
+    ``results/diagnostics/teleport.md``."""
 
     def __post_init__(self):
         check(self.restore in ("fresh_physx", "rebuild", "state_dict"), "restore", f"unknown restore method {self.restore!r}")
+        check(self.free_motion in ("simulated", "teleported"), "free_motion", f"must be 'simulated' or 'teleported', got {self.free_motion!r}")
         check(self.alone_reuse_m >= 0 and self.alone_reuse_deg >= 0, "alone_reuse_m", "reuse tolerances must be >= 0")
 
 
@@ -228,7 +233,7 @@ class Brancher:
         seed_planner_rng(point.planner_seed)
         outcome = push_action(
             self.planner, action, point.perception.window, config=self.episode.perception.action_mask.push,
-            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=point.obstacles,
+            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=point.obstacles, free_motion=self.config.free_motion,
         )
         after, changed, seen, frame = point.objects, np.zeros(len(point.object_masks), np.int64), point.perception.target_seen, None
         looked = time.perf_counter()

@@ -7,12 +7,18 @@ the arm moves (each from the planned end of the one before), so a push that cann
 arm and the scene as they were. The lift is planned from where the push really ended (contact may
 deflect the arm). Never raises for a failure of the world: a step without a plan ends the push with that
 step's status, after which the arm is sent back to observe if it moved.
+
+``free_motion='teleported'`` (the branching collector's fidelity trade, never an episode's): the two moves
+through free space, the approach to the pre-push pose and the way back to observe, are not simulated:
+the arm is put at the approach's IK goal (found around the obstacles, as the approach's) and, after the
+lift, at observe, where it holds ``TELEPORT_SETTLE_S`` so that the pile settles as long as during the
+way back. The descent, the push segment and the lift, the moves that touch the pile, run as always.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -22,6 +28,8 @@ from aer.config import check
 if TYPE_CHECKING:
     from aer.skills.motion import SuctionMotionPlanner
 
+FreeMotion = Literal["simulated", "teleported"]
+
 PUSH_LENGTH_M = 0.20
 """The paper's push: 20 cm parallel to the table."""
 STRAIGHT_GOAL_TOLERANCE_M = 0.03
@@ -29,6 +37,9 @@ STRAIGHT_GOAL_TOLERANCE_M = 0.03
 refused, metres: mplib 0.1.1's screw plan reports success for paths that stop short near the reach limit
 (a 20 cm push from 0.70 m planned 'ok' and swept 10.6 cm). Good plans end 0.4-1.1 cm from their goal
 (40 random valid pushes of a training scene), hence 3 cm."""
+TELEPORT_SETTLE_S = 1.0
+"""Hold at observe after a teleported way back, seconds: the simulated way back from the lift takes
+1.1 s on average (8 pushes of a training pile), during which a jostled pile settles."""
 
 
 @dataclass(frozen=True)
@@ -98,23 +109,25 @@ class _Tally:
 
 def push_action(
     planner: SuctionMotionPlanner, action: int, window: geometry.RoiWindow, *, config: PushConfig, observe_qpos: np.ndarray,
-    obstacles: np.ndarray | None,
+    obstacles: np.ndarray | None, free_motion: FreeMotion = "simulated",
 ) -> PushOutcome:
     """Execute the push of flat action index ``action`` (``geometry.decode_action``: direction and start
     cell of the ROI ``window``); the keywords are :func:`push`'s."""
     direction, row, col = geometry.decode_action(int(action))
     start_xy = window.cell_to_world(np.array([row, col]))
-    return push(planner, start_xy=start_xy, direction=int(direction), config=config, observe_qpos=observe_qpos, obstacles=obstacles)
+    return push(planner, start_xy=start_xy, direction=int(direction), config=config, observe_qpos=observe_qpos, obstacles=obstacles,
+                free_motion=free_motion)
 
 
 def push(
     planner: SuctionMotionPlanner, *, start_xy: np.ndarray, direction: int, config: PushConfig, observe_qpos: np.ndarray,
-    obstacles: np.ndarray | None,
+    obstacles: np.ndarray | None, free_motion: FreeMotion = "simulated",
 ) -> PushOutcome:
     """Execute one push in ``planner``'s env.
 
     ``start_xy``: (2,) world start of the push segment, metres; ``direction``: index 0..15;
-    ``obstacles``: (N, 3) world points the approach avoids (the camera's cloud without the robot), or None.
+    ``obstacles``: (N, 3) world points the approach avoids (the camera's cloud without the robot), or None;
+    ``free_motion``: 'simulated', or 'teleported' (module docstring).
     """
     from aer.skills.motion import cup_down_quat
 
@@ -127,12 +140,18 @@ def push(
     quat = cup_down_quat(0.0)
     above = start + [0.0, 0.0, config.approach_clearance_m]
     tally = _Tally()
-    status, reason, plans = _plan_until_contact(planner, above=above, start=start, end=end, quat=quat, tally=tally, speed=config.speed_m_s)
+    teleported = free_motion == "teleported"
+    status, reason, plans = _plan_until_contact(
+        planner, above=above, start=start, end=end, quat=quat, tally=tally, speed=config.speed_m_s, teleported=teleported
+    )
     if status == "ok":
         for name, plan in plans:
             if name == "push":
                 tally.push_start = _tcp_xy(task)
-            tally.sim_time_s += planner.execute(plan).sim_time_s
+            if name == "approach" and teleported:
+                tally.sim_time_s += _teleport(planner, plan.trajectory[-1], settle_s=0.0)
+            else:
+                tally.sim_time_s += planner.execute(plan).sim_time_s
         tally.push_end = _tcp_xy(task)
         lift = planner.plan_straight(pose_world=np.concatenate([end + [0, 0, config.lift_m], quat]))
         tally.planning_time_s += lift.planning_time_s
@@ -140,6 +159,9 @@ def push(
             tally.sim_time_s += planner.execute(lift).sim_time_s
         else:
             status, reason = "no_plan_lift", lift.reason
+        if teleported:
+            tally.sim_time_s += _teleport(planner, observe_qpos, settle_s=TELEPORT_SETTLE_S)
+            return _outcome(status, reason, direction, start_xy, unit, tally, before, _object_positions(task), config)
         back = planner.plan_to_qpos(qpos=observe_qpos, avoid_obstacles=False)
         tally.planning_time_s += back.planning_time_s
         if back.ok:
@@ -149,11 +171,13 @@ def push(
     return _outcome(status, reason, direction, start_xy, unit, tally, before, _object_positions(task), config)
 
 
-def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, quat, tally: _Tally, speed: float):
-    """Plan the approach (around obstacles), the descent and the push segment, each from the planned end
-    of the one before, executing nothing. Returns (status, reason, [(name, plan), ...]): 'ok' with the
-    three plans, or the first step without a plan ('no_plan_approach', ...) and no plans."""
-    approach = planner.plan_to_pose(pose_world=np.concatenate([above, quat]), avoid_obstacles=True)
+def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, quat, tally: _Tally, speed: float, teleported: bool):
+    """Plan the approach (around obstacles; ``teleported``: only its IK goal, a one-waypoint plan), the
+    descent and the push segment, each from the planned end of the one before, executing nothing. Returns
+    (status, reason, [(name, plan), ...]): 'ok' with the three plans, or the first step without a plan
+    ('no_plan_approach', ...) and no plans."""
+    goal = np.concatenate([above, quat])
+    approach = _ik_goal(planner, goal) if teleported else planner.plan_to_pose(pose_world=goal, avoid_obstacles=True)
     plans = [("approach", approach)]
     tally.planning_time_s += approach.planning_time_s
     if approach.ok:
@@ -172,6 +196,38 @@ def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, qua
     if not last.ok:
         return f"no_plan_{name}", last.reason, []
     return "ok", "", plans
+
+
+def _ik_goal(planner: SuctionMotionPlanner, pose_world: np.ndarray):
+    """A one-waypoint ``PlanResult`` at the IK solution for ``pose_world`` that clears the obstacles and is
+    nearest the arm's joints (of the goal set the simulated approach's RRT-Connect plans to, the one its
+    trees join most often), or 'no_ik'."""
+    import time
+
+    from aer.skills.motion import PlanResult, world_to_base
+
+    started = time.perf_counter()
+    planner.planner.planning_world.set_use_point_cloud(planner.use_point_cloud)  # before IK (mplib 0.1.1)
+    planner.planner.planning_world.set_use_attach(False)
+    goal = np.concatenate([world_to_base(pose_world[:3]), pose_world[3:]])
+    status, solutions = planner.planner.IK(goal, planner.current_qpos())
+    elapsed = time.perf_counter() - started
+    if status != "Success":
+        return PlanResult("no_ik", status, np.zeros((0, 7)), elapsed)
+    now = planner.current_qpos()
+    nearest = min(solutions, key=lambda q: float(np.linalg.norm(np.asarray(q)[:7] - now[:7])))
+    return PlanResult("ok", "", np.asarray(nearest, np.float64)[None, :7], elapsed)
+
+
+def _teleport(planner: SuctionMotionPlanner, qpos: np.ndarray, settle_s: float) -> float:
+    """Put the arm at rest at joint positions ``qpos`` (7,) without simulating the way there, then hold it
+    there one control step and ``settle_s`` more (drives at the new position). Returns the simulated time held, seconds."""
+    import torch
+
+    robot = planner.robot
+    robot.set_qpos(torch.as_tensor(np.asarray(qpos, np.float32)[None]))
+    robot.set_qvel(torch.zeros_like(robot.get_qvel()))
+    return planner.hold(1 + round(settle_s / planner.base_env.control_timestep)).sim_time_s
 
 
 def _outcome(status, reason, direction, start_xy, unit, tally: _Tally, before, after, config: PushConfig) -> PushOutcome:

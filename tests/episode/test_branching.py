@@ -19,6 +19,8 @@ SEED = 11
 def test_an_unknown_restore_method_is_refused():
     with pytest.raises(ConfigError, match="restore"):
         BranchingConfig(restore="teleport")
+    with pytest.raises(ConfigError, match="free_motion"):
+        BranchingConfig(free_motion="skipped")
 
 
 @pytest.mark.render

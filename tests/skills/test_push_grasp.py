@@ -62,6 +62,26 @@ def test_push_from_5cm_behind_moves_a_lone_box_10_to_20cm_along(env, direction, 
     np.testing.assert_allclose(arm, task.agent.keyframes["observe"].qpos, atol=0.05)
 
 
+@pytest.mark.slow
+def test_a_teleported_push_skips_the_free_moves_and_pushes_a_lone_box_as_the_simulated_push_does(env):
+    """``free_motion='teleported'`` (the branching collector's measured trade, ``aer/diagnostics/teleport.py``):
+    less robot time simulated, the arm back at observe, and a lone box pushed to within 2 cm of where the
+    simulated push leaves it."""
+    centre, along = np.array([0.45, 0.0]), np.array([1.0, 0.0])
+    moved, outcomes = {}, {}
+    for mode in ("simulated", "teleported"):
+        obs, task, planner = start(env, [("004_sugar_box", [*centre, 0.0226, *FLAT])])
+        before = task.objects[0].pose.p[0, :2].numpy().copy()
+        outcomes[mode] = push(planner, start_xy=centre - along * (SUGAR_HALF_LENGTH + 0.05), direction=0, config=PushConfig(),
+                              observe_qpos=task.agent.keyframes["observe"].qpos, obstacles=obstacles(obs, task), free_motion=mode)
+        moved[mode] = task.objects[0].pose.p[0, :2].numpy() - before
+        np.testing.assert_allclose(task.agent.robot.get_qpos()[0].numpy(), task.agent.keyframes["observe"].qpos, atol=0.05)
+    assert outcomes["teleported"].status == "ok" and 0.10 <= float(moved["teleported"] @ along) <= 0.20, moved
+    assert np.linalg.norm(moved["teleported"] - moved["simulated"]) < 0.02, moved
+    assert outcomes["teleported"].sim_time_s < outcomes["simulated"].sim_time_s - 1.0, outcomes
+    assert outcomes["teleported"].planning_time_s < outcomes["simulated"].planning_time_s, outcomes
+
+
 def test_push_out_of_reach_is_an_outcome_not_an_exception(env):
     obs, task, planner = start(env, [("004_sugar_box", [0.45, 0.0, 0.0226, *FLAT])])
     outcome = push(planner, start_xy=np.array([1.3, 0.0]), direction=0, config=PushConfig(),
