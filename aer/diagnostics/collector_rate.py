@@ -73,6 +73,7 @@ def _limit(rates: dict, workers: int) -> str:
         f"{ms['look']:.0f} ms (RGB-D render, heightmaps, the alone pictures of the objects that moved, every ROI's change), the exact "
         f"restore {ms['restore']:.0f} ms; each pile adds {rates['pile_overhead_s']:.0f} s (reset, decision-point saves, grasps). "
         f"{workers} workers share {cpu_count()} cores. Labels come from executed pushes, {rates['examples'] / max(rates['executed'], 1):.1f} a push "
-        "(the objects whose ROI holds the push's start). Exactness is kept (every branch is the env's push); what would close the gap: "
-        "more cores (workers scale per process), or branches that skip the free-space arm motion (a fidelity trade to measure)."
+        "(the objects whose ROI holds the push's start). Exactness is kept (every branch is the env's push): branches that teleport "
+        "the arm's free-space moves cost about a quarter less but label a different push (results/diagnostics/teleport.md), so the "
+        "collector does not use them. What would close the gap: more cores (workers scale per process)."
     )
