@@ -110,22 +110,26 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     task.agent.release()
     planner.carry_box(None)  # else the retreat's fallback plan still carries the released object's box
     tally.sim_time_s += planner.hold(config.settle_steps).sim_time_s
-    _retreat(planner, config, tally)
+    retreat(planner, config, tally)
     return final, ""
 
 
-def _retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
-    """Back the cup off along its axis, then lift it ``lift_m`` clear of everything within the target's
-    ``spot_radius_m`` of it (the released object included): a cup that backed off a standing box at half
-    its height would otherwise start its way home beside the box. A missing straight plan skips that
-    segment."""
+def retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
+    """Back the cup off along its axis, ``retreat_m`` or, where no straight plan goes that far (a joint
+    near its limit), half or a quarter of it; then lift it ``lift_m`` clear of everything within the
+    target's ``spot_radius_m`` of it (the released object included): a cup that backed off a standing box
+    at half its height would otherwise start its way home beside the box. Without any back-off the lift
+    drags the cup up the object's side (validation pile 300249: a standing pitcher tipped over, joint 2
+    75 mrad from its limit). A missing straight plan skips that segment."""
     task = planner.base_env
     tcp = tcp_pose(task)
-    back = tcp.copy()
-    back[:3, 3] -= config.retreat_m * tcp[:3, 2]
-    plan = tally.plan(planner.plan_straight(pose_world=pose7(back)))
-    if plan.ok:
-        tally.sim_time_s += planner.execute(plan).sim_time_s
+    for fraction in (1.0, 0.5, 0.25):
+        back = tcp.copy()
+        back[:3, 3] -= fraction * config.retreat_m * tcp[:3, 2]
+        plan = tally.plan(planner.plan_straight(pose_world=pose7(back)))
+        if plan.ok:
+            tally.sim_time_s += planner.execute(plan).sim_time_s
+            break
     set_obstacles_around_released(planner, tally)
     up = tcp_pose(task)
     radius = config.spot_radius_m(task.model_ids[task.target_index], task._asset_set)

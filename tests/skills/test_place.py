@@ -4,6 +4,7 @@ an unreachable goal is an outcome."""
 
 import numpy as np
 import pytest
+import sapien
 from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
@@ -11,7 +12,7 @@ from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.place import PlaceConfig, place
 from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_intermediate import top_face_tcp
-from aer.skills.place_motions import seg_id, true_tcp_in_object
+from aer.skills.place_motions import PlaceTally, retreat, seg_id, tcp_pose, true_tcp_in_object
 from aer.skills.second_look import estimate_in_cup, look_again
 from aer.skills.settle import settle_table
 from aer.vision.heightmap import CameraFrame
@@ -239,6 +240,44 @@ def test_a_box_that_reaches_the_table_early_is_let_go_there_not_pressed_out_of_t
     outcome = place(planner, config=config, tcp_in_object=np.linalg.inv(believed) @ sim_pose_matrix(task.agent.tcp.pose),
                     settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
     assert outcome.status == "ok" and not outcome.used_intermediate, outcome
+
+
+PITCHER_RELEASED = ([0.30313471, -0.55248535, 0.12188723], [-0.9927032, -3.14e-05, -5.49e-06, 0.12058385])
+"""Validation pile 300249's pitcher where the cup let it go, standing at its goal: position (m), wxyz."""
+ARM_AT_RELEASE = np.array([1.18223739, -1.6883049, -1.95453584, -0.9052608, 0.0898525, 1.37104142, -0.86978555])
+"""The arm's joints there (rad): a side grasp, joint 2 75 mrad from its limit."""
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_cup_that_cannot_back_off_its_full_length_backs_off_less_and_leaves_a_standing_pitcher_standing(env, config):
+    """From validation pile 300249's release (the pitcher standing at its goal, the cup on its side, the arm
+    near a joint limit) no straight back-off of ``retreat_m`` has a plan. The cup was then lifted straight
+    up along the pitcher's side and tipped it over (87 deg off its goal); it now backs off a shorter way
+    first: the pitcher stays standing where it was, and the cup ends clear above it."""
+    from aer.skills.motion import SuctionMotionPlanner
+
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
+        "objects": [{"model_id": "019_pitcher_base", "pose": [0.45, 0.0, PITCHER_RELEASED[0][2], *PITCHER_RELEASED[1]]}],
+        "target_index": 0, "goal": {"xy": [0.30, -0.56], "yaw": 0.0},
+    }
+    env.reset(options={"scene": scene})  # a scene file keeps objects in the pile's workspace: moved to the goal pad next
+    task, planner = env.unwrapped, SuctionMotionPlanner(env)
+    task.target.set_pose(sapien.Pose(*PITCHER_RELEASED))
+    task.agent.robot.set_qpos(ARM_AT_RELEASE)
+    task.agent.robot.set_qvel(np.zeros(7))
+    planner.hold(5)
+    assert task.agent.is_contacting(task.target), "the cup should touch the pitcher's side, as at the release"
+    before, cup_before = target_pose(task), tcp_pose(task)
+    assert planner.plan_straight(pose_world=np.concatenate([cup_before[:3, 3] - config.retreat_m * cup_before[:3, 2],
+                                                            rotation_to_quat(cup_before[:3, :3])])).status != "ok"
+    retreat(planner, config, PlaceTally(tcp_in_object=np.eye(4), released_at=before))
+    planner.hold(20)
+    after = target_pose(task)
+    assert np.degrees(np.arccos(np.clip(after[2, 2], -1.0, 1.0))) < 3.0, after  # still standing
+    assert np.linalg.norm(after[:3, 3] - before[:3, 3]) < 0.01
+    assert tcp_pose(task)[2, 3] > before[2, 3] + config.lift_m and not task.agent.is_contacting(task.target)
 
 
 @pytest.mark.render
