@@ -30,16 +30,24 @@ from aer.skills.place_motions import (
     PlaceTally,
     execute_release,
     goal_tcp_candidates,
+    plan_carrying,
     plan_release,
+    pose7,
     return_to_observe,
     set_scene_obstacles,
+    tcp_pose,
 )
-from aer.skills.settle import SettleTable
+from aer.skills.settle import SettleTable, lowest_z
+from aer_tasks.objects import bbox_min_max
 
 if TYPE_CHECKING:
     from aer.skills.motion import SuctionMotionPlanner
 
 __all__ = ["PlaceConfig", "PlaceOutcome", "place"]
+
+LIFT_CLEAR_SLACK_M = 0.005
+""":func:`lift_clear` leaves an object this little short of its clearance where it is, metres (below the
+grasp estimate's error; the arm tracks a raise to within about a millimetre)."""
 
 
 @dataclass(frozen=True)
@@ -86,6 +94,7 @@ def place(
     if task.agent.attached() is not task.target:
         return _outcome(task, tally, "no_grasp", "the cup does not hold the target", False, 0)
     set_scene_obstacles(planner)
+    lift_clear(planner, config, tally)
     status, reason = _place_direct(planner, config, tally)
     tries = 0
     if status == "no_plan" and settle is None:
@@ -102,6 +111,25 @@ def place(
     if status == "placed":
         _wait_until_at_rest(planner, tally)
     return _outcome(task, tally, status, reason, tries > 0, tries)
+
+
+def lift_clear(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
+    """Raise the held object straight up until its lowest point, as the grasp estimate puts it, is
+    ``carry_clearance_m`` above the table, or by a checked carrying plan where no straight one goes there;
+    left as it is when neither has a plan (``PlaceConfig.carry_clearance_m``)."""
+    task = planner.base_env
+    tcp = tcp_pose(task)
+    held = tcp @ np.linalg.inv(tally.tcp_in_object)
+    rise = config.carry_clearance_m - (held[2, 3] + lowest_z(held[:3, :3], *bbox_min_max(task.model_ids[task.target_index], task._asset_set)))
+    if rise <= LIFT_CLEAR_SLACK_M:
+        return
+    up = tcp.copy()
+    up[2, 3] += rise
+    plan = tally.plan(planner.plan_straight(pose_world=pose7(up)))
+    if not plan.ok:
+        plan = tally.plan(plan_carrying(planner, up, config, tally))
+    if plan.ok:
+        tally.sim_time_s += planner.execute(plan).sim_time_s
 
 
 def _place_direct(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:

@@ -51,6 +51,11 @@ class PlaceConfig:
     """The cup lets go only within this distance of its release pose, metres; an arm stopped further off (a
     link on another object) lifts back and tries the next candidate: a sugar box let go 6 cm above the
     goal fell over."""
+    carry_clearance_m: float = 0.05
+    """Before the first carrying plan, the held object is raised until its lowest point (under the grasp
+    estimate) is this high above the table, metres: a grasp whose straight lift fell short leaves it low,
+    and a carrying path planned from there skims the table (validation pile 300205: a bleach bottle
+    lifted 5 cm of 10 was knocked out of the cup on the table)."""
     retreat_m: float = 0.06
     """Straight retreat of the cup along its own axis, away from the released object, metres."""
     lift_m: float = 0.10
@@ -104,7 +109,7 @@ class PlaceConfig:
     def __post_init__(self):
         for key in ("approach_m", "retreat_m", "lift_m", "free_radius_m"):
             check(0 < getattr(self, key) <= 0.5, key, f"must be in (0, 0.5] m, got {getattr(self, key)}")
-        for key in ("release_clearance_m", "intermediate_clearance_m"):
+        for key in ("release_clearance_m", "intermediate_clearance_m", "carry_clearance_m"):
             check(0 <= getattr(self, key) <= 0.1, key, f"must be in [0, 0.1] m, got {getattr(self, key)}")
         check(len(self.goal_yaw_offsets_deg) >= 1, "goal_yaw_offsets_deg", "must hold at least one offset")
         check(all(abs(v) < 15 for v in self.goal_yaw_offsets_deg), "goal_yaw_offsets_deg", "must lie within (-15, 15) deg")

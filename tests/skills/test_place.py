@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from aer.config import ConfigError
 from aer.skills.grasp import GraspConfig, grasp
-from aer.skills.place import PlaceConfig, place
+from aer.skills.place import PlaceConfig, lift_clear, place
 from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_intermediate import top_face_tcp
 from aer.skills.place_motions import PlaceTally, retreat, seg_id, tcp_pose, true_tcp_in_object
@@ -278,6 +278,31 @@ def test_a_cup_that_cannot_back_off_its_full_length_backs_off_less_and_leaves_a_
     assert np.degrees(np.arccos(np.clip(after[2, 2], -1.0, 1.0))) < 3.0, after  # still standing
     assert np.linalg.norm(after[:3, 3] - before[:3, 3]) < 0.01
     assert tcp_pose(task)[2, 3] > before[2, 3] + config.lift_m and not task.agent.is_contacting(task.target)
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_held_box_left_low_by_a_short_lift_is_raised_clear_of_the_table_before_it_is_carried(env, config):
+    """A grasp whose straight lift fell short leaves the object just above the table (validation pile 300205:
+    a bleach bottle 4 cm up, then knocked out of the cup by a carrying path that skimmed the table). Held
+    2 cm above the table, a sugar box is raised until its lowest point is ``carry_clearance_m`` up, and one
+    already that high is not moved."""
+    from aer.skills.settle import lowest_z
+
+    planner = reset_lone_box(env, "004_sugar_box", ON_BIG_FACE, seed=3)
+    task = env.unwrapped
+    tcp_in_object = grasp_oracle(planner, top_face_tcp(task, target_pose(task)))
+    lo, hi = bbox_min_max("004_sugar_box", "ycb")
+    lowest = lambda: target_pose(task)[2, 3] + lowest_z(target_pose(task)[:3, :3], lo, hi)  # noqa: E731
+    down = tcp_pose(task)
+    down[2, 3] -= lowest() - 0.02
+    planner.execute(planner.plan_straight(pose_world=np.concatenate([down[:3, 3], rotation_to_quat(down[:3, :3])])))
+    assert lowest() == pytest.approx(0.02, abs=0.005)
+    lift_clear(planner, config, PlaceTally(tcp_in_object=tcp_in_object))
+    assert task.agent.attached() is task.target and lowest() == pytest.approx(config.carry_clearance_m, abs=0.005)
+    tally = PlaceTally(tcp_in_object=tcp_in_object)
+    lift_clear(planner, config, tally)
+    assert tally.sim_time_s == 0.0
 
 
 @pytest.mark.render
