@@ -17,6 +17,7 @@ way back. The descent, the push segment and the lift, the moves that touch the p
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -202,8 +203,6 @@ def _ik_goal(planner: SuctionMotionPlanner, pose_world: np.ndarray):
     """A one-waypoint ``PlanResult`` at the IK solution for ``pose_world`` that clears the obstacles and is
     nearest the arm's joints (of the goal set the simulated approach's RRT-Connect plans to, the one its
     trees join most often), or 'no_ik'."""
-    import time
-
     from aer.skills.motion import PlanResult, world_to_base
 
     started = time.perf_counter()
