@@ -16,3 +16,4 @@ branching:  # aer/episode/branching.py:BranchingConfig
   restore: fresh_physx
   alone_reuse_m: 0.001
   alone_reuse_deg: 0.5
+  free_motion: simulated  # every move simulated: 'teleported' costs 27 % less a branch but mislabels 19 % of pushes (results/diagnostics/teleport.md)
