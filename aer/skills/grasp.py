@@ -226,14 +226,11 @@ def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: 
     held = agent.activate(task.objects)
     if held is None:
         return GraspOutcome("no_seal", "touching, but no contact normal within the seal angle", None, candidate, tried, sim, planning)
-    tcp = task.agent.tcp.pose
-    sealed_at = sim_pose_matrix(tcp)
-    for fraction in (1.0, 0.5, 0.25):
-        lift = planner.plan_straight(pose_world=np.concatenate([tcp.p[0].numpy() + [0.0, 0.0, fraction * config.lift_m], tcp.q[0].numpy()]))
-        planning += lift.planning_time_s
-        if lift.ok:
-            sim += planner.execute(lift).sim_time_s
-            break
+    sealed_at = sim_pose_matrix(task.agent.tcp.pose)
+    lift = planner.plan_straight_by(np.array([0.0, 0.0, config.lift_m]))
+    planning += lift.planning_time_s
+    if lift.ok:
+        sim += planner.execute(lift).sim_time_s
     held_index = _index_of(task, agent.attached())
     if held_index == target_index:
         return GraspOutcome("ok", "", held_index, candidate, tried, sim, planning, tcp_in_object=sealed_at)

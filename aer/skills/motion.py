@@ -14,6 +14,7 @@ crashes in its constructor, so this is a small solver on ManiSkill's base class.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from contextlib import contextmanager
@@ -294,6 +295,18 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             ),
             max_tcp_speed_m_s,
         )
+
+    def plan_straight_by(self, offset_world: np.ndarray, fractions: tuple[float, ...] = (1.0, 0.5, 0.25)) -> PlanResult:
+        """Straight plan moving the TCP by ``offset_world`` (3,) metres, orientation kept; where none goes that far
+        (out of reach, or a joint limit on the way), by the next of ``fractions`` of it. The first plan that
+        exists, or the last failure; its planning time counts every try."""
+        tcp, spent = self.base_env.agent.tcp.pose, 0.0
+        for fraction in fractions:
+            plan = self.plan_straight(pose_world=np.concatenate([tcp.p[0].numpy() + fraction * np.asarray(offset_world), tcp.q[0].numpy()]))
+            spent += plan.planning_time_s
+            if plan.ok:
+                break
+        return dataclasses.replace(plan, planning_time_s=spent)
 
     def tcp_position_world(self, qpos: np.ndarray) -> np.ndarray:
         """(3,) world position of the TCP, metres, at arm joint positions ``qpos`` (7,) (forward kinematics)."""

@@ -122,14 +122,9 @@ def retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTall
     drags the cup up the object's side (validation pile 300249: a standing pitcher tipped over, joint 2
     75 mrad from its limit). A missing straight plan skips that segment."""
     task = planner.base_env
-    tcp = tcp_pose(task)
-    for fraction in (1.0, 0.5, 0.25):
-        back = tcp.copy()
-        back[:3, 3] -= fraction * config.retreat_m * tcp[:3, 2]
-        plan = tally.plan(planner.plan_straight(pose_world=pose7(back)))
-        if plan.ok:
-            tally.sim_time_s += planner.execute(plan).sim_time_s
-            break
+    plan = tally.plan(planner.plan_straight_by(-config.retreat_m * tcp_pose(task)[:3, 2]))
+    if plan.ok:
+        tally.sim_time_s += planner.execute(plan).sim_time_s
     set_obstacles_around_released(planner, tally)
     up = tcp_pose(task)
     radius = config.spot_radius_m(task.model_ids[task.target_index], task._asset_set)

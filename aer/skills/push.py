@@ -208,12 +208,11 @@ def _ik_goal(planner: SuctionMotionPlanner, pose_world: np.ndarray):
     started = time.perf_counter()
     planner.planner.planning_world.set_use_point_cloud(planner.use_point_cloud)  # before IK (mplib 0.1.1)
     planner.planner.planning_world.set_use_attach(False)
-    goal = np.concatenate([world_to_base(pose_world[:3]), pose_world[3:]])
-    status, solutions = planner.planner.IK(goal, planner.current_qpos())
+    goal, now = np.concatenate([world_to_base(pose_world[:3]), pose_world[3:]]), planner.current_qpos()
+    status, solutions = planner.planner.IK(goal, now)
     elapsed = time.perf_counter() - started
     if status != "Success":
         return PlanResult("no_ik", status, np.zeros((0, 7)), elapsed)
-    now = planner.current_qpos()
     nearest = min(solutions, key=lambda q: float(np.linalg.norm(np.asarray(q)[:7] - now[:7])))
     return PlanResult("ok", "", np.asarray(nearest, np.float64)[None, :7], elapsed)
 
