@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -21,7 +22,7 @@ import numpy as np
 
 from aer.config import check
 from aer.vision.heightmap import CameraFrame, depth_to_world, obstacle_points
-from aer_tasks.poses import nearest_quat, quat_multiply, rotation_between, sim_pose_matrix, z_turn_quat
+from aer_tasks.poses import nearest_quat, pose_matrix, quat_multiply, rotation_between, sim_pose_matrix, z_turn_quat
 
 if TYPE_CHECKING:
     from aer.skills.motion import SuctionMotionPlanner
@@ -142,12 +143,15 @@ def grasp_candidates(frame: CameraFrame, target_id: int, config: GraspConfig, rn
 
 def grasp(
     planner: SuctionMotionPlanner, *, frame: CameraFrame, target_id: int, target_index: int, config: GraspConfig,
-    rng: np.random.Generator, object_pose: np.ndarray | None = None,
+    rng: np.random.Generator, object_pose: np.ndarray | None = None, prefer_seal: Callable[[np.ndarray], bool] | None = None,
 ) -> GraspOutcome:
     """Try to pick the target (segmentation id ``target_id``, object index ``target_index``) seen in ``frame``.
 
     ``object_pose``: (4, 4) estimated model -> world pose of the target (``aer.vision.pose_estimation``); when
     given, the outcome carries the grasp in the object's frame.
+
+    ``prefer_seal``: whether what follows can use a grasp sealed with the TCP at a (4, 4) world pose (the
+    candidate's surface point, one cup turn): for each candidate, the turns it accepts are tried first.
 
     On success the arm holds the target ``lift_m`` above where it was (or the highest fallback lift that had
     a plan); otherwise whatever was attached is released and the arm is left where the attempt ended (the
@@ -162,7 +166,7 @@ def grasp(
     for candidate in _spread(candidates, config.min_spacing_m)[: config.max_plan_attempts]:
         tried += 1
         pre_position = candidate.position + candidate.normal * config.approach_distance_m
-        for quat in _cup_turns(candidate.normal):
+        for quat in _cup_turns(candidate, prefer_seal):
             pose = np.concatenate([pre_position, quat])
             start = time.perf_counter()
             reachable = planner.reachable(pose_world=pose)
@@ -204,11 +208,15 @@ def _spread(candidates: list[GraspCandidate], spacing_m: float) -> list[GraspCan
     return kept
 
 
-def _cup_turns(normal: np.ndarray) -> list[np.ndarray]:
-    """TCP orientations against ``normal``, turned about the (round) cup's axis by 0, 90, -90, 180 deg:
-    the arm may reach one turn and not another."""
-    base = _cup_against(normal)
-    return [quat_multiply(base, z_turn_quat(a)) for a in (0.0, np.pi / 2, -np.pi / 2, np.pi)]
+def _cup_turns(candidate: GraspCandidate, prefer_seal: Callable[[np.ndarray], bool] | None) -> list[np.ndarray]:
+    """(4,) wxyz TCP orientations against the candidate's normal, turned about the (round) cup's axis by 0, 90,
+    -90, 180 deg (the arm may reach one turn and not another); those ``prefer_seal`` accepts at the
+    candidate's point first."""
+    base = _cup_against(candidate.normal)
+    turns = [quat_multiply(base, z_turn_quat(a)) for a in (0.0, np.pi / 2, -np.pi / 2, np.pi)]
+    if prefer_seal is None:
+        return turns
+    return sorted(turns, key=lambda quat: not prefer_seal(pose_matrix(candidate.position, quat)))
 
 
 def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: int, config: GraspConfig, tried: int, planning: float) -> GraspOutcome:

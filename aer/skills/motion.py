@@ -7,9 +7,8 @@
 - Frames: the robot base sits at ``aer_tasks.layout.ROBOT_BASE_XYZ`` facing +x; goals are world poses
   ``[x, y, z, qw, qx, qy, qz]``.
 
-Known quirks of mplib 0.1.1 handled here: ``IK()`` takes goals in the base frame; the point-cloud flag
-must be set before planning (IK runs before it is applied); ManiSkill's ``PandaStickMotionPlanningSolver``
-crashes in its constructor, so this is a small solver on ManiSkill's base class.
+Known quirks of mplib 0.1.1 handled here: ``IK()`` takes goals in the base frame and checks collisions with
+the flags set before it; ManiSkill's ``PandaStickMotionPlanningSolver`` crashes in its constructor.
 """
 
 from __future__ import annotations
@@ -297,9 +296,8 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         )
 
     def plan_straight_by(self, offset_world: np.ndarray, fractions: tuple[float, ...] = (1.0, 0.5, 0.25)) -> PlanResult:
-        """Straight plan moving the TCP by ``offset_world`` (3,) metres, orientation kept; where none goes that far
-        (out of reach, or a joint limit on the way), by the next of ``fractions`` of it. The first plan that
-        exists, or the last failure; its planning time counts every try."""
+        """Straight plan moving the TCP by ``offset_world`` (3,) metres, orientation kept, else by the next of ``fractions``
+        of it (out of reach, a joint limit on the way): the first that exists or the last failure, timed over all tries."""
         tcp, spent = self.base_env.agent.tcp.pose, 0.0
         for fraction in fractions:
             plan = self.plan_straight(pose_world=np.concatenate([tcp.p[0].numpy() + fraction * np.asarray(offset_world), tcp.q[0].numpy()]))
@@ -315,7 +313,9 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         return np.asarray(model.get_link_pose(self.planner.link_name_2_idx[self.MOVE_GROUP])[:3]) + np.asarray(ROBOT_BASE_XYZ)
 
     def reachable(self, *, pose_world: np.ndarray, attempts: int = 4) -> bool:
-        """Whether IK finds a collision-free arm configuration for a TCP world pose."""
+        """Whether IK finds an arm configuration for a TCP world pose clear of the obstacle cloud and carried box."""
+        self.planner.planning_world.set_use_point_cloud(self.use_point_cloud)
+        self.planner.planning_world.set_use_attach(self.carrying)
         status, _ = self.planner.IK(_base_pose(pose_world), self.current_qpos(), n_init_qpos=attempts)
         return status == "Success"
 

@@ -82,11 +82,15 @@ def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Set
 
 
 def _goal_reachable_after(planner, settled_rotation: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> bool:
-    """Whether IK reaches some goal TCP pose from the top-face grasp of an object settled in ``settled_rotation``."""
-    task = planner.base_env
+    """Whether the goal is reachable (:func:`goal_reachable`) from the top-face grasp of an object settled in
+    ``settled_rotation`` (3, 3)."""
     settled = pose_from_rotation(np.zeros(3), settled_rotation)
-    tcp_in_object = np.linalg.inv(settled) @ top_face_tcp(task, settled)
-    return any(ik_ok(planner, tcp, tally) for tcp in goal_tcp_candidates(task, tcp_in_object, config))
+    return goal_reachable(planner, np.linalg.inv(settled) @ top_face_tcp(planner.base_env, settled), config, tally)
+
+
+def goal_reachable(planner, tcp_in_object: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> bool:
+    """Whether IK, holding the target by the grasp ``tcp_in_object`` (4, 4), reaches some goal TCP pose."""
+    return any(ik_ok(planner, tcp, tcp_in_object, tally) for tcp in goal_tcp_candidates(planner.base_env, tcp_in_object, config))
 
 
 def _ranked_releases(task, planner, tcp_in_object, settle: SettleTable, useful: list[int], spots, config: PlaceConfig, tally: PlaceTally):
@@ -108,7 +112,7 @@ def _ranked_releases(task, planner, tcp_in_object, settle: SettleTable, useful: 
                 if budget <= 0:
                     return
                 budget -= 1
-                if ik_ok(planner, pose @ tcp_in_object, tally):
+                if ik_ok(planner, pose @ tcp_in_object, tcp_in_object, tally):
                     yield pose
 
 
@@ -179,16 +183,20 @@ def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceCon
 def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:
     """Estimate the settled target's pose from a fresh frame and pick it with :func:`aer.skills.grasp.grasp`
     (``config.regrasp``: its flattest, most upward patch first, several seal attempts); an estimate in doubt
-    is settled by a second look (:func:`aer.skills.second_look.look_again`)."""
+    is settled by a second look (:func:`aer.skills.second_look.look_again`). Each candidate's cup turns from
+    which the goal is reachable (:func:`goal_reachable`) go first: the turn the arm reached first left a
+    drill (validation pile 300217) with no IK at any goal pose."""
     task = planner.base_env
     frame = CameraFrame.capture(task)
     model_id, target_id = task.model_ids[task.target_index], seg_id(task.target)
     estimate = target_pose(config.pose_estimation, frame, target_id, model_id, task._asset_set, sim_pose_matrix(task.target.pose))
     if not estimate.ok:
         return "pose_estimation_failed", estimate.reason
+    to_object = np.linalg.inv(estimate.matrix)
     outcome = grasp(
         planner, frame=frame, target_id=target_id, target_index=task.target_index, config=config.regrasp,
         rng=np.random.default_rng(0), object_pose=estimate.matrix,
+        prefer_seal=lambda tcp_world: goal_reachable(planner, to_object @ tcp_world, config, tally),
     )
     if outcome.ok and estimate.in_doubt:
         outcome, _ = look_again(planner, outcome, estimate, target_id=target_id, asset_set=task._asset_set, pose_config=config.pose_estimation,

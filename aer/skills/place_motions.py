@@ -229,12 +229,19 @@ def set_scene_obstacles(planner: SuctionMotionPlanner) -> None:
     planner.set_obstacles(obstacle_points(frame, task.robot_seg_ids + [seg_id(task.target)]))
 
 
-def ik_ok(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, tally: PlaceTally) -> bool:
-    """Whether IK reaches the (4, 4) TCP world pose; its wall time counts as planning."""
-    start = time.perf_counter()
-    ok = planner.reachable(pose_world=pose7(tcp_pose_world))
-    tally.planning_time_s += time.perf_counter() - start
-    return ok
+def ik_ok(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, tcp_in_object: np.ndarray, tally: PlaceTally) -> bool:
+    """Whether IK reaches the (4, 4) TCP world pose holding the target by the grasp ``tcp_in_object`` (4, 4):
+    an arm configuration with the arm and the target's bounding box (:func:`carried_box`) clear of the
+    obstacle cloud, as :func:`plan_carrying` needs. The planner's carried box is put back after; the wall
+    time counts as planning. Checked without the box, every cup turn of a regrasped drill passed
+    (validation pile 300217), and its goal place then had no IK with the box."""
+    start, saved_box = time.perf_counter(), planner.carried_box
+    planner.carry_box(*carried_box(planner.base_env, tcp_in_object))
+    try:
+        return planner.reachable(pose_world=pose7(tcp_pose_world))
+    finally:
+        planner.carry_box(*(saved_box or (None,)))
+        tally.planning_time_s += time.perf_counter() - start
 
 
 def true_tcp_in_object(task) -> np.ndarray:

@@ -307,6 +307,51 @@ def test_a_held_box_left_low_by_a_short_lift_is_raised_clear_of_the_table_before
 
 @pytest.mark.render
 @pytest.mark.slow
+def test_the_place_ik_check_holds_the_target_box_and_leaves_the_planner_as_it_was(env, config):
+    """``ik_ok`` checks a TCP pose with the held target's box attached (validation pile 300217: every cup
+    turn of a regrasp passed the check without it, and no goal place had IK with it). A sugar box held by
+    its top face, moved 15 cm over open table: the TCP where the box would be 2 cm into the table (its 1 cm
+    shrunk box then overlaps the table's voxels) fails, 5 cm above its resting height passes, the bare arm
+    reaches both, and the planner carries what it carried before."""
+    from aer.skills.place_motions import ik_ok, set_scene_obstacles
+
+    planner = reset_lone_box(env, "004_sugar_box", ON_BIG_FACE, seed=2)
+    task = env.unwrapped
+    tcp_in_object = np.linalg.inv(target_pose(task)) @ top_face_tcp(task, target_pose(task))
+    set_scene_obstacles(planner)
+    tally = PlaceTally(tcp_in_object=tcp_in_object)
+    resting = target_pose(task) @ tcp_in_object
+    resting[1, 3] += 0.15  # over table the camera sees (the box hides the table under it)
+    into_table, above = resting.copy(), resting.copy()
+    into_table[2, 3] -= 0.02
+    above[2, 3] += 0.05
+    assert not ik_ok(planner, into_table, tcp_in_object, tally)
+    assert ik_ok(planner, above, tcp_in_object, tally)
+    assert planner.carried_box is None and tally.planning_time_s > 0
+    assert planner.reachable(pose_world=np.concatenate([into_table[:3, 3], rotation_to_quat(into_table[:3, :3])]))
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_grasp_tries_the_cup_turn_that_what_follows_can_use_first(env):
+    """``grasp(prefer_seal=...)``: with only the cup turned half a turn from its first turn accepted, the
+    grasp of a lying cracker box seals with the cup turned that way (without it: the first turn)."""
+    planner = reset_lone_box(env, "003_cracker_box", ON_BIG_FACE, seed=4, max_yaw=0.3)
+    task = env.unwrapped
+    frame = CameraFrame.from_observation(task.get_obs())
+    kwargs = dict(frame=frame, target_id=seg_id(task.target), target_index=0, config=GraspConfig(), rng=np.random.default_rng(0))
+    first = grasp(planner, **kwargs)
+    assert first.ok, first
+    first_x = sim_pose_matrix(task.agent.tcp.pose)[:3, 0]
+    planner = reset_lone_box(env, "003_cracker_box", ON_BIG_FACE, seed=4, max_yaw=0.3)
+    asked = []
+    turned = grasp(planner, **kwargs, prefer_seal=lambda tcp: asked.append(tcp) or float(tcp[:3, 0] @ first_x) < -0.9)
+    assert turned.ok, turned
+    assert len(asked) >= 4 and float(sim_pose_matrix(task.agent.tcp.pose)[:3, 0] @ first_x) < -0.9
+
+
+@pytest.mark.render
+@pytest.mark.slow
 def test_ideal_weld_keeps_a_box_held_by_its_base_rigid_in_the_cup(env):
     """Held by its base (cup horizontal, the box's weight as a lever on the cup), the ideal weld keeps the
     grasp: the box turns under 0.2 deg and moves under 1 mm in the cup over a 1 s hold and a 20 cm lift."""
