@@ -12,6 +12,8 @@ planner's IK), so the pile stays reachable; the action mask's reachability map c
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 WORKSPACE_SIZE_M = 0.896
@@ -61,6 +63,26 @@ CUP_DOWN_REACH_M = 0.75
 """How far from the base (horizontally) a vertical cup reaches the table top, metres (the planner's IK)."""
 GOAL_PAD_XY = (0.30, -0.56)
 """Default goal spot (a marked pad beside the pile, reachable with a vertical cup), metres."""
+
+ROBOT_BASE_FOOTPRINT = ((-0.20, 0.10), (-0.125, 0.125))
+"""[[x_min, x_max], [y_min, y_max]] of the table top under the robot's base (link 0 spans x -0.154..0.072 and
+y +-0.095 around it), with 3 cm to spare, metres."""
+
+
+@functools.cache
+def table_top_points(step_m: float) -> np.ndarray:
+    """(N, 3) float64 world points on a ``step_m`` grid over the table top, metres, half a step below it (their
+    ``step_m`` voxels end at z = 0), less the robot base's footprint (read-only). The motion planner adds them to its obstacles: the camera does not see the table
+    beside the base nor under the arm, and a wrist lowered there at an intermediate release hit it (validation
+    pile 300220: link 6 on the table at x = -0.05..0.13 m, every release blocked)."""
+    (cx, cy), (hx, hy) = TABLE_CENTER_XY, TABLE_HALF_SIZE[:2]
+    xs, ys = np.arange(cx - hx, cx + hx + 1e-9, step_m), np.arange(cy - hy, cy + hy + 1e-9, step_m)
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+    (x0, x1), (y0, y1) = ROBOT_BASE_FOOTPRINT
+    under_base = (grid[:, 0] >= x0) & (grid[:, 0] <= x1) & (grid[:, 1] >= y0) & (grid[:, 1] <= y1)
+    points = np.column_stack([grid[~under_base], np.full(int((~under_base).sum()), -step_m / 2)])
+    points.flags.writeable = False
+    return points
 
 
 def in_workspace(xy: np.ndarray, margin: float = 0.0) -> np.ndarray:

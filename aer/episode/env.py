@@ -88,6 +88,10 @@ class AEReorientEnv(EnvBase):
         self.on_pushed = None
         """Called after every executed push, once ``state`` holds the view after it (before the grasp
         attempt that follows), or None: a video shows the push's effect from there."""
+        self.grasp_preference = None
+        """Whether what follows a grasp can use it, given the (4, 4) TCP pose in the estimated object frame
+        (``grasp(prefer_grasp=...)``: each candidate's cup turns it accepts are tried first), or None. The
+        evaluation sets the place's goal check: a grasp from which no goal place has IK is lost downstream."""
         self._make_specs()
 
     def _make_specs(self):
@@ -289,6 +293,7 @@ class AEReorientEnv(EnvBase):
         outcome = grasp(
             self.planner, frame=self._frame, target_id=self._target_id, target_index=self.task.target_index,
             config=self.config.grasp, rng=self._rng, object_pose=None if estimate is None else estimate.matrix,
+            prefer_grasp=self.grasp_preference,
         )
         state.pose_appearance = "" if estimate is None else estimate.appearance
         if outcome.ok and self.config.estimate_grasp_pose and estimate is None:  # the in-cup view is the one left

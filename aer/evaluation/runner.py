@@ -207,6 +207,7 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
 
     from aer.episode.env import AEReorientEnv
     from aer.evaluation.video import FrameRecorder, write_strip
+    from aer.skills.place_motions import goal_reachable
 
     scene_files = [spec["scene_file"]] if "scene_file" in spec else None
     filmed = spec["episode"] in config.video_episodes
@@ -214,6 +215,7 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
     recorder = env.on_robot_step = FrameRecorder(env.task, every=config.video_every) if filmed else None
     if filmed:
         env.on_pushed = lambda: _show_decision(env, recorder, None, f"after push {env.state.pushes}: visibility {env.state.visibility:.0%}")
+    env.grasp_preference = lambda grasp_in_object: goal_reachable(env.planner, grasp_in_object, config.place)
     rng = np.random.default_rng(spec.get("seed", spec["episode"]))
     try:
         td = env.reset()

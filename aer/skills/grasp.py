@@ -143,15 +143,16 @@ def grasp_candidates(frame: CameraFrame, target_id: int, config: GraspConfig, rn
 
 def grasp(
     planner: SuctionMotionPlanner, *, frame: CameraFrame, target_id: int, target_index: int, config: GraspConfig,
-    rng: np.random.Generator, object_pose: np.ndarray | None = None, prefer_seal: Callable[[np.ndarray], bool] | None = None,
+    rng: np.random.Generator, object_pose: np.ndarray | None = None, prefer_grasp: Callable[[np.ndarray], bool] | None = None,
 ) -> GraspOutcome:
     """Try to pick the target (segmentation id ``target_id``, object index ``target_index``) seen in ``frame``.
 
     ``object_pose``: (4, 4) estimated model -> world pose of the target (``aer.vision.pose_estimation``); when
     given, the outcome carries the grasp in the object's frame.
 
-    ``prefer_seal``: whether what follows can use a grasp sealed with the TCP at a (4, 4) world pose (the
-    candidate's surface point, one cup turn): for each candidate, the turns it accepts are tried first.
+    ``prefer_grasp`` (with ``object_pose``): whether what follows (the place) can use a grasp, given as the
+    (4, 4) TCP pose in the object's frame at the seal (the candidate's surface point, one cup turn): for each
+    candidate, the turns it accepts are tried first; its wall time counts as planning.
 
     On success the arm holds the target ``lift_m`` above where it was (or the highest fallback lift that had
     a plan); otherwise whatever was attached is released and the arm is left where the attempt ended (the
@@ -166,7 +167,10 @@ def grasp(
     for candidate in _spread(candidates, config.min_spacing_m)[: config.max_plan_attempts]:
         tried += 1
         pre_position = candidate.position + candidate.normal * config.approach_distance_m
-        for quat in _cup_turns(candidate, prefer_seal):
+        start = time.perf_counter()
+        turns = _cup_turns(candidate, None if object_pose is None else prefer_grasp, object_pose)
+        planning += time.perf_counter() - start
+        for quat in turns:
             pose = np.concatenate([pre_position, quat])
             start = time.perf_counter()
             reachable = planner.reachable(pose_world=pose)
@@ -208,15 +212,16 @@ def _spread(candidates: list[GraspCandidate], spacing_m: float) -> list[GraspCan
     return kept
 
 
-def _cup_turns(candidate: GraspCandidate, prefer_seal: Callable[[np.ndarray], bool] | None) -> list[np.ndarray]:
+def _cup_turns(candidate: GraspCandidate, prefer_grasp: Callable[[np.ndarray], bool] | None, object_pose: np.ndarray | None) -> list[np.ndarray]:
     """(4,) wxyz TCP orientations against the candidate's normal, turned about the (round) cup's axis by 0, 90,
-    -90, 180 deg (the arm may reach one turn and not another); those ``prefer_seal`` accepts at the
-    candidate's point first."""
+    -90, 180 deg (the arm may reach one turn and not another); those whose grasp in the frame of
+    ``object_pose`` (4, 4) ``prefer_grasp`` accepts first."""
     base = _cup_against(candidate.normal)
     turns = [quat_multiply(base, z_turn_quat(a)) for a in (0.0, np.pi / 2, -np.pi / 2, np.pi)]
-    if prefer_seal is None:
+    if prefer_grasp is None:
         return turns
-    return sorted(turns, key=lambda quat: not prefer_seal(pose_matrix(candidate.position, quat)))
+    to_object = np.linalg.inv(object_pose)
+    return sorted(turns, key=lambda quat: not prefer_grasp(to_object @ pose_matrix(candidate.position, quat)))
 
 
 def _execute(planner, task, candidate: GraspCandidate, quat, pre, target_index: int, config: GraspConfig, tried: int, planning: float) -> GraspOutcome:

@@ -27,7 +27,7 @@ from aer.config import check
 from aer.skills.checked_plans import plan_to_roomy_ik, plan_until_clear
 from aer.skills.trajectory import PANDA_JOINT_ACCEL_RAD_S2, PANDA_JOINT_SPEED_RAD_S, at_control_steps, capped_tcp_speed
 from aer_tasks.agent import PandaSuction, resolved_srdf_path, resolved_urdf_path
-from aer_tasks.layout import ROBOT_BASE_XYZ
+from aer_tasks.layout import ROBOT_BASE_XYZ, table_top_points
 from aer_tasks.poses import nearest_quat, quat_multiply, z_turn_quat
 
 _VOXEL_OFFSET = 1 << 20
@@ -195,10 +195,9 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
 
     # ------------------------------------------------------------- obstacles
     def set_obstacles(self, points_world: np.ndarray | None) -> int:
-        """Use these (N, 3) world points (metres) as obstacles, voxelised; None clears them. Returns the count.
-
-        The same array object as the last call's is not voxelised again (pushes branched from one saved
-        state share their obstacles: this saves ~85 ms a branch); do not modify an array after passing it."""
+        """Use these (N, 3) world points (metres) and the table top (``layout.table_top_points``) as obstacles,
+        voxelised; None clears them. Returns the count. The same array object as the last call's is not voxelised
+        again (branched pushes share their obstacles: ~85 ms a branch); do not modify an array after passing it."""
         if points_world is not None and points_world is self._obstacle_source:
             self.use_point_cloud = True
             return len(self.all_collision_pts)
@@ -207,7 +206,8 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
             self.clear_collisions()
             return 0
         voxel = self.config.obstacle_voxel_m
-        cells = np.floor(np.asarray(points_world) / voxel).astype(np.int64) + _VOXEL_OFFSET
+        points_world = np.concatenate([np.asarray(points_world, np.float64), table_top_points(voxel)])
+        cells = np.floor(points_world / voxel).astype(np.int64) + _VOXEL_OFFSET
         keys = np.unique((cells[:, 0] << 42) | (cells[:, 1] << 21) | cells[:, 2])  # 1-D unique: fast
         cells = np.stack([keys >> 42, (keys >> 21) & _VOXEL_MASK, keys & _VOXEL_MASK], 1) - _VOXEL_OFFSET
         cloud = (cells + 0.5) * voxel - np.asarray(ROBOT_BASE_XYZ)

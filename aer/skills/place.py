@@ -38,13 +38,19 @@ from aer.skills.place_motions import (
     tcp_pose,
 )
 from aer.skills.settle import SettleTable, lowest_z
-from aer_tasks.objects import bbox_min_max
+from aer_tasks.objects import CATALOGUE, bbox_min_max
+from aer_tasks.poses import pose_from_rotation, quat_yaw, yaw_rotation
 
 if TYPE_CHECKING:
     from aer.skills.motion import SuctionMotionPlanner
 
 __all__ = ["PlaceConfig", "PlaceOutcome", "place"]
 
+GOAL_BOX_SHRINK_M = 0.01
+""":func:`goal_blockers` counts obstacle points this far inside the target's bounding box at the goal, metres
+(the table's voxels reach 5 mm above it; the estimate's error is a few millimetres)."""
+GOAL_BLOCKER_MIN_VOXELS = 5
+"""An object counts as lying on the goal from this many obstacle voxels (1 cm) inside that box: a lump, not a stray voxel."""
 LIFT_CLEAR_SLACK_M = 0.005
 """:func:`lift_clear` leaves an object this little short of its clearance where it is, metres (below the
 grasp estimate's error; the arm tracks a raise to within about a millimetre)."""
@@ -56,7 +62,8 @@ class PlaceOutcome:
 
     status: str
     """'ok' (the task's success holds), or the failure: 'no_grasp' (the target is not held at the start),
-    'goal_unreachable' (no direct plan, and no release is predicted to settle where a top-face regrasp
+    'goal_occupied' (no direct plan, and another object lies where the target would stand at the goal: no
+    grasp can place it), 'goal_unreachable' (no direct plan, and no release is predicted to settle where a top-face regrasp
     reaches the goal, or no settle table was given), 'no_intermediate' (no release candidate or free spot
     had a plan, or the regrasped object still had no direct plan after ``max_intermediate_tries``),
     'regrasp_failed', 'pose_estimation_failed', 'dropped' (the object fell from the cup), 'placed_off_goal'
@@ -97,6 +104,8 @@ def place(
     lift_clear(planner, config, tally)
     status, reason = _place_direct(planner, config, tally)
     tries = 0
+    if status == "no_plan" and (blockers := goal_blockers(planner)) >= GOAL_BLOCKER_MIN_VOXELS:
+        status, reason = "goal_occupied", f"{reason}; another object fills {blockers} voxels of the target's box at the goal"
     if status == "no_plan" and settle is None:
         status, reason = "goal_unreachable", reason + "; no settle table: intermediate step not tried"
     while status == "no_plan" and tries < config.max_intermediate_tries:
@@ -146,6 +155,22 @@ def _place_direct(planner: SuctionMotionPlanner, config: PlaceConfig, tally: Pla
             return status, reason
         reasons.append("blocked")
     return "no_plan", "direct place: " + ", ".join(sorted(set(reasons)))
+
+
+def goal_blockers(planner: SuctionMotionPlanner) -> int:
+    """Voxels of the obstacle cloud (the scene without the target) inside the target's bounding box at the goal,
+    shrunk by ``GOAL_BOX_SHRINK_M`` per side, at the yaw symmetry that leaves fewest (0: the goal is free)."""
+    task = planner.base_env
+    model_id = task.model_ids[task.target_index]
+    lo, hi = bbox_min_max(model_id, task._asset_set)
+    goal_p, goal_q = task.goal_pose()
+    cloud, order = planner.obstacle_cloud_world(), CATALOGUE[model_id].yaw_symmetry
+    counts = []
+    for k in range(order):
+        goal = pose_from_rotation(goal_p, yaw_rotation(quat_yaw(goal_q) + 2 * np.pi * k / order))
+        local = (cloud - goal[:3, 3]) @ goal[:3, :3]
+        counts.append(int(np.all((local > lo + GOAL_BOX_SHRINK_M) & (local < hi - GOAL_BOX_SHRINK_M), axis=1).sum()))
+    return min(counts)
 
 
 def _wait_until_at_rest(planner: SuctionMotionPlanner, tally: PlaceTally, max_steps: int = 60) -> None:

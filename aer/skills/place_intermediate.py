@@ -12,6 +12,7 @@ Frames: world metres, table top z = 0; poses are (4, 4) float64 homogeneous matr
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from typing import TYPE_CHECKING
 
@@ -24,7 +25,7 @@ from aer.skills.place_config import PlaceConfig
 from aer.skills.place_motions import (
     PlaceTally,
     execute_release,
-    goal_tcp_candidates,
+    goal_reachable,
     ik_ok,
     plan_release,
     return_to_observe,
@@ -82,15 +83,12 @@ def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Set
 
 
 def _goal_reachable_after(planner, settled_rotation: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> bool:
-    """Whether the goal is reachable (:func:`goal_reachable`) from the top-face grasp of an object settled in
-    ``settled_rotation`` (3, 3)."""
-    settled = pose_from_rotation(np.zeros(3), settled_rotation)
-    return goal_reachable(planner, np.linalg.inv(settled) @ top_face_tcp(planner.base_env, settled), config, tally)
-
-
-def goal_reachable(planner, tcp_in_object: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> bool:
-    """Whether IK, holding the target by the grasp ``tcp_in_object`` (4, 4), reaches some goal TCP pose."""
-    return any(ik_ok(planner, tcp, tcp_in_object, tally) for tcp in goal_tcp_candidates(planner.base_env, tcp_in_object, config))
+    """Whether the goal is reachable (:func:`~aer.skills.place_motions.goal_reachable`) from the top-face grasp
+    of an object settled in ``settled_rotation`` (3, 3); the wall time counts as planning."""
+    start, settled = time.perf_counter(), pose_from_rotation(np.zeros(3), settled_rotation)
+    reachable = goal_reachable(planner, np.linalg.inv(settled) @ top_face_tcp(planner.base_env, settled), config)
+    tally.planning_time_s += time.perf_counter() - start
+    return reachable
 
 
 def _ranked_releases(task, planner, tcp_in_object, settle: SettleTable, useful: list[int], spots, config: PlaceConfig, tally: PlaceTally):
@@ -192,11 +190,9 @@ def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
     estimate = target_pose(config.pose_estimation, frame, target_id, model_id, task._asset_set, sim_pose_matrix(task.target.pose))
     if not estimate.ok:
         return "pose_estimation_failed", estimate.reason
-    to_object = np.linalg.inv(estimate.matrix)
     outcome = grasp(
         planner, frame=frame, target_id=target_id, target_index=task.target_index, config=config.regrasp,
-        rng=np.random.default_rng(0), object_pose=estimate.matrix,
-        prefer_seal=lambda tcp_world: goal_reachable(planner, to_object @ tcp_world, config, tally),
+        rng=np.random.default_rng(0), object_pose=estimate.matrix, prefer_grasp=lambda grasp_in_object: goal_reachable(planner, grasp_in_object, config),
     )
     if outcome.ok and estimate.in_doubt:
         outcome, _ = look_again(planner, outcome, estimate, target_id=target_id, asset_set=task._asset_set, pose_config=config.pose_estimation,

@@ -230,18 +230,32 @@ def set_scene_obstacles(planner: SuctionMotionPlanner) -> None:
 
 
 def ik_ok(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, tcp_in_object: np.ndarray, tally: PlaceTally) -> bool:
+    """:func:`reaches_holding`, its wall time counted as planning."""
+    start = time.perf_counter()
+    try:
+        return reaches_holding(planner, tcp_pose_world, tcp_in_object)
+    finally:
+        tally.planning_time_s += time.perf_counter() - start
+
+
+def reaches_holding(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, tcp_in_object: np.ndarray) -> bool:
     """Whether IK reaches the (4, 4) TCP world pose holding the target by the grasp ``tcp_in_object`` (4, 4):
     an arm configuration with the arm and the target's bounding box (:func:`carried_box`) clear of the
-    obstacle cloud, as :func:`plan_carrying` needs. The planner's carried box is put back after; the wall
-    time counts as planning. Checked without the box, every cup turn of a regrasped drill passed
-    (validation pile 300217), and its goal place then had no IK with the box."""
-    start, saved_box = time.perf_counter(), planner.carried_box
+    obstacle cloud, as :func:`plan_carrying` needs. The planner's carried box is put back after. Checked
+    without the box, every cup turn of a regrasped drill passed (validation pile 300217), and its goal
+    place then had no IK with the box."""
+    saved_box = planner.carried_box
     planner.carry_box(*carried_box(planner.base_env, tcp_in_object))
     try:
         return planner.reachable(pose_world=pose7(tcp_pose_world))
     finally:
         planner.carry_box(*(saved_box or (None,)))
-        tally.planning_time_s += time.perf_counter() - start
+
+
+def goal_reachable(planner: SuctionMotionPlanner, tcp_in_object: np.ndarray, config: PlaceConfig) -> bool:
+    """Whether IK, holding the target by the grasp ``tcp_in_object`` (4, 4), reaches some goal TCP pose
+    (:func:`goal_tcp_candidates`, :func:`reaches_holding`)."""
+    return any(reaches_holding(planner, tcp, tcp_in_object) for tcp in goal_tcp_candidates(planner.base_env, tcp_in_object, config))
 
 
 def true_tcp_in_object(task) -> np.ndarray:

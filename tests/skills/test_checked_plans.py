@@ -86,3 +86,30 @@ def test_a_straight_descent_that_would_lower_the_carried_box_into_an_obstacle_ha
     finally:
         planner.set_obstacles(None)
         planner.carry_box(*carried)
+
+
+def test_the_table_top_is_an_obstacle_where_the_camera_does_not_see_it(planner):
+    """With a camera cloud of one far point, the planner still knows the table (``layout.table_top_points``):
+    the cup nearly horizontal 3.6 cm above it, pointing away from the base (an intermediate release of a
+    standing sugar box, validation pile 300220, where link 6 hit the table beside the base), has IK at some
+    roll about the cup axis without obstacles, and at none with them; 15 cm up it has."""
+    from aer_tasks.poses import rotation_to_quat
+
+    carried = planner.carried_box
+    planner.carry_box(None)
+    axis = np.array([1.0, -0.05, 0.07]) / np.linalg.norm([1.0, -0.05, 0.07])
+    side = np.cross(axis, [0.0, 0.0, 1.0]) / np.linalg.norm(np.cross(axis, [0.0, 0.0, 1.0]))
+
+    def poses(z: float) -> list[np.ndarray]:
+        rolls = [np.cos(a) * side + np.sin(a) * np.cross(axis, side) for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)]
+        return [np.array([0.368, -0.434, z, *rotation_to_quat(np.column_stack([x, np.cross(axis, x), axis]))]) for x in rolls]
+
+    try:
+        planner.set_obstacles(None)
+        assert any(planner.reachable(pose_world=pose) for pose in poses(0.036))
+        planner.set_obstacles(np.array([[0.9, 0.5, 0.3]]))
+        assert not any(planner.reachable(pose_world=pose) for pose in poses(0.036))
+        assert any(planner.reachable(pose_world=pose) for pose in poses(0.15))
+    finally:
+        planner.set_obstacles(None)
+        planner.carry_box(*carried)

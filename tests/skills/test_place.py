@@ -36,7 +36,7 @@ FACE_DOWN = {
 }
 """A box's five resting poses with its top (model +z) not up."""
 CLASSES = ("003_cracker_box", "004_sugar_box")
-PLACE_STATUSES = {"ok", "no_grasp", "goal_unreachable", "no_intermediate", "regrasp_failed", "pose_estimation_failed", "dropped", "placed_off_goal"}
+PLACE_STATUSES = {"ok", "no_grasp", "goal_occupied", "goal_unreachable", "no_intermediate", "regrasp_failed", "pose_estimation_failed", "dropped", "placed_off_goal"}
 SEEDS = range(5)
 
 
@@ -334,20 +334,21 @@ def test_the_place_ik_check_holds_the_target_box_and_leaves_the_planner_as_it_wa
 @pytest.mark.render
 @pytest.mark.slow
 def test_a_grasp_tries_the_cup_turn_that_what_follows_can_use_first(env):
-    """``grasp(prefer_seal=...)``: with only the cup turned half a turn from its first turn accepted, the
-    grasp of a lying cracker box seals with the cup turned that way (without it: the first turn)."""
+    """``grasp(prefer_grasp=...)``: with only the cup turned half a turn from its first turn accepted (a test
+    on the grasp in the object's frame), the grasp of a lying cracker box seals with the cup turned that way."""
     planner = reset_lone_box(env, "003_cracker_box", ON_BIG_FACE, seed=4, max_yaw=0.3)
     task = env.unwrapped
     frame = CameraFrame.from_observation(task.get_obs())
-    kwargs = dict(frame=frame, target_id=seg_id(task.target), target_index=0, config=GraspConfig(), rng=np.random.default_rng(0))
+    kwargs = dict(frame=frame, target_id=seg_id(task.target), target_index=0, config=GraspConfig(), rng=np.random.default_rng(0),
+                  object_pose=target_pose(task))
     first = grasp(planner, **kwargs)
     assert first.ok, first
-    first_x = sim_pose_matrix(task.agent.tcp.pose)[:3, 0]
+    first_x = first.tcp_in_object[:3, 0]  # the cup's x axis in the box's frame
     planner = reset_lone_box(env, "003_cracker_box", ON_BIG_FACE, seed=4, max_yaw=0.3)
     asked = []
-    turned = grasp(planner, **kwargs, prefer_seal=lambda tcp: asked.append(tcp) or float(tcp[:3, 0] @ first_x) < -0.9)
+    turned = grasp(planner, **kwargs, prefer_grasp=lambda grasp_in_object: asked.append(grasp_in_object) or float(grasp_in_object[:3, 0] @ first_x) < -0.9)
     assert turned.ok, turned
-    assert len(asked) >= 4 and float(sim_pose_matrix(task.agent.tcp.pose)[:3, 0] @ first_x) < -0.9
+    assert len(asked) >= 4 and float(turned.tcp_in_object[:3, 0] @ first_x) < -0.9
 
 
 @pytest.mark.render
@@ -383,6 +384,37 @@ def test_unreachable_goal_returns_a_failure_outcome_with_its_reason(env, config)
     outcome = place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
     assert outcome.status == "goal_unreachable" and outcome.reason
     assert not outcome.used_intermediate and outcome.goal_distance_m > 1.0
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_goal_another_object_lies_on_is_reported_occupied_not_unreachable(env, config):
+    """A cracker box lying on the goal pad (validation pile 300214: a grasp knocked a block there): placing a
+    held sugar box ends 'goal_occupied', naming the voxels, without an intermediate release, which no grasp
+    could help; the free goal of the same scene without the cracker box counts none."""
+    from aer.skills.place import goal_blockers
+    from aer.skills.place_motions import set_scene_obstacles
+
+    planner = reset_lone_box(env, "004_sugar_box", ON_BIG_FACE, seed=0)
+    task = env.unwrapped
+    set_scene_obstacles(planner)
+    assert goal_blockers(planner) == 0
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None, "target_index": 0,
+        "objects": [{"model_id": "004_sugar_box", "pose": [*target_pose(task)[:3, 3], *rotation_to_quat(target_pose(task)[:3, :3])]},
+                    {"model_id": "003_cracker_box", "pose": [0.40, 0.25, 0.035, *ON_BIG_FACE.as_quat(scalar_first=True)]}],
+        "goal": {"xy": list(layout.GOAL_PAD_XY), "yaw": 0.0},
+    }
+    env.reset(options={"scene": scene})  # scenes keep objects in the workspace: the box is moved to the pad after
+    task.objects[1].set_pose(sapien.Pose(p=[*layout.GOAL_PAD_XY, 0.035], q=ON_BIG_FACE.as_quat(scalar_first=True)))
+    from aer.skills.motion import SuctionMotionPlanner
+
+    planner = SuctionMotionPlanner(env)
+    planner.hold(10)
+    tcp_in_object = grasp_oracle(planner, top_face_tcp(task, target_pose(task)))
+    outcome = place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table("004_sugar_box", "ycb", config.intermediate_clearance_m))
+    assert outcome.status == "goal_occupied" and "voxels" in outcome.reason
+    assert not outcome.used_intermediate and outcome.tries == 0
 
 
 def test_place_config_rejects_out_of_range_values():
