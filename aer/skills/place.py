@@ -47,8 +47,9 @@ if TYPE_CHECKING:
 __all__ = ["PlaceConfig", "PlaceOutcome", "place"]
 
 GOAL_BOX_SHRINK_M = 0.01
-""":func:`goal_blockers` counts obstacle points this far inside the target's bounding box at the goal, metres
-(the table's voxels reach 5 mm above it; the estimate's error is a few millimetres)."""
+""":func:`goal_blockers` counts obstacle voxels this far inside the target's bounding box at the goal, metres: as
+much as the carried box is shrunk (:func:`~aer.skills.place_motions.carried_box`), so a voxel counted is one
+the carried box hits there; the table's voxel centres lie within 5 mm of its top."""
 GOAL_BLOCKER_MIN_VOXELS = 5
 """An object counts as lying on the goal from this many obstacle voxels (1 cm) inside that box: a lump, not a stray voxel."""
 LIFT_CLEAR_SLACK_M = 0.005
@@ -63,9 +64,9 @@ class PlaceOutcome:
     status: str
     """'ok' (the task's success holds), or the failure: 'no_grasp' (the target is not held at the start),
     'goal_occupied' (no direct plan, and another object lies where the target would stand at the goal: no
-    grasp can place it), 'goal_unreachable' (no direct plan, and no release is predicted to settle where a top-face regrasp
-    reaches the goal, or no settle table was given), 'no_intermediate' (no release candidate or free spot
-    had a plan, or the regrasped object still had no direct plan after ``max_intermediate_tries``),
+    grasp can place it), 'goal_unreachable' (no direct plan, and no release is predicted to settle where a
+    top-face regrasp reaches the goal, or no settle table was given), 'no_intermediate' (no release candidate
+    or free spot had a plan, or the regrasped object still had no direct plan after ``max_intermediate_tries``),
     'regrasp_failed', 'pose_estimation_failed', 'dropped' (the object fell from the cup), 'placed_off_goal'
     (released, but outside the task's tolerance)."""
     reason: str
