@@ -7,6 +7,7 @@ from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.motion import SuctionMotionPlanner
 from aer.skills.push import PushConfig, push
 from aer.vision.heightmap import CameraFrame, obstacle_points
+from aer_tasks.poses import quat_multiply, z_turn_quat
 
 pytestmark = pytest.mark.render
 FLAT = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # 90 deg about y: a box lies on its largest face
@@ -113,6 +114,20 @@ def test_lone_cracker_box_is_grasped_and_lifted(env, ordering):
     assert outcome.ok, outcome
     assert task.agent.attached() is task.target
     assert float(task.target.pose.p[0, 2]) - z0 == pytest.approx(0.10, abs=0.015)
+    task.agent.release()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("xy, yaw", [((0.18, -0.18), 0.0), ((0.20, -0.12), np.pi / 2)])
+def test_a_box_beside_the_base_is_grasped_where_a_pre_grasp_pose_has_no_straight_way_in(env, xy, yaw):
+    """Beside the base, a pre-grasp pose can have IK and a plan while the straight approach from it crosses a
+    joint limit; the approach is planned before the arm moves, so the grasp goes on with the next cup turn
+    or candidate (these two poses ended 'no_plan' when the first such approach ended the grasp)."""
+    obs, task, planner = start(env, [("003_cracker_box", [*xy, 0.0359, *quat_multiply(z_turn_quat(yaw), FLAT)])])
+    outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=int(obs["extra"]["target_seg_id"]),
+                    target_index=0, config=GraspConfig(), rng=np.random.default_rng(0))
+    assert outcome.ok, outcome
+    assert task.agent.attached() is task.target
     task.agent.release()
 
 
