@@ -22,7 +22,7 @@ from mani_skill.utils.structs import Actor, Pose
 from aer_tasks import layout
 from aer_tasks.camera import TOP_CAMERA, top_camera_pose, top_pinhole
 from aer_tasks.clutter_config import ClutterConfig
-from aer_tasks.objects import CATALOGUE, NON_TARGET_MODEL_IDS, bbox_min_max, build_object
+from aer_tasks.objects import NON_TARGET_MODEL_IDS, bbox_min_max, build_object, yaw_symmetry
 from aer_tasks.poses import sim_quat_to_rotation, yaw_quat
 from aer_tasks.scene_file import SceneSpec, load_scene
 from aer_tasks.visibility import PinholeCamera, VisibilityCamera, VisibilityReading
@@ -59,7 +59,8 @@ class ClutterEnv(BaseEnv):
 
     **Success Conditions:**
     - the target rests (not held, speed < 5 cm/s) within ``success_distance`` and ``success_angle_deg`` of
-      the goal pose; a rotation by a symmetry of the class (a box turned by 180 deg about its vertical) counts
+      the goal pose; a turn about the vertical that maps the mesh onto itself (a box by 180 deg; the shared
+      set's spoutless mustard bottle too, measured by ``aer_tasks.objects.yaw_symmetry``) counts
       as the same pose. ``fail``: the target left the table.
 
     Reset options: ``{"scene": path | dict}`` rebuilds a saved scene file exactly instead of sampling one.
@@ -316,7 +317,7 @@ class ClutterEnv(BaseEnv):
         pose = self.target.pose
         distance = float(np.linalg.norm(pose.p[0].numpy() - goal_p))
         rot, goal_rot = sim_quat_to_rotation(pose.q[0].numpy()), sim_quat_to_rotation(goal_q)
-        order = CATALOGUE[self.model_ids[self.target_index]].yaw_symmetry
+        order = yaw_symmetry(self.model_ids[self.target_index], self._asset_set)
         angles = []
         for k in range(order):
             c, s = np.cos(2 * np.pi * k / order), np.sin(2 * np.pi * k / order)

@@ -34,7 +34,8 @@ class ObjectClass:
     color: tuple[float, float, float]
     """RGB in [0, 1], the packaging's main colour."""
     yaw_symmetry: int
-    """Rotations about the vertical axis that map the object onto itself (2: a box turned by 180 deg)."""
+    """Rotations about the vertical axis that map the class's real object onto itself (2: a box turned by
+    180 deg); the order a given asset set's mesh has is :func:`yaw_symmetry`."""
 
 
 CATALOGUE: dict[str, ObjectClass] = {
@@ -76,6 +77,65 @@ def bbox_min_max(model_id: str, asset_set: AssetSet) -> tuple[np.ndarray, np.nda
         return np.asarray(meta["bbox"]["min"]) * scale, np.asarray(meta["bbox"]["max"]) * scale
     half = np.asarray(CATALOGUE[model_id].extents) / 2
     return -half, half
+
+
+HALF_TURN_TOLERANCE_M = 0.003
+"""A YCB mesh counts as symmetric under a half turn about its vertical axis when every surface sample,
+so turned, lies within this of the mesh's surface, metres. Measured (200,000 samples, sampling noise about
+0.3 mm): the mustard bottle of ``../shared/maniskill`` 1.6 mm (its mesh has no spout to tell front from
+back, and one colour); the next closest class, the bleach bottle, 29 mm."""
+_SYMMETRY_SAMPLES = 200_000
+"""Surface samples of the half-turn test (the reference); every 10th, turned, is tested against them."""
+
+
+def yaw_symmetry(model_id: str, asset_set: AssetSet) -> int:
+    """Rotations about the model's vertical axis (z, through its bounding-box centre) that map this asset
+    set's geometry of ``model_id`` onto itself: the catalogue's order, raised to 2 for a YCB mesh that a
+    half turn maps onto itself within :data:`HALF_TURN_TOLERANCE_M` (the shared set's mustard bottle; the
+    full download's, whose spout breaks the symmetry, keeps 1). The task's success test, the place's goal
+    poses and the pose error all count these turns as the same pose."""
+    order = CATALOGUE[model_id].yaw_symmetry
+    if asset_set == "ycb" and order % 2 == 1 and _half_turn_deviation(model_id) <= HALF_TURN_TOLERANCE_M:
+        return 2 * order
+    return order
+
+
+@lru_cache(maxsize=16)
+def _half_turn_deviation(model_id: str) -> float:
+    """Largest distance, metres, from the YCB mesh's surface samples turned by 180 deg about its z axis
+    (through the bounding-box centre) to the nearest untouched sample."""
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    mesh = model_mesh(model_id, "ycb")
+    samples = np.asarray(trimesh.sample.sample_surface(mesh, _SYMMETRY_SAMPLES, seed=0)[0], np.float64)
+    lo, hi = bbox_min_max(model_id, "ycb")
+    centre = (lo + hi) / 2
+    turned = (samples[::10] - centre) * [-1.0, -1.0, 1.0] + centre
+    return float(cKDTree(samples).query(turned)[0].max())
+
+
+@lru_cache(maxsize=32)
+def model_mesh(model_id: str, asset_set: AssetSet):
+    """The model's surface as a ``trimesh.Trimesh`` in its canonical frame, metres: the YCB visual mesh
+    (``textured.obj``, with its colours) scaled as ``info_pick_v0.json`` says, or the proxy primitive.
+    Cached: treat it as read-only."""
+    import trimesh
+
+    if asset_set == "proxy":
+        cls = CATALOGUE[model_id]
+        if cls.shape == "box":
+            return trimesh.creation.box(extents=cls.extents)
+        return trimesh.creation.cylinder(radius=max(cls.extents[:2]) / 2, height=cls.extents[2], sections=64)
+    import aer_tasks.envs  # noqa: F401, I001  (points MS_ASSET_DIR at the task's YCB set before mani_skill loads)
+    import mani_skill
+
+    path = Path(mani_skill.ASSET_DIR) / "assets/mani_skill2_ycb/models" / model_id / "textured.obj"
+    mesh = trimesh.load(path, force="mesh", process=False)
+    low, high = bbox_min_max(model_id, asset_set)
+    scale = (high - low) / np.maximum(mesh.bounds[1] - mesh.bounds[0], 1e-9)
+    mesh.apply_scale(float(np.median(scale)))  # info_pick_v0's scale (1.0 for the 7 classes)
+    return mesh
 
 
 def build_object(scene, model_id: str, asset_set: AssetSet, name: str, initial_pose):

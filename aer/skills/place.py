@@ -38,7 +38,7 @@ from aer.skills.place_motions import (
     tcp_pose,
 )
 from aer.skills.settle import SettleTable, lowest_z
-from aer_tasks.objects import CATALOGUE, bbox_min_max
+from aer_tasks.objects import bbox_min_max, yaw_symmetry
 from aer_tasks.poses import pose_from_rotation, quat_yaw, yaw_rotation
 
 if TYPE_CHECKING:
@@ -165,7 +165,7 @@ def goal_blockers(planner: SuctionMotionPlanner) -> int:
     model_id = task.model_ids[task.target_index]
     lo, hi = bbox_min_max(model_id, task._asset_set)
     goal_p, goal_q = task.goal_pose()
-    cloud, order = planner.obstacle_cloud_world(), CATALOGUE[model_id].yaw_symmetry
+    cloud, order = planner.obstacle_cloud_world(), yaw_symmetry(model_id, task._asset_set)
     counts = []
     for k in range(order):
         goal = pose_from_rotation(goal_p, yaw_rotation(quat_yaw(goal_q) + 2 * np.pi * k / order))

@@ -19,7 +19,7 @@ from aer.skills.grasp import drop_detail
 from aer.skills.place_config import PlaceConfig
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.layout import ROBOT_BASE_XYZ
-from aer_tasks.objects import CATALOGUE, bbox_min_max
+from aer_tasks.objects import bbox_min_max, yaw_symmetry
 from aer_tasks.poses import pose7, pose_from_rotation, quat_yaw, sim_pose_matrix, yaw_rotation
 
 if TYPE_CHECKING:
@@ -53,7 +53,7 @@ def goal_tcp_candidates(task, tcp_in_object: np.ndarray, config: PlaceConfig) ->
     pointing back at the robot leaves the arm folded at its joint limits, where it can neither back off
     nor lift straight after the release."""
     goal_p, goal_q = task.goal_pose()
-    order = CATALOGUE[task.model_ids[task.target_index]].yaw_symmetry
+    order = yaw_symmetry(task.model_ids[task.target_index], task._asset_set)
     base_yaw = quat_yaw(goal_q)
     position = goal_p + [0.0, 0.0, config.release_clearance_m]
     per_turn = [[pose_from_rotation(position, yaw_rotation(base_yaw + 2 * np.pi * k / order + np.deg2rad(offset))) @ tcp_in_object

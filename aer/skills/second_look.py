@@ -1,7 +1,7 @@
 """A second look at a held target whose pose estimate left a doubt, so the place starts from the right pose.
 
 The grasp-time estimate (:func:`aer.vision.pose_estimation.target_pose`) is in doubt when it has rivals
-(fits about as good, turned more than 30 deg from it: a mustard bottle's front and back, a pitcher end
+(fits about as good, turned more than 30 deg from it: a spouted mustard bottle's front and back, a pitcher end
 over end) or when colour could not tell a box's twins apart. Both are one top view's limits, so:
 
 1. a box whose only doubt is colour is first looked at again where it hangs after the lift (no motion:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aer_tasks.objects import CATALOGUE, AssetSet
+from aer_tasks.objects import CATALOGUE, AssetSet, yaw_symmetry
 
 
 def symmetry_rotations(model_id: str, asset_set: AssetSet = "ycb") -> tuple[np.ndarray, bool]:
@@ -19,8 +19,9 @@ def symmetry_rotations(model_id: str, asset_set: AssetSet = "ycb") -> tuple[np.n
     - box geometry (proxy boxes; the YCB cracker box, sugar box and wood block, whose meshes are boxes up to
       the print): identity and 180 deg about x, y and z; a square section (wood block) adds 90 deg about z;
     - proxy cylinder: any turn about z, and 180 deg about x (end over end);
-    - the other YCB meshes (mustard bottle, pitcher, bleach cleanser, power drill): identity only; their
-      spouts, handles and nozzles break every rotation.
+    - the other YCB meshes (mustard bottle, pitcher, bleach cleanser, power drill): identity only, their
+      spouts, handles and nozzles breaking every rotation; and 180 deg about z where the asset's mesh has
+      that symmetry (:func:`aer_tasks.objects.yaw_symmetry`: the shared set's spoutless mustard bottle).
 
     Textures are ignored: the error measures geometry, which is what the task's success test and a suction
     grasp care about.
@@ -36,6 +37,8 @@ def symmetry_rotations(model_id: str, asset_set: AssetSet = "ycb") -> tuple[np.n
         return np.stack(rotations).astype(np.float64), False
     if asset_set == "proxy":  # cylinder
         return np.stack(flips[:2]).astype(np.float64), True
+    if yaw_symmetry(model_id, asset_set) == 2:
+        return np.stack(flips[::3]).astype(np.float64), False
     return np.eye(3)[None], False
 
 

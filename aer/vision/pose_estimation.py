@@ -24,7 +24,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -36,7 +35,7 @@ from aer.vision.appearance import Verdict, choose_twin, chromaticity, face_colou
 from aer.vision.heightmap import CameraFrame, depth_to_world
 from aer.vision.pose_error import pose_error, symmetry_rotations
 from aer.vision.registration import Matcher, icp, mean_square, pca_hypotheses
-from aer_tasks.objects import CATALOGUE, AssetSet, bbox_min_max
+from aer_tasks.objects import AssetSet, model_mesh
 
 __all__ = [
     "PoseEstimate",
@@ -98,7 +97,7 @@ class PoseEstimationConfig:
     rival_deg: float = 30.0
     """A refined fit turned more than this from the estimate (modulo the class's symmetries), degrees, whose
     mean squared distance passes ``twin_tolerance`` is a rival (``PoseEstimate.rivals``): depth alone
-    cannot choose. A mustard bottle's front and back fit within 0.1 mm RMSE of each other."""
+    cannot choose. A pitcher lying on its side fits within 0.1 mm RMSE turned end over end."""
     max_rivals: int = 3
     """Rivals kept at most (the best-fitting, each turned more than ``rival_deg`` from the others)."""
 
@@ -174,7 +173,7 @@ def model_chromaticity(model_id: str, asset_set: AssetSet, count: int = 2000) ->
 def _model_samples(model_id: str, asset_set: AssetSet, count: int) -> tuple[np.ndarray, np.ndarray, cKDTree, np.ndarray | None]:
     """Surface samples (count, 3), their outward normals (count, 3), a KD-tree over the samples and their
     (count, 3) chromaticity (None for a model without colours)."""
-    mesh = _model_mesh(model_id, asset_set)
+    mesh = model_mesh(model_id, asset_set)
     points, faces = trimesh.sample.sample_surface_even(mesh, count, seed=_MODEL_SEED)
     if len(points) < count:  # the even sampler may return fewer; top up with plain area-uniform samples
         extra, extra_faces = trimesh.sample.sample_surface(mesh, count - len(points), seed=_MODEL_SEED)
@@ -186,24 +185,6 @@ def _model_samples(model_id: str, asset_set: AssetSet, count: int) -> tuple[np.n
         if array is not None:
             array.setflags(write=False)
     return points, normals, cKDTree(points), chroma
-
-
-def _model_mesh(model_id: str, asset_set: AssetSet) -> trimesh.Trimesh:
-    """The model's surface in its canonical frame, metres: the YCB visual mesh or the proxy primitive."""
-    if asset_set == "proxy":
-        cls = CATALOGUE[model_id]
-        if cls.shape == "box":
-            return trimesh.creation.box(extents=cls.extents)
-        return trimesh.creation.cylinder(radius=max(cls.extents[:2]) / 2, height=cls.extents[2], sections=64)
-    import aer_tasks.envs  # noqa: F401, I001  (points MS_ASSET_DIR at the task's YCB set before mani_skill loads)
-    import mani_skill
-
-    path = Path(mani_skill.ASSET_DIR) / "assets/mani_skill2_ycb/models" / model_id / "textured.obj"
-    mesh = trimesh.load(path, force="mesh", process=False)
-    low, high = bbox_min_max(model_id, asset_set)
-    scale = (high - low) / np.maximum(mesh.bounds[1] - mesh.bounds[0], 1e-9)
-    mesh.apply_scale(float(np.median(scale)))  # info_pick_v0's scale (1.0 for the 7 classes)
-    return mesh
 
 
 # ---------------------------------------------------------------- estimation

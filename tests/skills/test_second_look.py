@@ -41,8 +41,8 @@ def test_a_view_tells_nothing_apart_from_itself_and_an_end_over_end_pitcher_from
 
 def test_a_one_colour_mustard_bottle_looks_the_same_front_and_back_turned_about_its_axis():
     """The mustard bottle of the shipped YCB set is one colour, and its mesh turned 180 deg about its long
-    axis lies within a few millimetres of itself: no turn about that axis is worth a motion (the place
-    goes ahead with the first estimate, and its record says 'ambiguous')."""
+    axis lies within a few millimetres of itself: no turn about that axis is worth a motion. That half turn
+    is a symmetry of this mesh (``aer_tasks.objects.yaw_symmetry``), which the goal counts as the same pose."""
     turns = (0, 60, -60, 90, -90)
     differences = [view_difference([lying(tilt_deg=t), lying(180, tilt_deg=t)], "006_mustard_bottle", "ycb", CAMERA) for t in turns]
     assert max(differences) < SecondLookConfig().min_difference_m, differences

@@ -12,6 +12,7 @@ from mani_skill.utils.structs import Pose
 
 from aer_tasks import layout
 from aer_tasks.envs import TASK_ID, ClutterEnv
+from aer_tasks.objects import bbox_min_max, yaw_symmetry
 from aer_tasks.poses import yaw_quat
 from aer_tasks.scene_file import SceneFileError, load_scene, save_scene
 
@@ -171,6 +172,19 @@ def test_success_at_the_goal_pose_modulo_box_symmetry(env):
     assert not bool(task.evaluate()["success"])
     task.target.set_pose(Pose.create_from_pq(p=[0.5, 0.0, -0.5]))
     assert bool(task.evaluate()["fail"])
+
+
+@pytest.mark.parametrize("model_id", ["006_mustard_bottle", "019_pitcher_base"])
+def test_a_half_turned_target_succeeds_exactly_when_its_mesh_has_that_symmetry(env, model_id):
+    """The shared set's mustard bottle has no spout and one colour: turned 180 deg about the vertical at the
+    goal it is the same pose (its mesh within 1.6 mm of itself), as a box's is; the pitcher's handle is not."""
+    lo, _ = bbox_min_max(model_id, "ycb")
+    env.reset(options={"scene": scene([(model_id, [0.5, 0.0, -lo[2], 1.0, 0.0, 0.0, 0.0])], goal_yaw=0.3)})
+    task = env.unwrapped
+    goal_p, _ = task.goal_pose()
+    task.target.set_pose(Pose.create_from_pq(p=goal_p, q=yaw_quat(0.3 + np.pi)))
+    info = task.evaluate()
+    assert bool(info["success"]) is (yaw_symmetry(model_id, "ycb") == 2), float(info["goal_angle_deg"])
 
 
 def test_bad_scene_files_are_rejected_with_the_field_named(tmp_path):
