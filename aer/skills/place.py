@@ -117,7 +117,7 @@ def place(
             status, reason = _place_direct(planner, config, tally)
     if status == "no_plan":
         status = "no_intermediate"
-    return_to_observe(planner, tally)
+    return_to_observe(planner, tally, may_disturb=status != "placed")
     if status == "placed":
         _wait_until_at_rest(planner, tally)
     return _outcome(task, tally, status, reason, tries > 0, tries)

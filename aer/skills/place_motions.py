@@ -144,17 +144,21 @@ def _highest_near(planner: SuctionMotionPlanner, xy: np.ndarray, radius_m: float
     return float(cloud[near, 2].max()) if near.any() else 0.0
 
 
-def return_to_observe(planner: SuctionMotionPlanner, tally: PlaceTally) -> None:
+def return_to_observe(planner: SuctionMotionPlanner, tally: PlaceTally, may_disturb: bool = True) -> None:
     """Move the arm to its observe pose (out of the camera's view). With nothing in the cup, the path avoids
     everything on the table, the released target included (:func:`set_obstacles_around_released`): the arm
     ignoring it swept a cracker box placed upright 1.6 cm from its goal 0.24 m away. When no such path
-    exists, or the cup still holds the target, the path ignores obstacles."""
+    exists, or the cup still holds the target, the path ignores obstacles; unless ``may_disturb`` is False
+    (the target placed at its goal), when the arm stays where it is: validation pile 300262's bleach bottle,
+    placed with the cup beside it and the wrist at a joint limit, was swept off the table by that path."""
     observe = planner.base_env.agent.keyframes["observe"].qpos
     plan = None
     if planner.base_env.agent.attached() is None:
         planner.carry_box(None)
         set_obstacles_around_released(planner, tally)
         plan = tally.plan(planner.plan_to_qpos(qpos=observe, avoid_obstacles=True, checked=True))
+        if not plan.ok and not may_disturb:
+            return
     if plan is None or not plan.ok:
         plan = tally.plan(planner.plan_to_qpos(qpos=observe, avoid_obstacles=False))
     if plan.ok:

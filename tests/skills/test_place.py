@@ -12,7 +12,7 @@ from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.place import PlaceConfig, lift_clear, place
 from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_intermediate import top_face_tcp
-from aer.skills.place_motions import PlaceTally, retreat, seg_id, tcp_pose, true_tcp_in_object
+from aer.skills.place_motions import PlaceTally, retreat, return_to_observe, seg_id, tcp_pose, true_tcp_in_object
 from aer.skills.second_look import estimate_in_cup, look_again
 from aer.skills.settle import settle_table
 from aer.vision.heightmap import CameraFrame
@@ -278,6 +278,40 @@ def test_a_cup_that_cannot_back_off_its_full_length_backs_off_less_and_leaves_a_
     assert np.degrees(np.arccos(np.clip(after[2, 2], -1.0, 1.0))) < 3.0, after  # still standing
     assert np.linalg.norm(after[:3, 3] - before[:3, 3]) < 0.01
     assert tcp_pose(task)[2, 3] > before[2, 3] + config.lift_m and not task.agent.is_contacting(task.target)
+
+
+BLEACH_PLACED = ([0.29419, -0.55308, 0.12581], [-0.99998, 0.00028, 0.00035, -0.0063])
+"""Validation pile 300262's bleach bottle standing at its goal after the release: position (m), wxyz."""
+ARM_BESIDE_BLEACH = np.array([2.70656, -1.6967, 2.07014, -0.49312, -0.05603, 0.98104, -0.13049])
+"""The arm's joints there after the retreat (rad): the cup beside the bottle, the wrist at a joint limit."""
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_an_arm_with_no_clear_way_home_stays_beside_a_placed_target_instead_of_sweeping_it(env, config):
+    """From validation pile 300262's state after the retreat, no path home clear of the bottle exists; the
+    path that ignored obstacles swept it off the table (1.6 m from its goal). With the target placed
+    (``may_disturb=False``) the arm stays: the bottle stands where it was placed."""
+    from aer.skills.motion import SuctionMotionPlanner
+
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
+        "objects": [{"model_id": "021_bleach_cleanser", "pose": [0.45, 0.0, BLEACH_PLACED[0][2], *BLEACH_PLACED[1]]}],
+        "target_index": 0, "goal": {"xy": [0.30, -0.56], "yaw": 0.0},
+    }
+    env.reset(options={"scene": scene})
+    task, planner = env.unwrapped, SuctionMotionPlanner(env)
+    task.target.set_pose(sapien.Pose(*BLEACH_PLACED))
+    task.agent.robot.set_qpos(ARM_BESIDE_BLEACH)
+    task.agent.robot.set_qvel(np.zeros(7))
+    planner.hold(5)
+    before, joints_before = target_pose(task), planner.current_qpos()
+    return_to_observe(planner, PlaceTally(tcp_in_object=np.eye(4), released_at=before), may_disturb=False)
+    planner.hold(20)
+    after = target_pose(task)
+    assert np.degrees(np.arccos(np.clip(after[2, 2], -1.0, 1.0))) < 3.0, after  # still standing
+    assert np.linalg.norm(after[:3, 3] - before[:3, 3]) < 0.01
+    assert np.abs(planner.current_qpos() - joints_before).max() < 0.02
 
 
 @pytest.mark.render
