@@ -187,7 +187,7 @@ def grasp(
             if not approach.ok:  # no straight line into contact from there (a joint limit on the way): the next turn
                 reason = f"approach: {approach.reason}"
                 continue
-            outcome = _execute(planner, task, candidate, pre, approach, target_index, config, tried, planning)
+            outcome = _execute(planner, task, candidate, quat, pre, approach, target_index, config, tried, planning)
             outcome = dataclasses.replace(outcome, sim_time_s=outcome.sim_time_s + sim)
             executed += 1
             if outcome.status not in ("no_seal", "no_contact") or executed == config.seal_attempts:
@@ -229,18 +229,24 @@ def _cup_turns(candidate: GraspCandidate, prefer_grasp: Callable[[np.ndarray], b
     return sorted(turns, key=lambda quat: not prefer_grasp(to_object @ pose_matrix(candidate.position, quat)))
 
 
-def _approach(planner: SuctionMotionPlanner, candidate: GraspCandidate, quat: np.ndarray, start_qpos: np.ndarray, config: GraspConfig):
-    """The straight approach from the pre-grasp joints ``start_qpos`` (7,) to ``overshoot_m`` past the candidate's
-    surface, cup orientation ``quat`` (4,) wxyz, at most ``approach_speed_m_s``: planned before the arm moves,
-    so a pre-grasp pose with no straight way in (validation pile 300270: a box beside the base, the wrist at
-    a joint limit on the way down) costs no motion and the next cup turn or candidate is tried."""
+def _approach(planner: SuctionMotionPlanner, candidate: GraspCandidate, quat: np.ndarray, start_qpos: np.ndarray | None, config: GraspConfig):
+    """The straight approach to ``overshoot_m`` past the candidate's surface, cup orientation ``quat`` (4,) wxyz,
+    at most ``approach_speed_m_s``, from the joints ``start_qpos`` (7,) (None: the arm's current ones). Planned
+    from the pre-grasp plan's end before the arm moves, so a pre-grasp pose with no straight way in
+    (validation pile 300270: a box beside the base, the wrist at a joint limit on the way down) costs no
+    motion and the next cup turn or candidate is tried."""
     touch_goal = candidate.position - candidate.normal * config.overshoot_m
     return planner.plan_straight(pose_world=np.concatenate([touch_goal, quat]), start_qpos=start_qpos, max_tcp_speed_m_s=config.approach_speed_m_s)
 
 
-def _execute(planner, task, candidate: GraspCandidate, pre, approach, target_index: int, config: GraspConfig, tried: int, planning: float) -> GraspOutcome:
-    """Go to the pre-grasp pose (plan ``pre``), in along ``approach`` until the cup touches, seal and lift."""
+def _execute(planner, task, candidate: GraspCandidate, quat, pre, approach, target_index: int, config: GraspConfig, tried: int, planning: float) -> GraspOutcome:
+    """Go to the pre-grasp pose (plan ``pre``), in along the approach until the cup touches, seal and lift. The
+    approach is planned again from where the arm stopped (it tracks ``pre`` within a few mrad), as the cup
+    would move from there; ``approach``, planned from ``pre``'s end, is the fallback."""
     sim = planner.execute(pre).sim_time_s
+    replanned = _approach(planner, candidate, quat, None, config)
+    planning += replanned.planning_time_s
+    approach = replanned if replanned.ok else approach
     agent = task.agent
     touching = lambda: any(agent.is_contacting(o) for o in task.objects)  # noqa: E731
     sim += planner.execute(approach, stop_when=touching).sim_time_s
