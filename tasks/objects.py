@@ -127,7 +127,7 @@ def model_mesh(model_id: str, asset_set: AssetSet):
         if cls.shape == "box":
             return trimesh.creation.box(extents=cls.extents)
         return trimesh.creation.cylinder(radius=max(cls.extents[:2]) / 2, height=cls.extents[2], sections=64)
-    import mani_skill  # MS_ASSET_DIR already points at the YCB set (aer_tasks.envs sets it before mani_skill loads)
+    import mani_skill  # MS_ASSET_DIR points at the YCB set: aer_tasks/__init__ set it before any import of mani_skill
 
     path = Path(mani_skill.ASSET_DIR) / "assets/mani_skill2_ycb/models" / model_id / "textured.obj"
     mesh = trimesh.load(path, force="mesh", process=False)

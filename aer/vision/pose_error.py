@@ -37,10 +37,8 @@ def symmetry_rotations(model_id: str, asset_set: AssetSet = "ycb") -> tuple[np.n
         return np.stack(rotations).astype(np.float64), False
     if asset_set == "proxy":  # cylinder
         return np.stack(flips[:2]).astype(np.float64), True
-    import aer_tasks.envs  # noqa: F401  (points MS_ASSET_DIR at the task's YCB set before mani_skill loads)
-
     if yaw_symmetry(model_id, asset_set) == 2:
-        return np.stack(flips[::3]).astype(np.float64), False
+        return np.stack([flips[0], flips[3]]).astype(np.float64), False  # identity, 180 deg about z
     return np.eye(3)[None], False
 
 

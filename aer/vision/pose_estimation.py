@@ -173,8 +173,6 @@ def model_chromaticity(model_id: str, asset_set: AssetSet, count: int = 2000) ->
 def _model_samples(model_id: str, asset_set: AssetSet, count: int) -> tuple[np.ndarray, np.ndarray, cKDTree, np.ndarray | None]:
     """Surface samples (count, 3), their outward normals (count, 3), a KD-tree over the samples and their
     (count, 3) chromaticity (None for a model without colours)."""
-    import aer_tasks.envs  # noqa: F401  (points MS_ASSET_DIR at the task's YCB set before mani_skill loads)
-
     mesh = model_mesh(model_id, asset_set)
     points, faces = trimesh.sample.sample_surface_even(mesh, count, seed=_MODEL_SEED)
     if len(points) < count:  # the even sampler may return fewer; top up with plain area-uniform samples

@@ -248,6 +248,25 @@ ARM_AT_RELEASE = np.array([1.18223739, -1.6883049, -1.95453584, -0.9052608, 0.08
 """The arm's joints there (rad): a side grasp, joint 2 75 mrad from its limit."""
 
 
+def reset_after_release(env, model_id: str, released: tuple, arm_qpos: np.ndarray):
+    """Reset to a lone ``model_id`` at a pile's release state: the object at ``released`` (position (m),
+    wxyz) on the goal pad, the arm at ``arm_qpos`` (7,) rad, at rest; returns (task, planner)."""
+    from aer.skills.motion import SuctionMotionPlanner
+
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
+        "objects": [{"model_id": model_id, "pose": [0.45, 0.0, released[0][2], *released[1]]}],
+        "target_index": 0, "goal": {"xy": [0.30, -0.56], "yaw": 0.0},
+    }
+    env.reset(options={"scene": scene})  # a scene file keeps objects in the pile's workspace: moved to the goal pad next
+    task, planner = env.unwrapped, SuctionMotionPlanner(env)
+    task.target.set_pose(sapien.Pose(*released))
+    task.agent.robot.set_qpos(arm_qpos)
+    task.agent.robot.set_qvel(np.zeros(7))
+    planner.hold(5)
+    return task, planner
+
+
 @pytest.mark.render
 @pytest.mark.slow
 def test_a_cup_that_cannot_back_off_its_full_length_backs_off_less_and_leaves_a_standing_pitcher_standing(env, config):
@@ -255,19 +274,7 @@ def test_a_cup_that_cannot_back_off_its_full_length_backs_off_less_and_leaves_a_
     near a joint limit) no straight back-off of ``retreat_m`` has a plan. The cup was then lifted straight
     up along the pitcher's side and tipped it over (87 deg off its goal); it now backs off a shorter way
     first: the pitcher stays standing where it was, and the cup ends clear above it."""
-    from aer.skills.motion import SuctionMotionPlanner
-
-    scene = {
-        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
-        "objects": [{"model_id": "019_pitcher_base", "pose": [0.45, 0.0, PITCHER_RELEASED[0][2], *PITCHER_RELEASED[1]]}],
-        "target_index": 0, "goal": {"xy": [0.30, -0.56], "yaw": 0.0},
-    }
-    env.reset(options={"scene": scene})  # a scene file keeps objects in the pile's workspace: moved to the goal pad next
-    task, planner = env.unwrapped, SuctionMotionPlanner(env)
-    task.target.set_pose(sapien.Pose(*PITCHER_RELEASED))
-    task.agent.robot.set_qpos(ARM_AT_RELEASE)
-    task.agent.robot.set_qvel(np.zeros(7))
-    planner.hold(5)
+    task, planner = reset_after_release(env, "019_pitcher_base", PITCHER_RELEASED, ARM_AT_RELEASE)
     assert task.agent.is_contacting(task.target), "the cup should touch the pitcher's side, as at the release"
     before, cup_before = target_pose(task), tcp_pose(task)
     assert planner.plan_straight(pose_world=np.concatenate([cup_before[:3, 3] - config.retreat_m * cup_before[:3, 2],
@@ -292,19 +299,7 @@ def test_an_arm_with_no_clear_way_home_stays_beside_a_placed_target_instead_of_s
     """From validation pile 300262's state after the retreat, no path home clear of the bottle exists; the
     path that ignored obstacles swept it off the table (1.6 m from its goal). With the target placed
     (``may_disturb=False``) the arm stays: the bottle stands where it was placed."""
-    from aer.skills.motion import SuctionMotionPlanner
-
-    scene = {
-        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
-        "objects": [{"model_id": "021_bleach_cleanser", "pose": [0.45, 0.0, BLEACH_PLACED[0][2], *BLEACH_PLACED[1]]}],
-        "target_index": 0, "goal": {"xy": [0.30, -0.56], "yaw": 0.0},
-    }
-    env.reset(options={"scene": scene})
-    task, planner = env.unwrapped, SuctionMotionPlanner(env)
-    task.target.set_pose(sapien.Pose(*BLEACH_PLACED))
-    task.agent.robot.set_qpos(ARM_BESIDE_BLEACH)
-    task.agent.robot.set_qvel(np.zeros(7))
-    planner.hold(5)
+    task, planner = reset_after_release(env, "021_bleach_cleanser", BLEACH_PLACED, ARM_BESIDE_BLEACH)
     before, joints_before = target_pose(task), planner.current_qpos()
     return_to_observe(planner, PlaceTally(tcp_in_object=np.eye(4), released_at=before), may_disturb=False)
     planner.hold(20)
