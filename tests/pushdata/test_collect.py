@@ -36,9 +36,14 @@ def test_a_branch_is_the_envs_push_and_relabelling_gives_the_envs_reward(env):
     point = brancher.save(env.decision_seed())
     outcome = next(o for o in (brancher.try_push(point, a) for a in valid_actions(point, 8, np.random.default_rng(0))) if o.push.swept)
     brancher.restore(point)
-    step = env.step(TensorDict({"action": torch.tensor(outcome.action)}, []))
+    seen_after_push = []  # the step's look after the push (a failed grasp looks again, after the arm may have touched the pile)
+    env.on_pushed = lambda: seen_after_push.append(env.state.visibility)
+    try:
+        step = env.step(TensorDict({"action": torch.tensor(outcome.action)}, []))
+    finally:
+        env.on_pushed = None
     reward = float(step["next", "reward"])
-    assert env.state.last_push.moved == outcome.push.moved and env.state.visibility == outcome.visibility_after
+    assert env.state.last_push.moved == outcome.push.moved and seen_after_push == [outcome.visibility_after]
     record = _record([point], [(0, outcome)], {"seed": 11, "scene": point.scene.to_json(), "commit": "", "skipped": ""})
     labels = pile_examples(record, PROXY.change_cells, "none", None)
     own = labels["reward"][labels["own"]]
