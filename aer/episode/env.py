@@ -47,7 +47,7 @@ from aer.geometry import NUM_DIRECTIONS, ROI
 from aer.skills.grasp import GraspOutcome, grasp
 from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
 from aer.skills.push import push_action
-from aer.skills.second_look import estimate_in_cup, look_again
+from aer.skills.second_look import estimate_in_cup, settle_estimate
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer.vision.pose_estimation import target_pose
 from aer_tasks.physx_state import restore_state
@@ -298,8 +298,8 @@ class AEReorientEnv(EnvBase):
         state.pose_appearance = "" if estimate is None else estimate.appearance
         if outcome.ok and self.config.estimate_grasp_pose and estimate is None:  # the in-cup view is the one left
             outcome, state.pose_appearance = estimate_in_cup(self.task, outcome, self.config.pose_estimation, self._target_id, self.config.task.asset_set)
-        elif outcome.ok and estimate is not None and estimate.in_doubt:
-            outcome, state.pose_appearance = look_again(
+        elif outcome.ok and estimate is not None:
+            outcome, state.pose_appearance = settle_estimate(
                 self.planner, outcome, estimate, target_id=self._target_id, asset_set=self.config.task.asset_set,
                 pose_config=self.config.pose_estimation, config=self.config.second_look,
             )

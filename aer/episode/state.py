@@ -23,7 +23,8 @@ class EpisodeState:
     end_reason: str = ""
     pose_appearance: str = ""
     """How colour decided the target's up or down for the last grasp (``PoseEstimate.appearance``, or
-    'resolved_after_lift' when a second look in the cup decided it; after a grasp-time estimate that
+    'resolved_after_lift' / 'resolved_by_turn' / 'ambiguous' when a second look decided it or did not,
+    'corrected_after_lift' when the view after the lift replaced an estimate not in doubt; after a grasp-time estimate that
     failed, the in-cup estimate's verdict, or 'failed_in_cup'); '' without a pose estimate."""
     scenes_skipped: int = 0
     sim_time_s: float = 0.0

@@ -15,7 +15,8 @@ from aer_tasks.objects import bbox_min_max
 
 @dataclass(frozen=True)
 class SecondLookConfig:
-    """Where and how the held target is shown to the camera when its estimate is in doubt."""
+    """Where and how the held target is shown to the camera when its estimate is in doubt, and when an
+    estimate not in doubt is checked on the view after the lift."""
 
     enabled: bool = True
     """Look again at all (off: the place trusts the grasp-time estimate, rivals or not)."""
@@ -30,8 +31,18 @@ class SecondLookConfig:
     least this much at ``DIFFERENCE_PERCENTILE`` of the points (:func:`view_difference`), metres: a mustard
     bottle's front and back differ by little but its cap, which ICP cannot explain away (1.4 cm in profile,
     under 6 mm from above)."""
+    check_after_lift: bool = True
+    """Check an estimate not in doubt on the view after the lift (:func:`aer.skills.second_look.check_after_lift`):
+    a top view of the pile can fit a box 90 deg off well and say nothing (validation pile 300279)."""
+    disagreement_deg: float = 15.0
+    """The estimate made from the view after the lift disagrees with the grasp-time one when they are turned
+    by more than this (degrees; the goal's tolerance) ..."""
+    disagreement_m: float = 0.02
+    """... or apart by more than this (metres; the goal's tolerance): then the two are contested on that view."""
 
     def __post_init__(self):
+        check(self.disagreement_deg > 0, "disagreement_deg", f"must be > 0 degrees, got {self.disagreement_deg}")
+        check(self.disagreement_m > 0, "disagreement_m", f"must be > 0 metres, got {self.disagreement_m}")
         check(len(self.look_xyz) == 3 and self.look_xyz[2] > 0.1, "look_xyz", f"must be (x, y, z) with z > 0.1 m, got {self.look_xyz}")
         check(all(0 < abs(t) <= 180 for t in self.turns_deg), "turns_deg", f"turns must be in (0, 180] degrees, got {self.turns_deg}")
         check(self.min_difference_m > 0, "min_difference_m", f"must be > 0 metres, got {self.min_difference_m}")

@@ -32,7 +32,7 @@ from aer.skills.place_motions import (
     seg_id,
     tcp_pose,
 )
-from aer.skills.second_look import look_again
+from aer.skills.second_look import settle_estimate
 from aer.skills.settle import SettleTable, lowest_z, release_rotation
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_estimation import target_pose
@@ -181,7 +181,7 @@ def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceCon
 def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:
     """Estimate the settled target's pose from a fresh frame and pick it with :func:`aer.skills.grasp.grasp`
     (``config.regrasp``: its flattest, most upward patch first, several seal attempts); an estimate in doubt
-    is settled by a second look (:func:`aer.skills.second_look.look_again`). Each candidate's cup turns from
+    is settled by a second look, any other checked after the lift (:func:`aer.skills.second_look.settle_estimate`). Each candidate's cup turns from
     which the goal is reachable (:func:`goal_reachable`) go first: the turn the arm reached first left a
     drill (validation pile 300217) with no IK at any goal pose."""
     task = planner.base_env
@@ -194,8 +194,8 @@ def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
         planner, frame=frame, target_id=target_id, target_index=task.target_index, config=config.regrasp,
         rng=np.random.default_rng(0), object_pose=estimate.matrix, prefer_grasp=lambda grasp_in_object: goal_reachable(planner, grasp_in_object, config),
     )
-    if outcome.ok and estimate.in_doubt:
-        outcome, _ = look_again(planner, outcome, estimate, target_id=target_id, asset_set=task._asset_set, pose_config=config.pose_estimation,
+    if outcome.ok:
+        outcome, _ = settle_estimate(planner, outcome, estimate, target_id=target_id, asset_set=task._asset_set, pose_config=config.pose_estimation,
                                 config=config.second_look)
     tally.sim_time_s += outcome.sim_time_s
     tally.planning_time_s += outcome.planning_time_s

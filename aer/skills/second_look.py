@@ -11,6 +11,11 @@ over end) or when colour could not tell a box's twins apart. Both are one top vi
    predicted views differ most, :func:`view_difference`), a frame is taken there and the hypothesis that
    fits it best is kept (:func:`aer.vision.pose_estimation.choose_among`).
 
+An estimate not in doubt is checked on the view after the lift (:func:`check_after_lift`): the top view
+of a pile can fit a box 90 deg off as well as the truth and raise no doubt. When an estimate made afresh
+from that view disagrees, the two are contested on it, and a tie is a doubt that the turned look settles.
+:func:`settle_estimate` is the one entry: the look again for an estimate in doubt, the check otherwise.
+
 Every hypothesis moves with the cup: the object's pose under hypothesis ``h`` (model -> world at the
 seal) is ``tcp_now @ inv(tcp_at_seal) @ h``. The result is the grasp in the chosen hypothesis's frame
 (``GraspOutcome.tcp_in_object``) and a verdict for the record. Frames: world metres, table top z = 0;
@@ -30,11 +35,13 @@ from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_motions import carried_box, set_scene_obstacles
 from aer.vision.appearance import SAME_LOOK
 from aer.vision.heightmap import CameraFrame
+from aer.vision.pose_error import pose_error
 from aer.vision.pose_estimation import (
     PoseEstimate,
     PoseEstimationConfig,
     camera_centre,
     choose_among,
+    estimate_pose,
     geometric_twins,
     model_chromaticity,
     model_normals,
@@ -51,7 +58,7 @@ if TYPE_CHECKING:
     from aer.skills.grasp import GraspOutcome
     from aer.skills.motion import SuctionMotionPlanner
 
-__all__ = ["estimate_in_cup", "look_again", "view_difference"]
+__all__ = ["check_after_lift", "estimate_in_cup", "look_again", "settle_estimate", "view_difference"]
 
 
 DIFFERENCE_PERCENTILE = 98.0
@@ -59,6 +66,53 @@ DIFFERENCE_PERCENTILE = 98.0
 reports: what sticks out (a cap, a spout), not the smooth body that a refit of the other hypothesis absorbs."""
 COLOUR_DIFFERENCE_M = 0.02
 """A predicted point whose nearest point of the other view has another colour differs by this, metres."""
+
+
+def settle_estimate(
+    planner: SuctionMotionPlanner, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
+    pose_config: PoseEstimationConfig, config: SecondLookConfig,
+) -> tuple[GraspOutcome, str]:
+    """After a grasp made with the pose estimate ``estimate``: :func:`look_again` when it is in doubt, else
+    :func:`check_after_lift` (same arguments and returns)."""
+    settle = look_again if estimate.in_doubt else check_after_lift
+    return settle(planner, outcome, estimate, target_id=target_id, asset_set=asset_set, pose_config=pose_config, config=config)
+
+
+def check_after_lift(
+    planner: SuctionMotionPlanner, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
+    pose_config: PoseEstimationConfig, config: SecondLookConfig,
+) -> tuple[GraspOutcome, str]:
+    """Check ``estimate`` (the grasp-time ICP estimate, not in doubt) on a frame of the target where it hangs
+    after the lift: an estimate made afresh from it that agrees (within ``disagreement_deg`` and
+    ``disagreement_m``), or none, leaves the outcome and the verdict (``estimate.appearance``) as they are.
+    One that disagrees is contested with the moved estimate on that frame (:func:`choose_among`): a clear
+    winner far from the moved estimate gives the grasp in its frame ('corrected_after_lift'), a tie is a
+    doubt the turned look settles (:func:`look_again`'s verdicts)."""
+    task = planner.base_env
+    if not config.check_after_lift or estimate.method != "icp":
+        return outcome, estimate.appearance
+    model_id = task.model_ids[task.target_index]
+    sealed, tcp = _sealed(estimate, outcome), _tcp(task)
+    moved = tcp @ np.linalg.inv(sealed) @ estimate.matrix
+    frame = CameraFrame.capture(task)
+    points, colours = seen_points(frame, target_id)
+    camera = camera_centre(frame.world_to_cam)
+    fresh = estimate_pose(points, model_id, asset_set, pose_config, camera, colours)
+    if not fresh.ok or _agree(fresh.matrix, moved, model_id, asset_set, config):
+        return outcome, estimate.appearance
+    contest = choose_among(points, [moved, fresh.matrix], model_id, asset_set, pose_config, camera, colours)
+    if contest.ok and not contest.in_doubt:
+        if _agree(contest.matrix, moved, model_id, asset_set, config):
+            return outcome, estimate.appearance
+        return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
+    doubt = dataclasses.replace(estimate, rivals=(sealed @ np.linalg.inv(tcp) @ fresh.matrix,))  # at the seal, as the estimate
+    return _turn_and_look(planner, outcome, doubt, target_id, asset_set, pose_config, config) if config.enabled else (outcome, "ambiguous")
+
+
+def _agree(pose: np.ndarray, other: np.ndarray, model_id: str, asset_set: str, config: SecondLookConfig) -> bool:
+    """Whether two (4, 4) poses are the same within the check's tolerances (up to the class's symmetries)."""
+    distance, angle = pose_error(pose, other, model_id, asset_set)
+    return distance <= config.disagreement_m and angle <= config.disagreement_deg
 
 
 def look_again(

@@ -13,7 +13,7 @@ from aer.skills.place import PlaceConfig, lift_clear, place
 from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_intermediate import top_face_tcp
 from aer.skills.place_motions import PlaceTally, retreat, return_to_observe, seg_id, tcp_pose, true_tcp_in_object
-from aer.skills.second_look import estimate_in_cup, look_again
+from aer.skills.second_look import estimate_in_cup, settle_estimate
 from aer.skills.settle import settle_table
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_estimation import PoseEstimationConfig
@@ -129,7 +129,8 @@ def base_face_tcp(task) -> np.ndarray:
 
 def grasp_estimated(planner, model_id: str, seed: int) -> tuple[np.ndarray, str]:
     """Grasp the box as the method does: estimate its pose from the top camera (ICP and colour), grasp it
-    with the grasp primitive and, when the estimate is in doubt, look again (``look_again``). Returns the
+    with the grasp primitive, then look again when the estimate is in doubt, else check it after the lift
+    (``settle_estimate``). Returns the
     grasp in the estimated object frame and how up or down was decided."""
     task = planner.base_env
     frame = CameraFrame.from_observation(task.get_obs())
@@ -138,11 +139,9 @@ def grasp_estimated(planner, model_id: str, seed: int) -> tuple[np.ndarray, str]
     outcome = grasp(planner, frame=frame, target_id=seg_id(task.target), target_index=0, config=GraspConfig(),
                     rng=np.random.default_rng(seed), object_pose=estimate.matrix)
     assert outcome.ok, outcome
-    if estimate.in_doubt:
-        outcome, appearance = look_again(planner, outcome, estimate, target_id=seg_id(task.target), asset_set="ycb", pose_config=PoseEstimationConfig(),
-                                         config=SecondLookConfig())
-        return outcome.tcp_in_object, appearance
-    return outcome.tcp_in_object, estimate.appearance
+    outcome, appearance = settle_estimate(planner, outcome, estimate, target_id=seg_id(task.target), asset_set="ycb", pose_config=PoseEstimationConfig(),
+                                          config=SecondLookConfig())
+    return outcome.tcp_in_object, appearance
 
 
 @pytest.mark.render

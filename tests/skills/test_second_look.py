@@ -1,5 +1,8 @@
 """The second look at a held target whose pose estimate is in doubt (``aer.skills.second_look``): which
-views tell hypotheses apart, and a pitcher that the first view turned end over end, set right."""
+views tell hypotheses apart, a pitcher that the first view turned end over end, set right, and an estimate
+without doubt checked after the lift."""
+
+import dataclasses
 
 import gymnasium as gym
 import numpy as np
@@ -10,12 +13,13 @@ from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.motion import MotionConfig, SuctionMotionPlanner
 from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_motions import true_tcp_in_object
-from aer.skills.second_look import look_again, view_difference
+from aer.skills.second_look import check_after_lift, look_again, view_difference
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_error import pose_error
 from aer.vision.pose_estimation import PoseEstimationConfig, target_pose
 from aer_tasks import layout
 from aer_tasks.envs import TASK_ID
+from aer_tasks.objects import bbox_min_max
 from aer_tasks.poses import sim_pose_matrix
 
 CAMERA = np.asarray(layout.CAMERA_EYE)
@@ -74,3 +78,51 @@ def test_a_pitcher_turned_end_over_end_by_the_first_view_is_set_right_by_a_turne
         assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, error
     finally:
         env.close()
+
+
+@pytest.mark.render
+def test_an_estimate_90_deg_off_without_doubt_is_corrected_by_the_view_after_the_lift_and_a_right_one_is_kept():
+    """Validation pile 300279: the top view of the pile fitted a sugar box lying on its side as standing
+    (88 deg off) with no rival and colour 'resolved', and the box was released on its side. A lone sugar box
+    on its big face, grasped with that kind of estimate (the truth turned 90 deg about a horizontal model
+    axis): the check after the lift gives the grasp in the object's frame within 1 cm and 10 deg of the
+    truth. Grasped with its own estimate from the top camera, the grasp is left exactly as it was."""
+    env = gym.make(TASK_ID)
+    try:
+        task = env.unwrapped
+        for wrong in (True, False):
+            obs = reset_lone_sugar_box(env)
+            frame, seg_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
+            estimate = target_pose(PoseEstimationConfig(), frame, seg_id, "004_sugar_box", "ycb")
+            assert estimate.ok and not estimate.in_doubt, estimate
+            if wrong:
+                turned = sim_pose_matrix(task.target.pose)
+                turned[:3, :3] = turned[:3, :3] @ Rotation.from_euler("x", 90, degrees=True).as_matrix()
+                estimate = dataclasses.replace(estimate, matrix=turned)
+            planner = SuctionMotionPlanner(task, MotionConfig())
+            outcome = grasp(planner, frame=frame, target_id=seg_id, target_index=task.target_index, config=GraspConfig(),
+                            rng=np.random.default_rng(0), object_pose=estimate.matrix)
+            assert outcome.ok, outcome
+            checked, verdict = check_after_lift(planner, outcome, estimate, target_id=seg_id, asset_set="ycb",
+                                                pose_config=PoseEstimationConfig(), config=SecondLookConfig())
+            error = np.linalg.inv(true_tcp_in_object(task)) @ checked.tcp_in_object
+            if wrong:
+                assert verdict == "corrected_after_lift", verdict
+                assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, error
+            else:
+                assert verdict == estimate.appearance and np.array_equal(checked.tcp_in_object, outcome.tcp_in_object)
+    finally:
+        env.close()
+
+
+def reset_lone_sugar_box(env) -> dict:
+    """Reset to one sugar box lying on its big face (model z along world x) under the camera; the observation."""
+    rotation = Rotation.from_euler("z", 20, degrees=True) * Rotation.from_euler("y", 90, degrees=True)
+    lo, hi = bbox_min_max("004_sugar_box", "ycb")
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
+        "objects": [{"model_id": "004_sugar_box", "pose": [0.5, 0.02, 0.002 - rotation.apply(corners)[:, 2].min(), *rotation.as_quat(scalar_first=True)]}],
+        "target_index": 0, "goal": {"xy": list(layout.GOAL_PAD_XY), "yaw": 0.0},
+    }
+    return env.reset(options={"scene": scene})[0]
