@@ -58,6 +58,11 @@ class PlaceConfig:
     """Gap between the object's lowest point and the table when the cup releases it at the goal, metres."""
     intermediate_clearance_m: float = 0.01
     """The same gap when releasing at the intermediate pose (the settle table is simulated with it), metres."""
+    higher_release_clearances_m: tuple[float, ...] = (0.05, 0.09)
+    """Gaps tried in turn, each with its own settle table, when no intermediate release at
+    ``intermediate_clearance_m`` was made: a box held by a side face and released standing has the hand
+    beside it, below the cup, and low down the hand meets the table (validation piles 300220 and 300277:
+    none of 60 releases had IK at 1 cm; 12 had at 5 cm, 28 at 10 cm), metres."""
     release_reach_m: float = 0.01
     """The cup lets go only within this distance of its release pose, metres; an arm stopped further off (a
     link on another object) lifts back and tries the next candidate: a sugar box let go 6 cm above the
@@ -122,6 +127,11 @@ class PlaceConfig:
             check(0 < getattr(self, key) <= 0.5, key, f"must be in (0, 0.5] m, got {getattr(self, key)}")
         for key in ("release_clearance_m", "intermediate_clearance_m", "carry_clearance_m"):
             check(0 <= getattr(self, key) <= 0.1, key, f"must be in [0, 0.1] m, got {getattr(self, key)}")
+        check(
+            all(self.intermediate_clearance_m < c <= 0.15 for c in self.higher_release_clearances_m),
+            "higher_release_clearances_m",
+            f"each must be in (intermediate_clearance_m={self.intermediate_clearance_m}, 0.15] m, got {self.higher_release_clearances_m}",
+        )
         check(len(self.goal_yaw_offsets_deg) >= 1, "goal_yaw_offsets_deg", "must hold at least one offset")
         check(all(abs(v) < 15 for v in self.goal_yaw_offsets_deg), "goal_yaw_offsets_deg", "must lie within (-15, 15) deg")
         check(self.settle_steps >= 1, "settle_steps", "must be >= 1")

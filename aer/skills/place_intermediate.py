@@ -33,7 +33,7 @@ from aer.skills.place_motions import (
     tcp_pose,
 )
 from aer.skills.second_look import settle_estimate
-from aer.skills.settle import SettleTable, lowest_z, release_rotation
+from aer.skills.settle import SettleTable, lowest_z, release_rotation, settle_table
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_estimation import target_pose
 from aer_tasks import layout
@@ -46,7 +46,9 @@ if TYPE_CHECKING:
 
 
 def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: SettleTable, tally: PlaceTally) -> tuple[str, str, bool]:
-    """Release the held target at the best intermediate candidate and regrasp it.
+    """Release the held target at the best intermediate candidate and regrasp it: the candidates released
+    ``intermediate_clearance_m`` above the table (``settle``), then, while none was released, those of each
+    of ``higher_release_clearances_m`` (their own settle tables).
 
     Returns (status, reason, released): 'regrasped' on success; 'goal_unreachable' when no release is
     predicted to settle where a top-face regrasp reaches the goal; 'no_intermediate' when none has a plan.
@@ -56,30 +58,41 @@ def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Set
     spots = free_spots(planner, config)
     if not spots:
         return "no_intermediate", "no free spot in the reorientation area", False
-    useful = [k for k in useful_releases(settle, held_face_normal=-tcp_in_object[:3, 2], config=config)
-              if _goal_reachable_after(planner, settle.settled_rotations[k], config, tally)]
-    if not useful:
-        return "goal_unreachable", "no direct plan, and no release settles where a regrasp reaches the goal", False
-    reasons = Counter()
-    for release_pose in _ranked_releases(task, planner, tcp_in_object, settle, useful, spots, config, tally):
-        plans = plan_release(planner, release_pose @ tcp_in_object, config, tally)
-        if isinstance(plans, str):
-            reasons[plans] += 1
-            continue
-        status, reason = execute_release(planner, plans, config, tally, final="released")
-        if status == "blocked":
-            reasons["blocked"] += 1
-            continue
-        if status != "released":
+    reasons, any_useful = Counter(), False
+    for clearance, table in _release_heights(task, config, settle):
+        useful = [k for k in useful_releases(table, held_face_normal=-tcp_in_object[:3, 2], config=config)
+                  if _goal_reachable_after(planner, table.settled_rotations[k], config, tally)]
+        any_useful = any_useful or bool(useful)
+        for release_pose in _ranked_releases(task, planner, tcp_in_object, table, useful, spots, clearance, config, tally):
+            plans = plan_release(planner, release_pose @ tcp_in_object, config, tally)
+            if isinstance(plans, str):
+                reasons[plans] += 1
+                continue
+            status, reason = execute_release(planner, plans, config, tally, final="released")
+            if status == "blocked":
+                reasons["blocked"] += 1
+                continue
+            if status != "released":
+                return status, reason, True
+            for _ in range(config.regrasp_attempts):
+                return_to_observe(planner, tally)  # the arm out of the camera's view before each look
+                status, reason = _regrasp(planner, config, tally)
+                if status not in ("regrasp_failed", "pose_estimation_failed"):
+                    break
             return status, reason, True
-        for _ in range(config.regrasp_attempts):
-            return_to_observe(planner, tally)  # the arm out of the camera's view before each look
-            status, reason = _regrasp(planner, config, tally)
-            if status not in ("regrasp_failed", "pose_estimation_failed"):
-                break
-        return status, reason, True
+    if not any_useful:
+        return "goal_unreachable", "no direct plan, and no release settles where a regrasp reaches the goal", False
     tried = ", ".join(f"{n} {r}" for r, n in reasons.most_common()) or "none passed IK"
-    return "no_intermediate", f"no intermediate release candidate had a plan ({len(spots)} spots; {tried})", False
+    heights = ", ".join(f"{c * 100:g}" for c in (config.intermediate_clearance_m, *config.higher_release_clearances_m))
+    return "no_intermediate", f"no intermediate release candidate had a plan ({len(spots)} spots, released {heights} cm high; {tried})", False
+
+
+def _release_heights(task, config: PlaceConfig, settle: SettleTable):
+    """Yield (clearance, metres; the class's settle table for it): ``intermediate_clearance_m`` with ``settle``,
+    then each of ``higher_release_clearances_m`` (tables read, or built in a fresh process, when reached)."""
+    yield config.intermediate_clearance_m, settle
+    for clearance in config.higher_release_clearances_m:
+        yield clearance, settle_table(settle.model_id, task._asset_set, clearance)
 
 
 def _goal_reachable_after(planner, settled_rotation: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> bool:
@@ -91,8 +104,10 @@ def _goal_reachable_after(planner, settled_rotation: np.ndarray, config: PlaceCo
     return reachable
 
 
-def _ranked_releases(task, planner, tcp_in_object, settle: SettleTable, useful: list[int], spots, config: PlaceConfig, tally: PlaceTally):
-    """Yield (4, 4) object release poses, most promising first, whose TCP pose passes IK.
+def _ranked_releases(task, planner, tcp_in_object, settle: SettleTable, useful: list[int], spots, clearance_m: float, config: PlaceConfig,
+                     tally: PlaceTally):
+    """Yield (4, 4) object release poses, most promising first, whose TCP pose passes IK, the object's lowest
+    point ``clearance_m`` above the table (as in ``settle``), at most ``max_ik_candidates`` checked.
 
     The ``useful`` releases (indices into ``settle``) are ranked upright-settling first, then by how little
     they turn the object from its current orientation; each is tried at every free spot and a few yaws.
@@ -105,7 +120,7 @@ def _ranked_releases(task, planner, tcp_in_object, settle: SettleTable, useful: 
         for xy in spots:
             for yaw in _release_yaws(settle.up_directions[k], tcp_in_object, xy):
                 rotation = yaw_rotation(yaw) @ release_rotation(settle.up_directions[k])
-                position = np.array([*xy, config.intermediate_clearance_m - lowest_z(rotation, lo, hi)])
+                position = np.array([*xy, clearance_m - lowest_z(rotation, lo, hi)])
                 pose = pose_from_rotation(position, rotation)
                 if budget <= 0:
                     return

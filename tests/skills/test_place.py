@@ -473,3 +473,35 @@ def test_free_spots_are_searched_on_the_table_away_from_clutter_and_goal():
     assert min(np.linalg.norm(a - b) for i, a in enumerate(spots) for b in spots[i + 1 :]) >= config.spot_spacing_m
     everywhere = np.column_stack([rng.uniform(-0.2, 1.1, 20000), rng.uniform(-0.6, 0.6, 20000), np.full(20000, 0.05)])
     assert free_spots_in(everywhere, goal, config, radius) == []
+
+
+SIDE_HELD_SUGAR_BOX = np.array([  # validation pile 300277's grasp: the cup on the big -x face, 2.4 cm off its centre
+    [-0.008, 0.079, 0.997, -0.022],
+    [0.239, 0.968, -0.075, 0.024],
+    [-0.971, 0.237, -0.026, -0.051],
+    [0.0, 0.0, 0.0, 1.0],
+])
+"""(4, 4) TCP pose in the sugar box's model frame (rounded to the mm)."""
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_box_held_by_its_side_is_released_higher_when_no_low_release_has_ik(env, config):
+    """Validation piles 300220 and 300277: a sugar box held by its big side face cannot stand at the goal
+    (the hand would be below the cup, at the table), and every release 1 cm above the table puts the hand
+    there too: no IK with the table in the obstacles. Released from the next height instead, it is
+    regrasped and placed; with no higher height allowed, the same grasp ends 'no_intermediate'."""
+    rotation, _ = Rotation.align_vectors(SIDE_HELD_SUGAR_BOX[:3, :3].T, np.eye(3))  # the nearest rotation to the rounded one
+    grasp_in_box = SIDE_HELD_SUGAR_BOX.copy()
+    grasp_in_box[:3, :3] = rotation.as_matrix()
+    settle = settle_table("004_sugar_box", "ycb", config.intermediate_clearance_m)
+    outcomes = {}
+    for name, place_config in (("low only", PlaceConfig(higher_release_clearances_m=())), ("default", config)):
+        planner = reset_lone_box(env, "004_sugar_box", ON_BIG_FACE, seed=1, max_yaw=0.3)
+        tcp_in_object = grasp_oracle(planner, target_pose(env.unwrapped) @ grasp_in_box)
+        outcomes[name] = place(planner, config=place_config, tcp_in_object=tcp_in_object, settle=settle)
+    print({name: (o.status, o.used_intermediate, round(o.goal_distance_m, 4), round(o.goal_angle_deg, 1), o.reason) for name, o in outcomes.items()})
+    assert outcomes["low only"].status == "no_intermediate" and "none passed IK" in outcomes["low only"].reason, outcomes["low only"]
+    placed = outcomes["default"]
+    assert placed.status == "ok" and placed.used_intermediate, placed
+    assert placed.goal_distance_m <= 0.02 and placed.goal_angle_deg <= 15
