@@ -8,7 +8,7 @@ Each section's records are made by its command (2 workers, resumable), then this
     python scripts/place_chain.py
 
 "before" ran at the commit before issue 19's changes (its records name it), "fb323fe", "286ebba",
-"a2ac233", "b7fbbd3", "fb34e86", "48aafd4", "56a9602", "c18af48", "e0635ff", "2c637cc" and "3b60e1a" at those commits (rounds of fixes), "after" at 0a25f2b; the paired sections
+"a2ac233", "b7fbbd3", "fb34e86", "48aafd4", "56a9602", "c18af48", "e0635ff", "2c637cc", "3b60e1a" and "ceafe06" at those commits (rounds of fixes), "after" at 0a25f2b; the paired sections
 compare the last with the first and with the one before it. A section whose folder has no records yet is
 left out.
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 from aer.preflight import require_repo_root
 
 FOLDER = Path("results/diagnostics/place_chain")
-SECTIONS = ("before", "fb323fe", "286ebba", "a2ac233", "after", "b7fbbd3", "fb34e86", "48aafd4", "56a9602", "c18af48", "e0635ff", "2c637cc", "3b60e1a")
+SECTIONS = ("before", "fb323fe", "286ebba", "a2ac233", "after", "b7fbbd3", "fb34e86", "48aafd4", "56a9602", "c18af48", "e0635ff", "2c637cc", "3b60e1a", "ceafe06")
 
 if __name__ == "__main__":
     require_repo_root()
