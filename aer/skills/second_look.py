@@ -92,11 +92,9 @@ def check_after_lift(
     if not config.check_after_lift or estimate.method != "icp":
         return outcome, estimate.appearance
     model_id = task.model_ids[task.target_index]
-    sealed, tcp = _sealed(estimate, outcome), _tcp(task)
-    moved = tcp @ np.linalg.inv(sealed) @ estimate.matrix
-    frame = CameraFrame.capture(task)
-    points, colours = seen_points(frame, target_id)
-    camera = camera_centre(frame.world_to_cam)
+    tcp = _tcp(task)
+    moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the estimate, moved with the cup
+    points, colours, camera = _held_view(task, target_id)
     fresh = estimate_pose(points, model_id, asset_set, pose_config, camera, colours)
     if not fresh.ok or _agree(fresh.matrix, moved, model_id, asset_set, config):
         return outcome, estimate.appearance
@@ -105,7 +103,7 @@ def check_after_lift(
         if _agree(contest.matrix, moved, model_id, asset_set, config):
             return outcome, estimate.appearance
         return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
-    doubt = dataclasses.replace(estimate, rivals=(sealed @ np.linalg.inv(tcp) @ fresh.matrix,))  # at the seal, as the estimate
+    doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh.matrix,))  # at the seal, as the estimate
     return _turn_and_look(planner, outcome, doubt, target_id, asset_set, pose_config, config) if config.enabled else (outcome, "ambiguous")
 
 
@@ -169,10 +167,9 @@ def _choose_in_view(task, outcome, estimate, now, tcp_before, target_id, asset_s
     """The hypothesis the frame at the view supports, as the grasp's frame; 'ambiguous' when it still ties."""
     tcp = _tcp(task)
     moved = tcp @ np.linalg.inv(tcp_before)
-    frame = CameraFrame.capture(task)
-    points, colours = seen_points(frame, target_id)
+    points, colours, camera = _held_view(task, target_id)
     model_id = task.model_ids[task.target_index]
-    seen = choose_among(points, [moved @ h for h in now], model_id, asset_set, pose_config, camera_centre(frame.world_to_cam), colours)
+    seen = choose_among(points, [moved @ h for h in now], model_id, asset_set, pose_config, camera, colours)
     if not seen.ok or seen.in_doubt:
         return outcome, "ambiguous"
     return _with_grasp(outcome, seen.matrix, tcp), "resolved_by_turn"
@@ -253,6 +250,13 @@ def estimate_in_cup(task, outcome: GraspOutcome, config: PoseEstimationConfig, t
 def _estimate_held(task, config: PoseEstimationConfig, target_id: int, asset_set: str) -> PoseEstimate:
     """The target's pose estimate from a new top view, the target in the cup."""
     return target_pose(config, CameraFrame.capture(task), target_id, task.model_ids[task.target_index], asset_set)
+
+
+def _held_view(task, target_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A new top-camera frame of the held target: its (N, 3) world points, metres, their (N, 3) rgb, and the
+    (3,) camera centre."""
+    frame = CameraFrame.capture(task)
+    return *seen_points(frame, target_id), camera_centre(frame.world_to_cam)
 
 
 def _tcp(task) -> np.ndarray:
