@@ -103,7 +103,7 @@ class VisibilityCamera:
     ) -> list[VisibilityReading]:
         """As :meth:`measure`, with the visible counts read from ``segmentation``, an (H, W) per-scene-id
         picture of the whole top view (the RGB-D camera's segmentation equals this camera's, pixel for
-        pixel), and the alone counts of ``known_alone`` reused where not None (a target whose pose has
+        pixel on the CPUs measured; an edge pixel may differ on another), and the alone counts of ``known_alone`` reused where not None (a target whose pose has
         not changed since they were counted): only the other visible targets need pictures."""
         windows = [self._window(c) for c in corners]
         full = (0, 0, self.top.width, self.top.height)

@@ -11,7 +11,8 @@ Each branch records every object's view before and after the push (:class:`Objec
 and alone pixels) and the heightmap change in every object's ROI: one push labels up to N
 (state, push, target) examples (``aer.pushdata.labels``). Alone counts are re-measured only for objects
 whose pose changed; visible counts come from the RGB-D camera's segmentation, which equals the visibility
-camera's picture pixel for pixel. Entry point for a replay in a fresh process:
+camera's tiles pixel for pixel on this machine's CPU (on CI's, an edge pixel in ~4,000 differed once: the env's
+visibility and a branch's agree to a pixel or two, the poses bit for bit). Entry point for a replay in a fresh process:
 ``python -m aer.episode.branching --seed S --actions K`` (prints each branch's outcome as JSON).
 """
 

@@ -28,7 +28,7 @@ def env():
 
 
 def test_a_branch_is_the_envs_push_and_relabelling_gives_the_envs_reward(env):
-    from aer.episode.branching import Brancher, valid_actions
+    from aer.episode.branching import Brancher, object_poses, valid_actions
 
     env.set_seed(11)
     env.reset()
@@ -36,14 +36,19 @@ def test_a_branch_is_the_envs_push_and_relabelling_gives_the_envs_reward(env):
     point = brancher.save(env.decision_seed())
     outcome = next(o for o in (brancher.try_push(point, a) for a in valid_actions(point, 8, np.random.default_rng(0))) if o.push.swept)
     brancher.restore(point)
-    seen_after_push = []  # the step's look after the push (a failed grasp looks again, after the arm may have touched the pile)
-    env.on_pushed = lambda: seen_after_push.append(env.state.visibility)
+    after_push = []  # the step's view after the push (a failed grasp looks again, after the arm may have touched the pile)
+    env.on_pushed = lambda: after_push.append((object_poses(env.task), int((env._frame.segmentation == env._target_id).sum()), env.state.visibility))
     try:
         step = env.step(TensorDict({"action": torch.tensor(outcome.action)}, []))
     finally:
         env.on_pushed = None
     reward = float(step["next", "reward"])
-    assert env.state.last_push.moved == outcome.push.moved and seen_after_push == [outcome.visibility_after]
+    (poses, visible, visibility), = after_push
+    assert env.state.last_push.moved == outcome.push.moved and np.array_equal(poses, outcome.object_poses)  # the physics, bit for bit
+    assert visible == outcome.after.visible[outcome.target_index]  # the same RGB-D camera on the same state: pixel for pixel
+    # The env's visibility counts the visible pixels with the visibility camera's tiles, the branch with the RGB-D
+    # camera's whole view: equal here, one edge pixel apart on CI's CPU (0.93177 vs 0.93153, ~4,000 pixels).
+    assert visibility == pytest.approx(outcome.visibility_after, abs=2.0 / outcome.after.alone[outcome.target_index])
     record = _record([point], [(0, outcome)], {"seed": 11, "scene": point.scene.to_json(), "commit": "", "skipped": ""})
     labels = pile_examples(record, PROXY.change_cells, "none", None)
     own = labels["reward"][labels["own"]]
