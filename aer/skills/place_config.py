@@ -33,7 +33,9 @@ class SecondLookConfig:
     under 6 mm from above)."""
     check_after_lift: bool = True
     """Check an estimate not in doubt on the view after the lift (:func:`aer.skills.second_look.check_after_lift`):
-    a top view of the pile can fit a box 90 deg off well and say nothing (validation pile 300279)."""
+    a top view of the pile can fit a box 90 deg off well and say nothing (validation pile 300279); and a box in
+    doubt by colour only against that view's own estimate when no twin of its estimate agrees with it (all
+    twins of a fit 90 deg off are 90 deg off: validation pile 300411)."""
     disagreement_deg: float = 15.0
     """The estimate made from the view after the lift disagrees with the grasp-time one when they are turned
     by more than this (degrees; the goal's tolerance) ..."""

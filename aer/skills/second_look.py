@@ -5,7 +5,9 @@ The grasp-time estimate (:func:`aer.vision.pose_estimation.target_pose`) is in d
 over end) or when colour could not tell a box's twins apart. Both are one top view's limits, so:
 
 1. a box whose only doubt is colour is first looked at again where it hangs after the lift (no motion:
-   the pile no longer hides its sides);
+   the pile no longer hides its sides), and the twin of the estimate that view's colours pick is kept;
+   when no twin agrees with that view's own estimate (the first fit was off in geometry too), the two are
+   contested on it, as the check below does;
 2. otherwise, or if that did not settle it, the cup turns the object under the top camera so that the
    hypotheses would look most different (the turn of ``turns_deg`` about a horizontal world axis whose
    predicted views differ most, :func:`view_difference`), a frame is taken there and the hypothesis that
@@ -92,18 +94,31 @@ def check_after_lift(
     if not config.check_after_lift or estimate.method != "icp":
         return outcome, estimate.appearance
     model_id = task.model_ids[task.target_index]
-    tcp = _tcp(task)
-    moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the estimate, moved with the cup
-    points, colours, camera = _held_view(task, target_id)
-    fresh = estimate_pose(points, model_id, asset_set, pose_config, camera, colours)
+    moved = _tcp(task) @ np.linalg.inv(outcome.tcp_in_object)  # the estimate, moved with the cup
+    view = _held_view(CameraFrame.capture(task), target_id)
+    fresh = estimate_pose(view[0], model_id, asset_set, pose_config, view[2], view[1])
     if not fresh.ok or _agree(fresh.matrix, moved, model_id, asset_set, config):
         return outcome, estimate.appearance
-    contest = choose_among(points, [moved, fresh.matrix], model_id, asset_set, pose_config, camera, colours)
+    return _contest(planner, outcome, estimate, fresh.matrix, view, estimate.appearance, target_id, asset_set, pose_config, config)
+
+
+def _contest(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: np.ndarray, view: tuple, kept: str, target_id: int,
+             asset_set: str, pose_config: PoseEstimationConfig, config: SecondLookConfig) -> tuple[GraspOutcome, str]:
+    """The held target's pose as ``outcome``'s grasp frame has it (``estimate`` made at the seal) contested
+    with ``fresh`` (4, 4), an estimate from the held ``view`` (:func:`_held_view`) that disagrees with it, on
+    that view (:func:`choose_among`): a clear winner that agrees with the grasp's frame keeps the outcome
+    and the verdict ``kept``, one far from it gives the grasp in its frame ('corrected_after_lift'), a tie
+    is a doubt between the two that the turned look settles (:func:`look_again`'s verdicts)."""
+    task = planner.base_env
+    model_id, tcp = task.model_ids[task.target_index], _tcp(task)
+    moved = tcp @ np.linalg.inv(outcome.tcp_in_object)
+    points, colours, camera = view
+    contest = choose_among(points, [moved, fresh], model_id, asset_set, pose_config, camera, colours)
     if contest.ok and not contest.in_doubt:
         if _agree(contest.matrix, moved, model_id, asset_set, config):
-            return outcome, estimate.appearance
+            return outcome, kept
         return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
-    doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh.matrix,))  # at the seal, as the estimate
+    doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh,))  # at the seal, as the estimate
     return _turn_and_look(planner, outcome, doubt, target_id, asset_set, pose_config, config) if config.enabled else (outcome, "ambiguous")
 
 
@@ -120,15 +135,22 @@ def look_again(
     """Settle the doubt of ``estimate`` (the grasp-time estimate, ``in_doubt``) about the target ``outcome``
     holds. Returns the outcome (its ``tcp_in_object`` from the chosen hypothesis, its robot and planning
     time grown by the motion) and the verdict: 'resolved_after_lift' (the view in place decided),
-    'resolved_by_turn' (the turned view did), 'ambiguous' (neither: the grasp-time estimate stands) or
-    'dropped_while_turning'."""
+    'corrected_after_lift' (that view's own estimate beat every twin of the first), 'resolved_by_turn'
+    (the turned view did), 'ambiguous' (neither: the grasp-time estimate stands) or 'dropped_while_turning'."""
     task = planner.base_env
     if not estimate.rivals:
-        held = _estimate_held(task, pose_config, target_id, asset_set)
+        frame = CameraFrame.capture(task)
+        model_id = task.model_ids[task.target_index]
+        held = target_pose(pose_config, frame, target_id, model_id, asset_set)
         if held.ok and held.appearance == "resolved":
-            sealed = _sealed(estimate, outcome)
-            chosen = twin_closest_to(estimate.matrix, sealed @ np.linalg.inv(_tcp(task)) @ held.matrix, task.model_ids[task.target_index], asset_set)
-            return _with_grasp(outcome, chosen, sealed), "resolved_after_lift"
+            sealed, tcp = _sealed(estimate, outcome), _tcp(task)
+            twin = twin_closest_to(estimate.matrix, sealed @ np.linalg.inv(tcp) @ held.matrix, model_id, asset_set)
+            estimate, outcome = dataclasses.replace(estimate, matrix=twin), _with_grasp(outcome, twin, sealed)
+            if not config.check_after_lift or _agree(held.matrix, tcp @ np.linalg.inv(sealed) @ twin, model_id, asset_set, config):
+                return outcome, "resolved_after_lift"
+            # no twin agrees with the held view: the grasp-time fit was off in geometry, not only in colour
+            return _contest(planner, outcome, estimate, held.matrix, _held_view(frame, target_id), "resolved_after_lift", target_id,
+                            asset_set, pose_config, config)
     if not config.enabled:
         return outcome, "ambiguous"
     return _turn_and_look(planner, outcome, estimate, target_id, asset_set, pose_config, config)
@@ -167,7 +189,7 @@ def _choose_in_view(task, outcome, estimate, now, tcp_before, target_id, asset_s
     """The hypothesis the frame at the view supports, as the grasp's frame; 'ambiguous' when it still ties."""
     tcp = _tcp(task)
     moved = tcp @ np.linalg.inv(tcp_before)
-    points, colours, camera = _held_view(task, target_id)
+    points, colours, camera = _held_view(CameraFrame.capture(task), target_id)
     model_id = task.model_ids[task.target_index]
     seen = choose_among(points, [moved @ h for h in now], model_id, asset_set, pose_config, camera, colours)
     if not seen.ok or seen.in_doubt:
@@ -252,10 +274,9 @@ def _estimate_held(task, config: PoseEstimationConfig, target_id: int, asset_set
     return target_pose(config, CameraFrame.capture(task), target_id, task.model_ids[task.target_index], asset_set)
 
 
-def _held_view(task, target_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A new top-camera frame of the held target: its (N, 3) world points, metres, their (N, 3) rgb, and the
-    (3,) camera centre."""
-    frame = CameraFrame.capture(task)
+def _held_view(frame: CameraFrame, target_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A top-camera ``frame`` of the held target as a fit takes it: its (N, 3) world points, metres, their
+    (N, 3) rgb, and the (3,) camera centre."""
     return *seen_points(frame, target_id), camera_centre(frame.world_to_cam)
 
 

@@ -13,7 +13,7 @@ from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.motion import MotionConfig, SuctionMotionPlanner
 from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_motions import true_tcp_in_object
-from aer.skills.second_look import check_after_lift, look_again, view_difference
+from aer.skills.second_look import look_again, settle_estimate, view_difference
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_error import pose_error
 from aer.vision.pose_estimation import PoseEstimationConfig, target_pose
@@ -81,16 +81,19 @@ def test_a_pitcher_turned_end_over_end_by_the_first_view_is_set_right_by_a_turne
 
 
 @pytest.mark.render
-def test_an_estimate_90_deg_off_without_doubt_is_corrected_by_the_view_after_the_lift_and_a_right_one_is_kept():
+def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_without_doubt_and_a_right_one_is_kept():
     """Validation pile 300279: the top view of the pile fitted a sugar box lying on its side as standing
-    (88 deg off) with no rival and colour 'resolved', and the box was released on its side. A lone sugar box
-    on its big face, grasped with that kind of estimate (the truth turned 90 deg about a horizontal model
-    axis): the check after the lift gives the grasp in the object's frame within 1 cm and 10 deg of the
-    truth. Grasped with its own estimate from the top camera, the grasp is left exactly as it was."""
+    (88 deg off) with no rival and colour 'resolved', and the box was released on its side; pile 300411: the
+    same for a cracker box whose colour was in doubt, and the look after the lift kept the twin of that fit
+    its colours picked (every twin of it is 90 deg off). A lone sugar box on its big face, grasped with that
+    kind of estimate (the truth turned 90 deg about a horizontal model axis), without doubt or in doubt by
+    colour only: the estimate is settled (:func:`settle_estimate`) with the grasp in the object's frame
+    within 1 cm and 10 deg of the truth. Grasped with its own estimate from the top camera, the grasp is
+    left exactly as it was."""
     env = gym.make(TASK_ID)
     try:
         task = env.unwrapped
-        for wrong in (True, False):
+        for wrong, doubt in ((True, "none"), (True, "colour"), (False, "none")):
             obs = reset_lone_sugar_box(env)
             frame, seg_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
             estimate = target_pose(PoseEstimationConfig(), frame, seg_id, "004_sugar_box", "ycb")
@@ -98,17 +101,17 @@ def test_an_estimate_90_deg_off_without_doubt_is_corrected_by_the_view_after_the
             if wrong:
                 turned = sim_pose_matrix(task.target.pose)
                 turned[:3, :3] = turned[:3, :3] @ Rotation.from_euler("x", 90, degrees=True).as_matrix()
-                estimate = dataclasses.replace(estimate, matrix=turned)
+                estimate = dataclasses.replace(estimate, matrix=turned, appearance="ambiguous" if doubt == "colour" else estimate.appearance)
             planner = SuctionMotionPlanner(task, MotionConfig())
             outcome = grasp(planner, frame=frame, target_id=seg_id, target_index=task.target_index, config=GraspConfig(),
                             rng=np.random.default_rng(0), object_pose=estimate.matrix)
             assert outcome.ok, outcome
-            checked, verdict = check_after_lift(planner, outcome, estimate, target_id=seg_id, asset_set="ycb",
-                                                pose_config=PoseEstimationConfig(), config=SecondLookConfig())
+            checked, verdict = settle_estimate(planner, outcome, estimate, target_id=seg_id, asset_set="ycb",
+                                               pose_config=PoseEstimationConfig(), config=SecondLookConfig())
             error = np.linalg.inv(true_tcp_in_object(task)) @ checked.tcp_in_object
             if wrong:
-                assert verdict == "corrected_after_lift", verdict
-                assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, error
+                assert verdict == "corrected_after_lift", (doubt, verdict)
+                assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, (doubt, error)
             else:
                 assert verdict == estimate.appearance and np.array_equal(checked.tcp_in_object, outcome.tcp_in_object)
     finally:
