@@ -41,10 +41,17 @@ class SecondLookConfig:
     by more than this (degrees; the goal's tolerance) ..."""
     disagreement_m: float = 0.02
     """... or apart by more than this (metres; the goal's tolerance): then the two are contested on that view."""
+    min_correction_deg: float = 45.0
+    """A clear winner of that contest replaces the grasp-time estimate only when turned more than this from
+    it, degrees: a first fit far off is a wrong twin-like fit (88-90 deg on validation piles 300279, 300411),
+    while two one-view fits 15-45 deg apart are as likely the lifted view's error (pile 300442: the pitcher's
+    grasp-time estimate 0.0 deg off, the lifted view's 21.6 deg); the turned look decides those."""
 
     def __post_init__(self):
         check(self.disagreement_deg > 0, "disagreement_deg", f"must be > 0 degrees, got {self.disagreement_deg}")
         check(self.disagreement_m > 0, "disagreement_m", f"must be > 0 metres, got {self.disagreement_m}")
+        check(self.disagreement_deg <= self.min_correction_deg <= 180, "min_correction_deg",
+              f"must be in [disagreement_deg, 180] degrees, got {self.min_correction_deg}")
         check(len(self.look_xyz) == 3 and self.look_xyz[2] > 0.1, "look_xyz", f"must be (x, y, z) with z > 0.1 m, got {self.look_xyz}")
         check(all(0 < abs(t) <= 180 for t in self.turns_deg), "turns_deg", f"turns must be in (0, 180] degrees, got {self.turns_deg}")
         check(self.min_difference_m > 0, "min_difference_m", f"must be > 0 metres, got {self.min_difference_m}")

@@ -107,8 +107,9 @@ def _contest(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: np.n
     """The held target's pose as ``outcome``'s grasp frame has it (``estimate`` made at the seal) contested
     with ``fresh`` (4, 4), an estimate from the held ``view`` (:func:`_held_view`) that disagrees with it, on
     that view (:func:`choose_among`): a clear winner that agrees with the grasp's frame keeps the outcome
-    and the verdict ``kept``, one far from it gives the grasp in its frame ('corrected_after_lift'), a tie
-    is a doubt between the two that the turned look settles (:func:`look_again`'s verdicts)."""
+    and the verdict ``kept``, one turned more than ``min_correction_deg`` from it gives the grasp in its
+    frame ('corrected_after_lift'); a tie, or a winner nearer than that, is a doubt between the two that
+    the turned look settles (:func:`look_again`'s verdicts)."""
     task = planner.base_env
     model_id, tcp = task.model_ids[task.target_index], _tcp(task)
     moved = tcp @ np.linalg.inv(outcome.tcp_in_object)
@@ -117,7 +118,8 @@ def _contest(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: np.n
     if contest.ok and not contest.in_doubt:
         if _agree(contest.matrix, moved, model_id, asset_set, config):
             return outcome, kept
-        return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
+        if pose_error(contest.matrix, moved, model_id, asset_set)[1] > config.min_correction_deg:
+            return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
     doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh,))  # at the seal, as the estimate
     return _turn_and_look(planner, outcome, doubt, target_id, asset_set, pose_config, config) if config.enabled else (outcome, "ambiguous")
 

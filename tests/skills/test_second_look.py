@@ -88,19 +88,20 @@ def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_
     its colours picked (every twin of it is 90 deg off). A lone sugar box on its big face, grasped with that
     kind of estimate (the truth turned 90 deg about a horizontal model axis), without doubt or in doubt by
     colour only: the estimate is settled (:func:`settle_estimate`) with the grasp in the object's frame
-    within 1 cm and 10 deg of the truth. Grasped with its own estimate from the top camera, the grasp is
-    left exactly as it was."""
+    within 1 cm and 10 deg of the truth. One 30 deg off is not replaced by the lifted view's fit (one view
+    against one view, pile 300442) but settled by the turned look, as closely. Grasped with its own estimate
+    from the top camera, the grasp is left exactly as it was."""
     env = gym.make(TASK_ID)
     try:
         task = env.unwrapped
-        for wrong, doubt in ((True, "none"), (True, "colour"), (False, "none")):
+        for off_deg, doubt in ((90, "none"), (90, "colour"), (30, "none"), (0, "none")):
             obs = reset_lone_sugar_box(env)
             frame, seg_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
             estimate = target_pose(PoseEstimationConfig(), frame, seg_id, "004_sugar_box", "ycb")
             assert estimate.ok and not estimate.in_doubt, estimate
-            if wrong:
+            if off_deg:
                 turned = sim_pose_matrix(task.target.pose)
-                turned[:3, :3] = turned[:3, :3] @ Rotation.from_euler("x", 90, degrees=True).as_matrix()
+                turned[:3, :3] = turned[:3, :3] @ Rotation.from_euler("x", off_deg, degrees=True).as_matrix()
                 estimate = dataclasses.replace(estimate, matrix=turned, appearance="ambiguous" if doubt == "colour" else estimate.appearance)
             planner = SuctionMotionPlanner(task, MotionConfig())
             outcome = grasp(planner, frame=frame, target_id=seg_id, target_index=task.target_index, config=GraspConfig(),
@@ -109,9 +110,9 @@ def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_
             checked, verdict = settle_estimate(planner, outcome, estimate, target_id=seg_id, asset_set="ycb",
                                                pose_config=PoseEstimationConfig(), config=SecondLookConfig())
             error = np.linalg.inv(true_tcp_in_object(task)) @ checked.tcp_in_object
-            if wrong:
-                assert verdict == "corrected_after_lift", (doubt, verdict)
-                assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, (doubt, error)
+            if off_deg:
+                assert verdict == {90: "corrected_after_lift", 30: "resolved_by_turn"}[off_deg], (off_deg, doubt, verdict)
+                assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, (off_deg, doubt, error)
             else:
                 assert verdict == estimate.appearance and np.array_equal(checked.tcp_in_object, outcome.tcp_in_object)
     finally:
