@@ -85,8 +85,10 @@ class PlaceConfig:
     """Straight retreat of the cup along its own axis, away from the released object, metres."""
     lift_m: float = 0.10
     """Straight lift after the retreat, metres."""
-    goal_yaw_offsets_deg: tuple[float, ...] = (0.0, -10.0, 10.0)
-    """Goal yaws tried around each symmetric equivalent of the goal yaw (within the task's 15 deg), degrees."""
+    goal_yaw_offsets_deg: tuple[float, ...] = (0.0, -5.0, 5.0, -10.0, 10.0)
+    """Goal yaws tried around each symmetric equivalent of the goal yaw (within the task's 15 deg), degrees,
+    nearest first: what an offset spends of the 15 deg, the estimate and the settling cannot (validation
+    pile 300472: a drill estimated 10 deg off, released at 10 deg, placed 19.3 deg off)."""
     settle_steps: int = 30
     """Control steps held after a release for the object to come to rest (20 Hz: 1.5 s)."""
     max_intermediate_tries: int = 2

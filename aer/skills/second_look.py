@@ -14,8 +14,9 @@ over end) or when colour could not tell a box's twins apart. Both are one top vi
    fits it best is kept (:func:`aer.vision.pose_estimation.choose_among`).
 
 An estimate not in doubt is checked on the view after the lift (:func:`check_after_lift`): the top view
-of a pile can fit a box 90 deg off as well as the truth and raise no doubt. When an estimate made afresh
-from that view disagrees, the two are contested on it, and a tie is a doubt that the turned look settles.
+of a pile can fit a box 90 deg off as well as the truth and raise no doubt. An estimate made afresh from
+that view (no pile around the target) that agrees replaces it, being the closer; one that disagrees is
+contested with it on that view, and a tie is a doubt that the turned look settles.
 :func:`settle_estimate` is the one entry: the look again for an estimate in doubt, the check otherwise.
 
 Every hypothesis moves with the cup: the object's pose under hypothesis ``h`` (model -> world at the
@@ -85,20 +86,24 @@ def check_after_lift(
     pose_config: PoseEstimationConfig, config: SecondLookConfig,
 ) -> tuple[GraspOutcome, str]:
     """Check ``estimate`` (the grasp-time ICP estimate, not in doubt) on a frame of the target where it hangs
-    after the lift: an estimate made afresh from it that agrees (within ``disagreement_deg`` and
-    ``disagreement_m``), or none, leaves the outcome and the verdict (``estimate.appearance``) as they are.
+    after the lift, away from the pile: an estimate made afresh from it that agrees (within
+    ``disagreement_deg`` and ``disagreement_m``) gives the grasp in its frame (on validation piles 300468,
+    300472, 300473 it was 0.04-0.09 deg from the truth, the grasp-time estimates 1.1-10.1 deg), none leaves
+    the outcome as it is; the verdict stays ``estimate.appearance``.
     One that disagrees is contested with the moved estimate on that frame (:func:`choose_among`): a clear
     winner far from the moved estimate gives the grasp in its frame ('corrected_after_lift'), a tie is a
     doubt the turned look settles (:func:`look_again`'s verdicts)."""
     task = planner.base_env
     if not config.check_after_lift or estimate.method != "icp":
         return outcome, estimate.appearance
-    model_id = task.model_ids[task.target_index]
-    moved = _tcp(task) @ np.linalg.inv(outcome.tcp_in_object)  # the estimate, moved with the cup
+    model_id, tcp = task.model_ids[task.target_index], _tcp(task)
+    moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the estimate, moved with the cup
     view = _held_view(CameraFrame.capture(task), target_id)
     fresh = estimate_pose(view[0], model_id, asset_set, pose_config, view[2], view[1])
-    if not fresh.ok or _agree(fresh.matrix, moved, model_id, asset_set, config):
+    if not fresh.ok:
         return outcome, estimate.appearance
+    if _agree(fresh.matrix, moved, model_id, asset_set, config):  # the lifted view's fit, free of the pile, is the closer
+        return _with_grasp(outcome, fresh.matrix, tcp), estimate.appearance
     return _contest(planner, outcome, estimate, fresh.matrix, view, estimate.appearance, target_id, asset_set, pose_config, config)
 
 
@@ -117,7 +122,7 @@ def _contest(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: np.n
     contest = choose_among(points, [moved, fresh], model_id, asset_set, pose_config, camera, colours)
     if contest.ok and not contest.in_doubt:
         if _agree(contest.matrix, moved, model_id, asset_set, config):
-            return outcome, kept
+            return _with_grasp(outcome, contest.matrix, tcp), kept
         if pose_error(contest.matrix, moved, model_id, asset_set)[1] > config.min_correction_deg:
             return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
     doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh,))  # at the seal, as the estimate
@@ -148,8 +153,10 @@ def look_again(
             sealed, tcp = _sealed(estimate, outcome), _tcp(task)
             twin = twin_closest_to(estimate.matrix, sealed @ np.linalg.inv(tcp) @ held.matrix, model_id, asset_set)
             estimate, outcome = dataclasses.replace(estimate, matrix=twin), _with_grasp(outcome, twin, sealed)
-            if not config.check_after_lift or _agree(held.matrix, tcp @ np.linalg.inv(sealed) @ twin, model_id, asset_set, config):
+            if not config.check_after_lift:
                 return outcome, "resolved_after_lift"
+            if _agree(held.matrix, tcp @ np.linalg.inv(sealed) @ twin, model_id, asset_set, config):
+                return _with_grasp(outcome, held.matrix, tcp), "resolved_after_lift"  # the lifted view's own fit, the closer
             # no twin agrees with the held view: the grasp-time fit was off in geometry, not only in colour
             return _contest(planner, outcome, estimate, held.matrix, _held_view(frame, target_id), "resolved_after_lift", target_id,
                             asset_set, pose_config, config)

@@ -81,7 +81,7 @@ def test_a_pitcher_turned_end_over_end_by_the_first_view_is_set_right_by_a_turne
 
 
 @pytest.mark.render
-def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_without_doubt_and_a_right_one_is_kept():
+def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_without_doubt_and_a_right_one_refined():
     """Validation pile 300279: the top view of the pile fitted a sugar box lying on its side as standing
     (88 deg off) with no rival and colour 'resolved', and the box was released on its side; pile 300411: the
     same for a cracker box whose colour was in doubt, and the look after the lift kept the twin of that fit
@@ -90,7 +90,7 @@ def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_
     colour only: the estimate is settled (:func:`settle_estimate`) with the grasp in the object's frame
     within 1 cm and 10 deg of the truth. One 30 deg off is not replaced by the lifted view's fit (one view
     against one view, pile 300442) but settled by the turned look, as closely. Grasped with its own estimate
-    from the top camera, the grasp is left exactly as it was."""
+    from the top camera, the lifted view's fit agrees and replaces it, closer to the truth."""
     env = gym.make(TASK_ID)
     try:
         task = env.unwrapped
@@ -113,8 +113,9 @@ def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_
             if off_deg:
                 assert verdict == {90: "corrected_after_lift", 30: "resolved_by_turn"}[off_deg], (off_deg, doubt, verdict)
                 assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, (off_deg, doubt, error)
-            else:
-                assert verdict == estimate.appearance and np.array_equal(checked.tcp_in_object, outcome.tcp_in_object)
+            else:  # agreed with, and replaced by the lifted view's closer fit (grasp-time 2.4 mm / 1.5 deg, checked 0.5 mm / 0.1 deg)
+                assert verdict == estimate.appearance
+                assert np.linalg.norm(error[:3, 3]) < 0.002 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 1, error
     finally:
         env.close()
 
