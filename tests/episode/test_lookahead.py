@@ -17,9 +17,9 @@ def test_a_lookahead_needs_a_candidate():
 @pytest.mark.render
 @pytest.mark.slow
 def test_the_executed_push_is_the_best_candidate_and_does_what_its_branch_did():
+    from aer.episode.branching import object_poses
     from aer.episode.config import EpisodeConfig
     from aer.episode.env import AEReorientEnv
-    from aer.episode.branching import object_poses
     from aer.episode.lookahead import Lookahead, score
     from aer_tasks.clutter import ClutterConfig
 
