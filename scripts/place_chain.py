@@ -14,11 +14,9 @@ section's commit, then this script writes the reports:
     python scripts/evaluate.py --method random --first-seed 300500 --episodes 100 --workers 2 --out-dir results/diagnostics/place_chain_held_out/before
     python scripts/place_chain.py
 
-"before" ran at the commit before issue 19's changes (e8e26cf: its records name it), "fb323fe", "286ebba",
-"a2ac233", "b7fbbd3", "fb34e86", "48aafd4", "56a9602", "c18af48", "e0635ff", "2c637cc", "3b60e1a" and
-"ceafe06" and "80d9130" at those commits (rounds of fixes), "after" at 0a25f2b; the fresh piles' "6d48e13" at
-ceafe06's code and "80d9130"; the held-out piles' "80d9130". Each report pairs its last section with its first and with the one before it. A
-section whose folder has no records yet is left out.
+"before" ran at the commit before issue 19 (e8e26cf), "after" at 0a25f2b, "6d48e13" at ceafe06's code, every
+other section at its commit (rounds of fixes; the records name it). Each report pairs its last section with
+its first and with the one before it; a section whose folder has no records yet is left out.
 """
 
 from pathlib import Path
