@@ -325,8 +325,15 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "pose_appearance": state.pose_appearance,
         "goal_distance_m": round(placed.goal_distance_m, 4) if placed else None,
         "goal_angle_deg": round(placed.goal_angle_deg, 1) if placed else None,
-        "failure_reason": "" if success else (placed.reason if placed else (not_placed or state.end_reason or (grasp.status if grasp else "no_grasp"))),
+        "failure_reason": "" if success else (placed.reason if placed else (not_placed or _grasp_failure(state.end_reason, grasp))),
     }
+
+
+def _grasp_failure(end_reason: str, grasp) -> str:
+    """Why an episode whose target was not held failed: its end reason with the last grasp attempt's status
+    and reason (e.g. 'visible_but_grasp_failed: no_plan: approach: ...'), or what of them there is."""
+    attempt = f"{grasp.status}: {grasp.reason}" if grasp is not None and not grasp.ok else ""
+    return ": ".join(part for part in (end_reason, attempt) if part) or "no_grasp"
 
 
 def _no_place_reason(env) -> str | None:

@@ -98,3 +98,13 @@ def test_the_same_seed_gives_the_same_record_in_fresh_processes(tmp_path):
         records.append(record)
     assert records[0] == records[1]
     assert records[0]["pushes"] >= 1 and records[0]["sim_time_s"] > 0, records[0]  # pushes, RNG and planner included
+
+
+def test_a_failed_grasp_keeps_its_status_and_reason_in_the_failure_reason():
+    from aer.evaluation.runner import _grasp_failure
+    from aer.skills.grasp import GraspOutcome
+
+    unreachable = GraspOutcome("no_plan", "no candidate passed IK", None, None, 4, 0.0, 0.3)  # validation pile 300530: the pitcher 0.86 m from the base
+    assert _grasp_failure("visible_but_grasp_failed", unreachable) == "visible_but_grasp_failed: no_plan: no candidate passed IK"
+    assert _grasp_failure("", unreachable) == "no_plan: no candidate passed IK"
+    assert _grasp_failure("push_budget_spent", None) == "push_budget_spent" and _grasp_failure("", None) == "no_grasp"
