@@ -47,7 +47,14 @@ class SecondLookConfig:
     while two one-view fits 15-45 deg apart are as likely the lifted view's error (pile 300442: the pitcher's
     grasp-time estimate 0.0 deg off, the lifted view's 21.6 deg); the turned look decides those."""
 
+    refit_min_points: int = 500
+    """An agreeing fit of the view after the lift replaces the grasp-time estimate only when it rests on at
+    least this many points: held by its big face, a sugar box can show 62 under the cup (validation pile
+    300590: that fit 2.3 cm off, the grasp-time estimate 0.5 cm); the fits that replaced estimates 1.5-10.1 deg
+    off with ones within 0.12 deg rested on 1,038-3,690 (a lone sugar box, piles 300468, 300472, 300473)."""
+
     def __post_init__(self):
+        check(self.refit_min_points >= 0, "refit_min_points", f"must be >= 0 points, got {self.refit_min_points}")
         check(self.disagreement_deg > 0, "disagreement_deg", f"must be > 0 degrees, got {self.disagreement_deg}")
         check(self.disagreement_m > 0, "disagreement_m", f"must be > 0 metres, got {self.disagreement_m}")
         check(self.disagreement_deg <= self.min_correction_deg <= 180, "min_correction_deg",

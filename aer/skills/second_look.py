@@ -88,8 +88,9 @@ def check_after_lift(
     """Check ``estimate`` (the grasp-time ICP estimate, not in doubt) on a frame of the target where it hangs
     after the lift, away from the pile: an estimate made afresh from it that agrees (within
     ``disagreement_deg`` and ``disagreement_m``) gives the grasp in its frame (on validation piles 300468,
-    300472, 300473 it was 0.04-0.09 deg from the truth, the grasp-time estimates 1.1-10.1 deg), none leaves
-    the outcome as it is; the verdict stays ``estimate.appearance``.
+    300472, 300473 it was 0.04-0.12 deg from the truth, the grasp-time estimates 1.1-10.1 deg) if it rests on
+    at least ``refit_min_points`` points; else, or with none, the outcome is left as it
+    is; the verdict stays ``estimate.appearance``.
     One that disagrees is contested with the moved estimate on that frame (:func:`choose_among`): a clear
     winner far from the moved estimate gives the grasp in its frame ('corrected_after_lift'), a tie is a
     doubt the turned look settles (:func:`look_again`'s verdicts)."""
@@ -103,7 +104,7 @@ def check_after_lift(
     if not fresh.ok:
         return outcome, estimate.appearance
     if _agree(fresh.matrix, moved, model_id, asset_set, config):  # the lifted view's fit, free of the pile, is the closer
-        return _with_grasp(outcome, fresh.matrix, tcp), estimate.appearance
+        return _refit(outcome, fresh, tcp, config), estimate.appearance
     return _contest(planner, outcome, estimate, fresh.matrix, view, estimate.appearance, target_id, asset_set, pose_config, config)
 
 
@@ -122,7 +123,7 @@ def _contest(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: np.n
     contest = choose_among(points, [moved, fresh], model_id, asset_set, pose_config, camera, colours)
     if contest.ok and not contest.in_doubt:
         if _agree(contest.matrix, moved, model_id, asset_set, config):
-            return _with_grasp(outcome, contest.matrix, tcp), kept
+            return _refit(outcome, contest, tcp, config), kept
         if pose_error(contest.matrix, moved, model_id, asset_set)[1] > config.min_correction_deg:
             return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
     doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh,))  # at the seal, as the estimate
@@ -156,7 +157,7 @@ def look_again(
             if not config.check_after_lift:
                 return outcome, "resolved_after_lift"
             if _agree(held.matrix, tcp @ np.linalg.inv(sealed) @ twin, model_id, asset_set, config):
-                return _with_grasp(outcome, held.matrix, tcp), "resolved_after_lift"  # the lifted view's own fit, the closer
+                return _refit(outcome, held, tcp, config), "resolved_after_lift"
             # no twin agrees with the held view: the grasp-time fit was off in geometry, not only in colour
             return _contest(planner, outcome, estimate, held.matrix, _held_view(frame, target_id), "resolved_after_lift", target_id,
                             asset_set, pose_config, config)
@@ -260,6 +261,13 @@ def _turn_of(motion: np.ndarray) -> float:
 def _sealed(estimate: PoseEstimate, outcome: GraspOutcome) -> np.ndarray:
     """(4, 4) the TCP's world pose at the seal (the grasp is known in the estimate's frame)."""
     return estimate.matrix @ outcome.tcp_in_object
+
+
+def _refit(outcome: GraspOutcome, fit: PoseEstimate, tcp: np.ndarray, config: SecondLookConfig) -> GraspOutcome:
+    """``outcome`` with the grasp in the frame of ``fit``, a lifted view's fit that agrees with it (free of
+    the pile, the closer), seen with the TCP at ``tcp`` (4, 4); unchanged when ``fit`` rests on fewer than
+    ``config.refit_min_points`` points (the cup hides most of the target)."""
+    return _with_grasp(outcome, fit.matrix, tcp) if fit.num_points >= config.refit_min_points else outcome
 
 
 def _with_grasp(outcome: GraspOutcome, object_pose: np.ndarray, tcp: np.ndarray) -> GraspOutcome:

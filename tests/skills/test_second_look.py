@@ -116,6 +116,9 @@ def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_
             else:  # agreed with, and replaced by the lifted view's closer fit (grasp-time 2.4 mm / 1.5 deg, checked 0.5 mm / 0.1 deg)
                 assert verdict == estimate.appearance
                 assert np.linalg.norm(error[:3, 3]) < 0.002 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 1, error
+                unsure, _ = settle_estimate(planner, outcome, estimate, target_id=seg_id, asset_set="ycb", pose_config=PoseEstimationConfig(),
+                                            config=SecondLookConfig(refit_min_points=10**6))  # a fit on too few points (pile 300590: 62) is not taken
+                assert np.array_equal(unsure.tcp_in_object, outcome.tcp_in_object)
     finally:
         env.close()
 
