@@ -2,9 +2,9 @@
 targets not grasped, each by reason), from the evaluation records of the place-chain piles, 100 random
 12-object piles of the validation range (aer.seeds.PLACE_CHAIN_FIRST: 300200-300299) with random pushes;
 results/diagnostics/place_chain_fresh.md: the same on 100 fresh validation piles (aer.seeds.PLACE_CHAIN_FRESH_FIRST:
-300400-300499) that no fix was chosen on until their first two sections had been run (their losses chose the
-round at 80d9130); results/diagnostics/place_chain_held_out.md: the same on 100 held-out validation piles
-(aer.seeds.PLACE_CHAIN_HELD_OUT_FIRST: 300500-300599), run only before issue 19 and at its last round.
+300400-300499) whose losses chose only the round at 80d9130; results/diagnostics/place_chain_held_out.md: the
+same on 100 held-out validation piles (aer.seeds.PLACE_CHAIN_HELD_OUT_FIRST: 300500-300599), run before issue
+19, at 80d9130 and at 880fafb (whose fix one of their losses, 300590, chose).
 
 Each section's records are made by its command (2 workers, resumable), run from a checkout of the
 section's commit, then this script writes the reports:
@@ -29,7 +29,7 @@ SECTIONS = ("before", "fb323fe", "286ebba", "a2ac233", "after", "b7fbbd3", "fb34
 FRESH = Path("results/diagnostics/place_chain_fresh")
 FRESH_SECTIONS = ("before", "6d48e13", "80d9130")
 HELD_OUT = Path("results/diagnostics/place_chain_held_out")
-HELD_OUT_SECTIONS = ("before", "80d9130")
+HELD_OUT_SECTIONS = ("before", "80d9130", "880fafb")
 COMMAND = "python scripts/evaluate.py --method random --first-seed {first} --episodes 100 --workers 2 --out-dir {folder}"
 
 if __name__ == "__main__":
