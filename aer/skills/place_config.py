@@ -46,7 +46,6 @@ class SecondLookConfig:
     it, degrees: a first fit far off is a wrong twin-like fit (88-90 deg on validation piles 300279, 300411),
     while two one-view fits 15-45 deg apart are as likely the lifted view's error (pile 300442: the pitcher's
     grasp-time estimate 0.0 deg off, the lifted view's 21.6 deg); the turned look decides those."""
-
     refit_min_points: int = 500
     """An agreeing fit of the view after the lift replaces the grasp-time estimate only when it rests on at
     least this many points: held by its big face, a sugar box can show 62 under the cup (validation pile

@@ -50,7 +50,6 @@ from aer.vision.pose_estimation import (
     model_normals,
     model_points,
     seen_points,
-    target_pose,
     twin_closest_to,
 )
 from aer_tasks import layout
@@ -86,47 +85,41 @@ def check_after_lift(
     pose_config: PoseEstimationConfig, config: SecondLookConfig,
 ) -> tuple[GraspOutcome, str]:
     """Check ``estimate`` (the grasp-time ICP estimate, not in doubt) on a frame of the target where it hangs
-    after the lift, away from the pile: an estimate made afresh from it that agrees (within
-    ``disagreement_deg`` and ``disagreement_m``) gives the grasp in its frame (on validation piles 300468,
-    300472, 300473 it was 0.04-0.12 deg from the truth, the grasp-time estimates 1.1-10.1 deg) if it rests on
-    at least ``refit_min_points`` points; else, or with none, the outcome is left as it
-    is; the verdict stays ``estimate.appearance``.
-    One that disagrees is contested with the moved estimate on that frame (:func:`choose_among`): a clear
-    winner far from the moved estimate gives the grasp in its frame ('corrected_after_lift'), a tie is a
-    doubt the turned look settles (:func:`look_again`'s verdicts)."""
+    after the lift, away from the pile: an estimate made afresh from it is weighed against the grasp's frame
+    (:func:`_weigh_lifted_fit`); none leaves the outcome as it is. An agreeing fresh fit was 0.04-0.12 deg
+    from the truth on validation piles 300468, 300472, 300473, where the grasp-time estimates were 1.1-10.1
+    deg off. Returns the outcome and the verdict (``estimate.appearance`` unless corrected or turned)."""
     task = planner.base_env
     if not config.check_after_lift or estimate.method != "icp":
         return outcome, estimate.appearance
-    model_id, tcp = task.model_ids[task.target_index], _tcp(task)
-    moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the estimate, moved with the cup
-    view = _held_view(CameraFrame.capture(task), target_id)
-    fresh = estimate_pose(view[0], model_id, asset_set, pose_config, view[2], view[1])
+    fresh, view = _lifted_fit(task, target_id, asset_set, pose_config)
     if not fresh.ok:
         return outcome, estimate.appearance
-    if _agree(fresh.matrix, moved, model_id, asset_set, config):  # the lifted view's fit, free of the pile, is the closer
-        return _refit(outcome, fresh, tcp, config), estimate.appearance
-    return _contest(planner, outcome, estimate, fresh.matrix, view, estimate.appearance, target_id, asset_set, pose_config, config)
+    return _weigh_lifted_fit(planner, outcome, estimate, fresh, view, estimate.appearance, target_id, asset_set, pose_config, config)
 
 
-def _contest(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: np.ndarray, view: tuple, kept: str, target_id: int,
-             asset_set: str, pose_config: PoseEstimationConfig, config: SecondLookConfig) -> tuple[GraspOutcome, str]:
-    """The held target's pose as ``outcome``'s grasp frame has it (``estimate`` made at the seal) contested
-    with ``fresh`` (4, 4), an estimate from the held ``view`` (:func:`_held_view`) that disagrees with it, on
-    that view (:func:`choose_among`): a clear winner that agrees with the grasp's frame keeps the outcome
-    and the verdict ``kept``, one turned more than ``min_correction_deg`` from it gives the grasp in its
-    frame ('corrected_after_lift'); a tie, or a winner nearer than that, is a doubt between the two that
-    the turned look settles (:func:`look_again`'s verdicts)."""
+def _weigh_lifted_fit(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: PoseEstimate, view: tuple, kept: str, target_id: int,
+                      asset_set: str, pose_config: PoseEstimationConfig, config: SecondLookConfig) -> tuple[GraspOutcome, str]:
+    """The held target's pose as ``outcome``'s grasp frame has it (``estimate`` made at the seal) against
+    ``fresh``, a fit of the held ``view`` (:func:`_lifted_fit`). One that agrees gives the grasp in its frame
+    (:func:`_refit`) and the verdict ``kept``; one that disagrees is contested with it on that view
+    (:func:`choose_among`): a clear winner that agrees with the grasp's frame is taken likewise, one turned
+    more than ``min_correction_deg`` from it gives the grasp in its frame ('corrected_after_lift'); a tie,
+    or a winner nearer than that, is a doubt between the two that the turned look settles (:func:`look_again`'s
+    verdicts)."""
     task = planner.base_env
     model_id, tcp = task.model_ids[task.target_index], _tcp(task)
-    moved = tcp @ np.linalg.inv(outcome.tcp_in_object)
+    moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the grasp's frame, moved with the cup
+    if _agree(fresh.matrix, moved, model_id, asset_set, config):  # the lifted view's fit, free of the pile, is the closer
+        return _refit(outcome, fresh, tcp, config), kept
     points, colours, camera = view
-    contest = choose_among(points, [moved, fresh], model_id, asset_set, pose_config, camera, colours)
+    contest = choose_among(points, [moved, fresh.matrix], model_id, asset_set, pose_config, camera, colours)
     if contest.ok and not contest.in_doubt:
         if _agree(contest.matrix, moved, model_id, asset_set, config):
             return _refit(outcome, contest, tcp, config), kept
         if pose_error(contest.matrix, moved, model_id, asset_set)[1] > config.min_correction_deg:
             return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
-    doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh,))  # at the seal, as the estimate
+    doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh.matrix,))  # at the seal, as the estimate
     return _turn_and_look(planner, outcome, doubt, target_id, asset_set, pose_config, config) if config.enabled else (outcome, "ambiguous")
 
 
@@ -147,20 +140,16 @@ def look_again(
     (the turned view did), 'ambiguous' (neither: the grasp-time estimate stands) or 'dropped_while_turning'."""
     task = planner.base_env
     if not estimate.rivals:
-        frame = CameraFrame.capture(task)
-        model_id = task.model_ids[task.target_index]
-        held = target_pose(pose_config, frame, target_id, model_id, asset_set)
+        held, view = _lifted_fit(task, target_id, asset_set, pose_config)
         if held.ok and held.appearance == "resolved":
-            sealed, tcp = _sealed(estimate, outcome), _tcp(task)
-            twin = twin_closest_to(estimate.matrix, sealed @ np.linalg.inv(tcp) @ held.matrix, model_id, asset_set)
+            sealed, model_id = _sealed(estimate, outcome), task.model_ids[task.target_index]
+            twin = twin_closest_to(estimate.matrix, sealed @ np.linalg.inv(_tcp(task)) @ held.matrix, model_id, asset_set)
             estimate, outcome = dataclasses.replace(estimate, matrix=twin), _with_grasp(outcome, twin, sealed)
             if not config.check_after_lift:
                 return outcome, "resolved_after_lift"
-            if _agree(held.matrix, tcp @ np.linalg.inv(sealed) @ twin, model_id, asset_set, config):
-                return _refit(outcome, held, tcp, config), "resolved_after_lift"
-            # no twin agrees with the held view: the grasp-time fit was off in geometry, not only in colour
-            return _contest(planner, outcome, estimate, held.matrix, _held_view(frame, target_id), "resolved_after_lift", target_id,
-                            asset_set, pose_config, config)
+            # weighed against the held view's fit: a twin it agrees with is refined, one it does not is contested
+            # (every twin of a fit 90 deg off is 90 deg off: off in geometry, not only in colour)
+            return _weigh_lifted_fit(planner, outcome, estimate, held, view, "resolved_after_lift", target_id, asset_set, pose_config, config)
     if not config.enabled:
         return outcome, "ambiguous"
     return _turn_and_look(planner, outcome, estimate, target_id, asset_set, pose_config, config)
@@ -280,15 +269,18 @@ def estimate_in_cup(task, outcome: GraspOutcome, config: PoseEstimationConfig, t
     from a new top view (the pile no longer around it), and give the outcome the grasp in that estimate's
     frame. Returns the outcome and the estimate's appearance verdict, or the outcome unchanged and
     'failed_in_cup' when this estimate fails too."""
-    held = _estimate_held(task, config, target_id, asset_set)
+    held, _ = _lifted_fit(task, target_id, asset_set, config)
     if not held.ok:
         return outcome, "failed_in_cup"
     return _with_grasp(outcome, held.matrix, _tcp(task)), held.appearance
 
 
-def _estimate_held(task, config: PoseEstimationConfig, target_id: int, asset_set: str) -> PoseEstimate:
-    """The target's pose estimate from a new top view, the target in the cup."""
-    return target_pose(config, CameraFrame.capture(task), target_id, task.model_ids[task.target_index], asset_set)
+def _lifted_fit(task, target_id: int, asset_set: str, config: PoseEstimationConfig) -> tuple[PoseEstimate, tuple]:
+    """The held target's pose estimate from a new top-camera frame, and that frame as a fit takes it: the
+    target's (N, 3) world points, metres, their (N, 3) rgb, and the (3,) camera centre."""
+    frame = CameraFrame.capture(task)
+    view = _held_view(frame, target_id)
+    return estimate_pose(view[0], task.model_ids[task.target_index], asset_set, config, view[2], view[1]), view
 
 
 def _held_view(frame: CameraFrame, target_id: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
