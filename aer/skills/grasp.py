@@ -46,7 +46,9 @@ class GraspConfig:
     flatness_radius_px: int = 5
     """Neighbourhood whose normals must agree for a patch to count as flat, pixels."""
     max_plan_attempts: int = 8
-    """Candidates tried for a plan to the pre-grasp pose before giving up."""
+    """Candidates tried for a plan to the pre-grasp pose before giving up. Only candidates with IK for some cup
+    turn count: those without are skipped (a pitcher 0.86-0.96 m from the robot's base, beyond reach at its
+    centre, had IK on its near side only, on candidates ranked 18th to 34th: held-out piles 300530, 300558, 300568)."""
     seal_attempts: int = 3
     """Candidates the cup goes to at most: after a touch without a seal, or no touch, it backs off to that
     candidate's pre-grasp pose and tries the next planned one. A lying cracker box's central candidate
@@ -103,6 +105,7 @@ class GraspOutcome:
     candidate: GraspCandidate | None
     """The candidate executed (None if none was)."""
     candidates_tried: int
+    """Candidates planned for: those with IK for some cup turn (see ``GraspConfig.max_plan_attempts``)."""
     sim_time_s: float
     """Simulated robot execution time, seconds."""
     planning_time_s: float
@@ -163,20 +166,21 @@ def grasp(
     if not candidates:
         return GraspOutcome("no_candidate", "no graspable target pixel in view", None, None, 0, 0.0, 0.0)
     planner.set_obstacles(obstacle_points(frame, task.robot_seg_ids))
-    planning, sim, tried, executed, reason, missed = 0.0, 0.0, 0, 0, "no candidate passed IK", None
-    for candidate in _spread(candidates, config.min_spacing_m)[: config.max_plan_attempts]:
-        tried += 1
+    spread = _spread(candidates, config.min_spacing_m)
+    planning, sim, tried, executed, reason, missed = 0.0, 0.0, 0, 0, f"none of {len(spread)} candidates passed IK", None
+    for candidate in spread:
+        if tried == config.max_plan_attempts:
+            break
         pre_position = candidate.position + candidate.normal * config.approach_distance_m
         start = time.perf_counter()
         turns = _cup_turns(candidate, None if object_pose is None else prefer_grasp, object_pose)
+        poses = [pose for pose in (np.concatenate([pre_position, quat]) for quat in turns) if planner.reachable(pose_world=pose)]
         planning += time.perf_counter() - start
-        for quat in turns:
-            pose = np.concatenate([pre_position, quat])
-            start = time.perf_counter()
-            reachable = planner.reachable(pose_world=pose)
-            planning += time.perf_counter() - start
-            if not reachable:
-                continue
+        if not poses:
+            continue
+        tried += 1
+        for pose in poses:
+            quat = pose[3:]
             pre = planner.plan_to_pose(pose_world=pose)
             planning += pre.planning_time_s
             if not pre.ok:

@@ -131,6 +131,22 @@ def test_a_box_beside_the_base_is_grasped_where_a_pre_grasp_pose_has_no_straight
     task.agent.release()
 
 
+PITCHER_FAR = [0.955, -0.0093, 0.0561, 0.5035, -0.1743, -0.6631, 0.5258]
+"""Held-out validation pile 300568's pitcher, lying 0.955 m from the robot's base: position (m), wxyz."""
+
+
+@pytest.mark.slow
+def test_a_pitcher_beyond_reach_at_its_centre_is_grasped_on_its_near_side(env):
+    """Its best-ranked candidates have no IK for any cup turn; they no longer use up the plan attempts, so the
+    grasp reaches a candidate on the side facing the robot (pile 300568 ended 'no_plan: no candidate passed IK')."""
+    obs, task, planner = start(env, [("019_pitcher_base", PITCHER_FAR)])
+    outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=int(obs["extra"]["target_seg_id"]),
+                    target_index=0, config=GraspConfig(), rng=np.random.default_rng(0))
+    assert outcome.ok, outcome
+    assert np.linalg.norm(outcome.candidate.position[:2]) < 0.9 < np.linalg.norm(PITCHER_FAR[:2])
+    task.agent.release()
+
+
 @pytest.mark.slow
 def test_a_hold_too_weak_for_the_box_drops_it_in_the_lift_and_says_where_it_slipped(env):
     """A 1 N hold cannot lift the 0.41 kg cracker box: the cup rises without it, and the grasp's reason
