@@ -85,26 +85,35 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     """Execute the (approach, descent) ``plans``, release the object, let it settle and retreat; returns
     (``final``, ''), ('dropped', reason) when the object fell before the release, or ('blocked', reason)
     when the arm stopped more than ``release_reach_m`` short of the release pose (a link on another
-    object): the cup then lifts ``approach_m`` back up, still holding the object. The descent stops where
-    the held object touches the table, and it is released there: an estimate that puts the object's
-    lowest point higher than it is would otherwise press it into the table, out of the compliant hold."""
+    object) or the held object met something other than the table on its way down: the cup then lifts
+    ``approach_m`` back up, still holding the object. The descent stops where the held object first touches
+    anything (a wrist force sensor's cue): the table, and it is released there (an estimate that puts the
+    object's lowest point higher than it is would otherwise press it into the table, out of the compliant
+    hold); another object, and pressing on would tilt it in the cup: validation pile 300578's cracker box,
+    let down beside a lying pitcher that its shrunken collision box (:func:`carried_box`) missed, was
+    released 10 deg tilted against it and fell over."""
     task = planner.base_env
     approach, descent = plans
     tally.sim_time_s += planner.execute(approach).sim_time_s
     fell_in = "on the way above the release" if task.agent.attached() is None else None
-    touched = planner.execute(descent, stop_when=lambda: task.agent.held_touches(task.table))
+    met: dict[str, str] = {}  # what the held object first touched on its way down
+
+    def meets() -> bool:
+        met.update(_met_by_held(task))
+        return bool(met)
+
+    touched = planner.execute(descent, stop_when=meets)
     tally.sim_time_s += touched.sim_time_s
     if fell_in is None and task.agent.attached() is None:
         fell_in = "in the descent to the release"
     if fell_in is not None:
         return "dropped", f"the object fell from the cup {fell_in}: {drop_detail(task)}"
+    if met and "table" not in met:
+        _back_up(planner, config, tally)
+        return "blocked", f"the held object met {', '.join(sorted(met.values()))} on its way down"
     short = float(np.linalg.norm(tcp_pose(task)[:3, 3] - planner.tcp_position_world(descent.trajectory[-1])))
     if short > config.release_reach_m and not touched.stopped:
-        up = tcp_pose(task)
-        up[2, 3] += config.approach_m
-        back = tally.plan(planner.plan_straight(pose_world=pose7(up)))
-        if back.ok:
-            tally.sim_time_s += planner.execute(back).sim_time_s
+        _back_up(planner, config, tally)
         return "blocked", f"the arm stopped {short:.3f} m short of the release pose"
     tally.released_at = tcp_pose(task) @ np.linalg.inv(tally.tcp_in_object)
     task.agent.release()
@@ -112,6 +121,23 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     tally.sim_time_s += planner.hold(config.settle_steps).sim_time_s
     retreat(planner, config, tally)
     return final, ""
+
+
+def _met_by_held(task) -> dict[str, str]:
+    """The table and pile objects the held object touches now, the robot's links left out: {actor name: what it
+    is}, e.g. {'obj_08': '019_pitcher_base (obj_08)', 'table': 'table'}."""
+    names = {obj.name: f"{model_id} ({obj.name})" for obj, model_id in zip(task.objects, task.model_ids)}
+    names["table"] = "table"
+    return {name: names[name] for name in task.agent.held_contacts() if name in names}
+
+
+def _back_up(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
+    """Lift the cup straight up by ``approach_m`` (still holding the object), where a straight plan goes there."""
+    up = tcp_pose(planner.base_env)
+    up[2, 3] += config.approach_m
+    back = tally.plan(planner.plan_straight(pose_world=pose7(up)))
+    if back.ok:
+        tally.sim_time_s += planner.execute(back).sim_time_s
 
 
 def retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:

@@ -21,7 +21,7 @@ from aer.vision.pose_estimation import target_pose as estimate_target_pose
 from aer_tasks import layout
 from aer_tasks.agent import SuctionConfig
 from aer_tasks.objects import bbox_min_max
-from aer_tasks.poses import rotation_to_quat, sim_pose_matrix
+from aer_tasks.poses import quat_to_rotation, rotation_to_quat, sim_pose_matrix
 
 ON_BIG_FACE = Rotation.from_euler("y", 90, degrees=True)
 """Model z -> world x: a box lying on its largest face."""
@@ -239,6 +239,54 @@ def test_a_box_that_reaches_the_table_early_is_let_go_there_not_pressed_out_of_t
     outcome = place(planner, config=config, tcp_in_object=np.linalg.inv(believed) @ sim_pose_matrix(task.agent.tcp.pose),
                     settle=settle_table(model_id, "ycb", config.intermediate_clearance_m))
     assert outcome.status == "ok" and not outcome.used_intermediate, outcome
+
+
+PITCHER_BESIDE_GOAL = ([0.2738, -0.4102, 0.0553], [-0.4853, -0.6479, -0.2236, -0.5429])
+"""Validation pile 300578's pitcher, lying 15 cm from the goal pad's centre with its side reaching over the pad's
+edge, when the cracker box was let down at the goal: position (m), wxyz."""
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_box_let_down_against_a_neighbour_at_the_goal_is_lifted_back_not_released_tilted(env, config):
+    """The held cracker box, stood up by a side grasp, meets pile 300578's lying pitcher on its way down at the
+    goal (its collision box, shrunk 1 cm per side, clears the pitcher's cloud). Released there, it leant 10 deg
+    against the pitcher and, in the pile, fell over (0.19 m / 91 deg off); here it was left leaning 11 deg.
+    Now the descent stops at the first touch that is not the table, the cup lifts the box back and the place
+    goes on: the release is blocked by the pitcher at least once, and the box ends placed, standing within
+    6 deg of upright (2.4 deg)."""
+    import aer.skills.place_motions as place_motions
+
+    planner = reset_lone_box(env, "003_cracker_box", ON_BIG_FACE, seed=0)
+    task = env.unwrapped
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None, "target_index": 0,
+        "objects": [{"model_id": "003_cracker_box", "pose": [*target_pose(task)[:3, 3], *rotation_to_quat(target_pose(task)[:3, :3])]},
+                    {"model_id": "019_pitcher_base", "pose": [0.40, 0.25, 0.0553, *PITCHER_BESIDE_GOAL[1]]}],
+        "goal": {"xy": list(layout.GOAL_PAD_XY), "yaw": 0.0},
+    }
+    env.reset(options={"scene": scene})  # scenes keep objects in the workspace: the pitcher is moved beside the goal after
+    task.objects[1].set_pose(sapien.Pose(*PITCHER_BESIDE_GOAL))
+    from aer.skills.motion import SuctionMotionPlanner
+
+    planner = SuctionMotionPlanner(env)
+    planner.hold(10)
+    tcp_in_object = grasp_oracle(planner, top_face_tcp(task, target_pose(task)))
+    releases = []
+    original = place_motions.execute_release
+
+    def recorded(*args, **kwargs):
+        releases.append(original(*args, **kwargs))
+        return releases[-1]
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr("aer.skills.place.execute_release", recorded)
+        outcome = place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table("003_cracker_box", "ycb", config.intermediate_clearance_m))
+    goal_up_in_model = quat_to_rotation(task.goal_pose()[1]).T[:, 2]
+    tilt_deg = float(np.degrees(np.arccos(np.clip((target_pose(task)[:3, :3] @ goal_up_in_model)[2], -1.0, 1.0))))
+    print("releases", releases, outcome, "tilt", tilt_deg)
+    assert ("blocked", "the held object met 019_pitcher_base (obj_01) on its way down") in releases
+    assert outcome.status == "ok" and tilt_deg < 6.0, (outcome, tilt_deg)
 
 
 PITCHER_RELEASED = ([0.30313471, -0.55248535, 0.12188723], [-0.9927032, -3.14e-05, -5.49e-06, 0.12058385])
