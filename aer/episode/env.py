@@ -297,7 +297,10 @@ class AEReorientEnv(EnvBase):
         )
         state.pose_appearance = "" if estimate is None else estimate.appearance
         if outcome.ok and self.config.estimate_grasp_pose and estimate is None:  # the in-cup view is the one left
-            outcome, state.pose_appearance = estimate_in_cup(self.task, outcome, self.config.pose_estimation, self._target_id, self.config.task.asset_set)
+            outcome, state.pose_appearance = estimate_in_cup(
+                self.planner, outcome, target_id=self._target_id, asset_set=self.config.task.asset_set,
+                pose_config=self.config.pose_estimation, config=self.config.second_look,
+            )
         elif outcome.ok and estimate is not None:
             outcome, state.pose_appearance = settle_estimate(
                 self.planner, outcome, estimate, target_id=self._target_id, asset_set=self.config.task.asset_set,

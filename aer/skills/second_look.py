@@ -264,15 +264,26 @@ def _with_grasp(outcome: GraspOutcome, object_pose: np.ndarray, tcp: np.ndarray)
     return dataclasses.replace(outcome, tcp_in_object=np.linalg.inv(object_pose) @ tcp)
 
 
-def estimate_in_cup(task, outcome: GraspOutcome, config: PoseEstimationConfig, target_id: int, asset_set: str) -> tuple[GraspOutcome, str]:
+def estimate_in_cup(
+    planner: SuctionMotionPlanner, outcome: GraspOutcome, *, target_id: int, asset_set: str, pose_config: PoseEstimationConfig,
+    config: SecondLookConfig,
+) -> tuple[GraspOutcome, str]:
     """For a grasp made without a pose estimate (the one before it failed): estimate the target in the cup,
     from a new top view (the pile no longer around it), and give the outcome the grasp in that estimate's
-    frame. Returns the outcome and the estimate's appearance verdict, or the outcome unchanged and
-    'failed_in_cup' when this estimate fails too."""
-    held, _ = _lifted_fit(task, target_id, asset_set, config)
+    frame; an estimate in doubt is settled by the turned look, as a grasp-time one would be (validation pile
+    300562: the pitcher's in-cup fit, 27.9 deg off with a rival, was taken and placed 28 deg off). Returns
+    the outcome and the verdict (the estimate's appearance or :func:`look_again`'s), or the outcome unchanged
+    and 'failed_in_cup' when this estimate fails too."""
+    task = planner.base_env
+    held, _ = _lifted_fit(task, target_id, asset_set, pose_config)
     if not held.ok:
         return outcome, "failed_in_cup"
-    return _with_grasp(outcome, held.matrix, _tcp(task)), held.appearance
+    outcome = _with_grasp(outcome, held.matrix, _tcp(task))  # the cup where it is now stands for the seal
+    if not held.in_doubt:
+        return outcome, held.appearance
+    if not config.enabled:
+        return outcome, "ambiguous"
+    return _turn_and_look(planner, outcome, held, target_id, asset_set, pose_config, config)  # this view was seen: no look in place
 
 
 def _lifted_fit(task, target_id: int, asset_set: str, config: PoseEstimationConfig) -> tuple[PoseEstimate, tuple]:

@@ -195,7 +195,8 @@ def test_a_grasp_made_without_an_estimate_is_placed_from_the_estimate_in_the_cup
     frame = CameraFrame.from_observation(task.get_obs())
     outcome = grasp(planner, frame=frame, target_id=seg_id(task.target), target_index=0, config=GraspConfig(), rng=np.random.default_rng(3))
     assert outcome.ok and outcome.tcp_in_object is None, outcome
-    outcome, appearance = estimate_in_cup(task, outcome, PoseEstimationConfig(), seg_id(task.target), "ycb")
+    outcome, appearance = estimate_in_cup(planner, outcome, target_id=seg_id(task.target), asset_set="ycb", pose_config=PoseEstimationConfig(),
+                                          config=SecondLookConfig())
     error = np.linalg.inv(true_tcp_in_object(task)) @ outcome.tcp_in_object
     assert appearance != "failed_in_cup" and np.linalg.norm(error[:3, 3]) < 0.01, (appearance, error)
     assert np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 5

@@ -13,7 +13,7 @@ from aer.skills.grasp import GraspConfig, grasp
 from aer.skills.motion import MotionConfig, SuctionMotionPlanner
 from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_motions import true_tcp_in_object
-from aer.skills.second_look import look_again, settle_estimate, view_difference
+from aer.skills.second_look import estimate_in_cup, look_again, settle_estimate, view_difference
 from aer.vision.heightmap import CameraFrame
 from aer.vision.pose_error import pose_error
 from aer.vision.pose_estimation import PoseEstimationConfig, target_pose
@@ -76,6 +76,32 @@ def test_a_pitcher_turned_end_over_end_by_the_first_view_is_set_right_by_a_turne
         error = np.linalg.inv(true_tcp_in_object(task)) @ outcome.tcp_in_object
         assert verdict == "resolved_by_turn", verdict
         assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 10, error
+    finally:
+        env.close()
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_an_in_cup_estimate_in_doubt_is_settled_by_the_turned_look():
+    """Validation pile 300562: a grasp made without an estimate (the grasp-time one failed) holds the lying
+    pitcher; the in-cup view fits it 27.9 deg off with rivals, and that fit was taken as it was (placed
+    28 deg off). Settled by the turned look, the grasp is within 1 cm and 5 deg of the truth."""
+    env = gym.make(TASK_ID)
+    try:
+        obs, _ = env.reset(seed=300562)
+        task = env.unwrapped
+        model_id, seg_id = task.model_ids[task.target_index], int(obs["extra"]["target_seg_id"])
+        planner = SuctionMotionPlanner(task, MotionConfig())
+        outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=seg_id, target_index=task.target_index,
+                        config=GraspConfig(), rng=np.random.default_rng(0))
+        assert model_id == "019_pitcher_base" and outcome.ok and outcome.tcp_in_object is None, outcome
+        in_cup = target_pose(PoseEstimationConfig(), CameraFrame.capture(task), seg_id, model_id, "ycb")
+        assert in_cup.in_doubt and pose_error(in_cup.matrix, sim_pose_matrix(task.target.pose), model_id, "ycb")[1] > 20  # the doubt is real
+        outcome, verdict = estimate_in_cup(planner, outcome, target_id=seg_id, asset_set="ycb", pose_config=PoseEstimationConfig(),
+                                           config=SecondLookConfig())
+        error = np.linalg.inv(true_tcp_in_object(task)) @ outcome.tcp_in_object
+        assert verdict == "resolved_by_turn", verdict
+        assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 5, error
     finally:
         env.close()
 
