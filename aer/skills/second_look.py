@@ -101,8 +101,11 @@ def check_after_lift(
 def _weigh_lifted_fit(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: PoseEstimate, view: tuple, kept: str, target_id: int,
                       asset_set: str, pose_config: PoseEstimationConfig, config: SecondLookConfig) -> tuple[GraspOutcome, str]:
     """The held target's pose as ``outcome``'s grasp frame has it (``estimate`` made at the seal) against
-    ``fresh``, a fit of the held ``view`` (:func:`_lifted_fit`). One that agrees gives the grasp in its frame
-    (:func:`_refit`) and the verdict ``kept``; one that disagrees is contested with it on that view
+    ``fresh``, a fit of the held ``view`` (:func:`_lifted_fit`). Both are refined on that view and the better
+    fit kept (:func:`choose_among`). When they agree, it gives the grasp in its frame (:func:`_refit`) and the
+    verdict ``kept``: refined from the grasp's frame too, the view's fit escapes its own local minima (pile
+    300593's cracker box: the fresh fit 9.0 mm / 4.0 deg off at 2.51 mm RMS, the grasp's frame refined 0.1 mm /
+    0.05 deg at 2.03 mm; 0.1 mm / 0.04-0.08 deg on piles 300468, 300472, 300473). One that disagrees is contested
     (:func:`choose_among`): a clear winner that agrees with the grasp's frame is taken likewise, one turned
     more than ``min_correction_deg`` from it gives the grasp in its frame ('corrected_after_lift'); a tie,
     or a winner nearer than that, is a doubt between the two that the turned look settles (:func:`look_again`'s
@@ -110,10 +113,11 @@ def _weigh_lifted_fit(planner, outcome: GraspOutcome, estimate: PoseEstimate, fr
     task = planner.base_env
     model_id, tcp = task.model_ids[task.target_index], _tcp(task)
     moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the grasp's frame, moved with the cup
-    if _agree(fresh.matrix, moved, model_id, asset_set, config):  # the lifted view's fit, free of the pile, is the closer
-        return _refit(outcome, fresh, tcp, config), kept
     points, colours, camera = view
-    contest = choose_among(points, [moved, fresh.matrix], model_id, asset_set, pose_config, camera, colours)
+    contest = choose_among(points, [moved, fresh.matrix], model_id, asset_set, pose_config, camera, colours)  # both refined on the view
+    if _agree(fresh.matrix, moved, model_id, asset_set, config):  # the lifted view, free of the pile, is the closer
+        refined = contest if contest.ok and _agree(contest.matrix, moved, model_id, asset_set, config) else fresh
+        return _refit(outcome, refined, tcp, config), kept
     if contest.ok and not contest.in_doubt:
         if _agree(contest.matrix, moved, model_id, asset_set, config):
             return _refit(outcome, contest, tcp, config), kept

@@ -149,6 +149,39 @@ def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_
         env.close()
 
 
+@pytest.mark.render
+def test_an_agreeing_lifted_fit_stuck_off_the_truth_is_refined_from_the_grasps_frame_on_its_view():
+    """Validation pile 300593: the lifted view's fit of a cracker box agreed with the grasp-time estimate
+    (2.5 mm / 1.1 deg off) and replaced it, but sat in a local minimum of that view, 9.0 mm / 4.0 deg off
+    (2.51 mm RMS, the truth 2.03 mm): the box was placed 2.2 cm off its goal. On a lone sugar box's real
+    lifted view, a fit standing for such a minimum (the truth moved 9 mm along the box and turned 4 deg)
+    no longer replaces the grasp's frame as it is: refined on the view from the grasp's frame too, the
+    grasp ends within 2 mm and 1 deg of the truth."""
+    from aer.skills.second_look import _lifted_fit, _weigh_lifted_fit
+
+    env = gym.make(TASK_ID)
+    try:
+        task = env.unwrapped
+        obs = reset_lone_sugar_box(env)
+        frame, seg_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
+        estimate = target_pose(PoseEstimationConfig(), frame, seg_id, "004_sugar_box", "ycb")
+        planner = SuctionMotionPlanner(task, MotionConfig())
+        outcome = grasp(planner, frame=frame, target_id=seg_id, target_index=task.target_index, config=GraspConfig(),
+                        rng=np.random.default_rng(0), object_pose=estimate.matrix)
+        assert estimate.ok and not estimate.in_doubt and outcome.ok, (estimate, outcome)
+        fit, view = _lifted_fit(task, seg_id, "ycb", PoseEstimationConfig())
+        stuck = sim_pose_matrix(task.target.pose)
+        stuck[:3, 3] += stuck[:3, 2] * 0.009  # along the box's long (model z) axis
+        stuck[:3, :3] = stuck[:3, :3] @ Rotation.from_euler("x", 4, degrees=True).as_matrix()
+        checked, verdict = _weigh_lifted_fit(planner, outcome, estimate, dataclasses.replace(fit, matrix=stuck), view, estimate.appearance,
+                                             seg_id, "ycb", PoseEstimationConfig(), SecondLookConfig())
+        error = np.linalg.inv(true_tcp_in_object(task)) @ checked.tcp_in_object
+        assert verdict == estimate.appearance and fit.num_points >= SecondLookConfig().refit_min_points
+        assert np.linalg.norm(error[:3, 3]) < 0.002 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 1, error
+    finally:
+        env.close()
+
+
 def reset_lone_sugar_box(env) -> dict:
     """Reset to one sugar box lying on its big face (model z along world x) under the camera; the observation."""
     rotation = Rotation.from_euler("z", 20, degrees=True) * Rotation.from_euler("y", 90, degrees=True)
