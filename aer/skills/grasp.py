@@ -174,13 +174,17 @@ def grasp(
         pre_position = candidate.position + candidate.normal * config.approach_distance_m
         start = time.perf_counter()
         turns = _cup_turns(candidate, None if object_pose is None else prefer_grasp, object_pose)
-        poses = [pose for pose in (np.concatenate([pre_position, quat]) for quat in turns) if planner.reachable(pose_world=pose)]
         planning += time.perf_counter() - start
-        if not poses:
-            continue
-        tried += 1
-        for pose in poses:
-            quat = pose[3:]
+        counted = False  # the candidate counts once a turn of it has IK
+        for quat in turns:
+            pose = np.concatenate([pre_position, quat])
+            start = time.perf_counter()
+            reachable = planner.reachable(pose_world=pose)
+            planning += time.perf_counter() - start
+            if not reachable:
+                continue
+            if not counted:
+                tried, counted = tried + 1, True
             pre = planner.plan_to_pose(pose_world=pose)
             planning += pre.planning_time_s
             if not pre.ok:
