@@ -49,11 +49,13 @@ class GraspConfig:
     """Candidates tried for a plan to the pre-grasp pose before giving up. Only candidates with IK for some cup
     turn count: those without are skipped (a pitcher 0.86-0.96 m from the robot's base, beyond reach at its
     centre, had IK on its near side only, on candidates ranked 18th to 34th: held-out piles 300530, 300558, 300568)."""
-    seal_attempts: int = 3
+    seal_attempts: int = 6
     """Candidates the cup goes to at most: after a touch without a seal, or no touch, it backs off to that
     candidate's pre-grasp pose and tries the next planned one. A lying cracker box's central candidate
     sits on the seam of its collision pieces (the model's mid-plane), where the contact normals fall
-    outside the seal angle: with one attempt that grasp failed although its neighbours seal."""
+    outside the seal angle: with one attempt that grasp failed although its neighbours seal. With 3, two
+    fully visible targets were left (held-out validation piles 300510, 300532): a mustard bottle's first
+    three candidates lay 43-46 deg up its curved side, its 4th sealed; a sugar box's 5th sealed."""
     min_spacing_m: float = 0.015
     """Candidates tried one after another are at least this far apart, metres."""
     approach_distance_m: float = 0.06
