@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
+from aer import seeds
 from aer.evaluation.losses import place_loss
 from aer.evaluation.report import load_records, scene_key
 from aer.evaluation.stats import Estimate, mcnemar_p, paired_success_interval, wilson_interval
@@ -19,6 +20,35 @@ VISIBLE = 0.9
 """A target at least this visible at its final grasp attempt should be grasped (issue 19)."""
 PLACED_GOAL = GRASPED_GOAL = 0.95
 """Goals: the share of grasped targets placed, and of visible targets grasped."""
+
+
+REPORTS: tuple[tuple[str, int, tuple[str, ...]], ...] = (
+    ("results/diagnostics/place_chain", seeds.PLACE_CHAIN_FIRST,
+     ("before", "fb323fe", "286ebba", "a2ac233", "after", "b7fbbd3", "fb34e86", "48aafd4", "56a9602", "c18af48", "e0635ff", "2c637cc",
+      "3b60e1a", "ceafe06", "80d9130")),
+    ("results/diagnostics/place_chain_fresh", seeds.PLACE_CHAIN_FRESH_FIRST, ("before", "6d48e13", "80d9130")),
+    ("results/diagnostics/place_chain_held_out", seeds.PLACE_CHAIN_HELD_OUT_FIRST, ("before", "80d9130", "880fafb", "523b8b5")),
+    ("results/diagnostics/place_chain_held_out_2", seeds.PLACE_CHAIN_HELD_OUT_2_FIRST, ("before",)),
+)
+"""Each report's folder (the report is ``<folder>.md``), its 100 piles' first seed and its sections, oldest
+first: a section is the subfolder of that name, holding the records made at the commit it names ("before":
+the commit before issue 19, e8e26cf, or before the round for the second held-out piles, c92653b; "after":
+0a25f2b; "6d48e13": ceafe06's code)."""
+COMMAND = "python scripts/evaluate.py --method random --first-seed {first} --episodes 100 --workers 2 --out-dir {folder}"
+"""The command that makes a section's records, run from a checkout of its commit."""
+
+
+def write_reports() -> list[str]:
+    """Write every report of :data:`REPORTS` from the sections whose folders hold records; returns their texts.
+    Raises SystemExit naming the commands when a report has no records at all."""
+    texts = []
+    for folder, first, names in REPORTS:
+        sections = [(name, Path(folder) / name, COMMAND.format(first=first, folder=f"{folder}/{name}")) for name in names
+                    if any((Path(folder) / name).glob("*.jsonl"))]
+        if not sections:
+            raise SystemExit(f"error: no evaluation records under {folder}/{{{','.join(names)}}}: run {COMMAND.format(first=first, folder=folder + '/<commit>')}")
+        texts.append(write_report(sections, Path(folder).with_suffix(".md")))
+    return texts
 
 
 def chain_summary(records: list[dict]) -> dict:

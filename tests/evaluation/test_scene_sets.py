@@ -31,9 +31,9 @@ def test_scene_seeds_lie_in_ranges_of_their_role_and_no_two_sets_share_one():
             assert seeds.range_of(seed) not in (seeds.TRAINING, seeds.PUSH_DATA), (name, seed)
             assert seed not in owner, f"seed {seed} is in {owner.get(seed)} and {name}"
             owner[seed] = name
-    place_chain_firsts = (seeds.PLACE_CHAIN_FIRST, seeds.PLACE_CHAIN_FRESH_FIRST, seeds.PLACE_CHAIN_HELD_OUT_FIRST,
-                          seeds.PLACE_CHAIN_HELD_OUT_2_FIRST)
-    place_chain = [seed for first in place_chain_firsts for seed in range(first, first + 100)]
+    from aer.diagnostics.place_chain import REPORTS
+
+    place_chain = [seed for _, first, _ in REPORTS for seed in range(first, first + 100)]
     assert len(set(place_chain)) == 400  # the four sets of piles the downstream chain is measured on never overlap
     assert not set(owner) & set(place_chain)  # the validation piles the downstream chain was tuned on, and its fresh ones
 
