@@ -115,8 +115,8 @@ def place(
         if status == "regrasped":
             set_scene_obstacles(planner)
             status, reason = _place_direct(planner, config, tally)
-    if status == "no_plan":
-        status = "no_intermediate"
+    if status == "no_plan":  # the regrasped object still had no direct plan (or no intermediate step was allowed)
+        status, reason = "no_intermediate", f"after {tries} intermediate release{'' if tries == 1 else 's'}, {reason}"
     return_to_observe(planner, tally, may_disturb=status != "placed")
     if status == "placed":
         _wait_until_at_rest(planner, tally)
