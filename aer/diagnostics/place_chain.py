@@ -28,7 +28,7 @@ REPORTS: tuple[tuple[str, int, tuple[str, ...]], ...] = (
       "3b60e1a", "ceafe06", "80d9130")),
     ("results/diagnostics/place_chain_fresh", seeds.PLACE_CHAIN_FRESH_FIRST, ("before", "6d48e13", "80d9130")),
     ("results/diagnostics/place_chain_held_out", seeds.PLACE_CHAIN_HELD_OUT_FIRST, ("before", "80d9130", "880fafb", "523b8b5")),
-    ("results/diagnostics/place_chain_held_out_2", seeds.PLACE_CHAIN_HELD_OUT_2_FIRST, ("before",)),
+    ("results/diagnostics/place_chain_held_out_2", seeds.PLACE_CHAIN_HELD_OUT_2_FIRST, ("before", "094ec1e")),
 )
 """Each report's folder (the report is ``<folder>.md``), its 100 piles' first seed and its sections, oldest
 first: a section is the subfolder of that name, holding the records made at the commit it names ("before":
