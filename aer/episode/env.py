@@ -148,6 +148,9 @@ class AEReorientEnv(EnvBase):
             if not first.ok:  # the attempt may have moved things: look again before exploring
                 state.perception, state.visibility = self._observe()
                 unexplorable = _nothing_to_explore(state.perception)
+                if unexplorable and self.config.skip_solved_scenes:  # e.g. the cup knocked the target out of sight
+                    skipped += 1
+                    continue
                 return self._observation(done=bool(unexplorable), reason=unexplorable)
             if not self.config.skip_solved_scenes:
                 return self._observation(done=True, reason="grasped_without_pushing")

@@ -1,5 +1,7 @@
 """The TorchRL exploration env: specs, rewards and ending rules in episodes on the proxy objects."""
 
+from dataclasses import replace
+
 import pytest
 import torch
 
@@ -37,6 +39,26 @@ def test_env_passes_check_env_specs_and_runs_pushes():
         assert env.state.sim_time_s > 0
     finally:
         env.close()
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_training_reset_skips_a_scene_whose_failed_first_grasp_left_nothing_to_explore():
+    """Training pile 200021 (5 proxy objects) starts visible; its first grasp misses and knocks the target
+    out of sight. Evaluation ends that episode at its reset ('target_out_of_sight'); training takes the next
+    scene, as for a solved one: a reset that is already done gave the collector a state with no valid push
+    (the debug training run stepped 'action 0 is not a valid push')."""
+    episode = EpisodeConfig(task=ClutterConfig(num_objects=5, asset_set="proxy"), max_pushes=2, max_unplannable_pushes=2)
+    for skip in (False, True):
+        env = AEReorientEnv(replace(episode, skip_solved_scenes=skip), seed=200021)
+        try:
+            td = env.reset()
+            if skip:
+                assert not td["done"] and td["action_mask"].any() and env.state.scenes_skipped >= 1
+            else:
+                assert td["done"] and env.state.end_reason == "target_out_of_sight", env.state.end_reason
+        finally:
+            env.close()
 
 
 def distance_map(row, col):
