@@ -293,8 +293,13 @@ def drop_detail(task) -> str:
     drop = task.agent.last_drop
     if drop is None:
         return "the slip check recorded no drop"
-    names = {obj.name: f"{model_id} ({obj.name})" for obj, model_id in zip(getattr(task, "objects", ()), getattr(task, "model_ids", ()))}
+    names = object_labels(task)
     return dataclasses.replace(drop, touching=tuple(names.get(n, n) for n in drop.touching)).text()
+
+
+def object_labels(task) -> dict[str, str]:
+    """{actor name: how a record names it} for the pile's objects, e.g. {'obj_03': '035_power_drill (obj_03)'}."""
+    return {obj.name: f"{model_id} ({obj.name})" for obj, model_id in zip(getattr(task, "objects", ()), getattr(task, "model_ids", ()))}
 
 
 def _index_of(task, actor) -> int | None:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from aer.skills.grasp import drop_detail
+from aer.skills.grasp import drop_detail, object_labels
 from aer.skills.place_config import PlaceConfig
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.layout import ROBOT_BASE_XYZ
@@ -126,8 +126,7 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
 def _met_by_held(task) -> dict[str, str]:
     """The table and pile objects the held object touches now, the robot's links left out: {actor name: what it
     is}, e.g. {'obj_08': '019_pitcher_base (obj_08)', 'table': 'table'}."""
-    names = {obj.name: f"{model_id} ({obj.name})" for obj, model_id in zip(task.objects, task.model_ids)}
-    names["table"] = "table"
+    names = {**object_labels(task), "table": "table"}
     return {name: names[name] for name in task.agent.held_contacts() if name in names}
 
 
