@@ -73,7 +73,7 @@ VALIDATION = SeedRange(
     "validation", 300_000, 100_000, "validation",
     "Model and preset selection: training's validation rounds (300000-300005), push-ranking piles "
     "(300000-300029), the fresh piles never used to choose (300100-300159), the place chain's piles (300200-300299) "
-    "its fresh piles (300400-300499), its held-out piles (300500-300599) and its second held-out piles (300600-300699), "
+    "its fresh piles (300400-300499), its held-out piles (300500-300599), its second held-out piles (300600-300699) and its third (300700-300799), "
     "the validation scene sets (occluded_val from 310000, challenging30_val from 320000), the validation push "
     "data (from 330000: the learner's model selection, never trained on) and the teleported-branch check (from 340000).",
 )
@@ -88,6 +88,9 @@ looked at (and so chose fixes too): run only before and after the last round of 
 PLACE_CHAIN_HELD_OUT_2_FIRST = VALIDATION.first + 600
 """First of the place chain's second 100 held-out validation piles, registered once the held-out piles above had
 been looked at (one of their losses chose a fix): run only before and after the next round of fixes, never to choose."""
+PLACE_CHAIN_HELD_OUT_3_FIRST = VALIDATION.first + 700
+"""First of the place chain's third 100 held-out validation piles, registered once the second held-out piles had
+been run after their round (and so looked at): for the round after issue 19's 094ec1e, never to choose."""
 OCCLUDED_VALIDATION_FIRST = VALIDATION.first + 10_000
 """First seed searched for the occluded validation scenes (``SCENE_SETS['occluded_val']``)."""
 CHALLENGING_30_VALIDATION_FIRST = VALIDATION.first + 20_000

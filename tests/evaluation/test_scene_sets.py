@@ -33,8 +33,8 @@ def test_scene_seeds_lie_in_ranges_of_their_role_and_no_two_sets_share_one():
             owner[seed] = name
     from aer.diagnostics.place_chain import REPORTS
 
-    place_chain = [seed for _, first, _ in REPORTS for seed in range(first, first + 100)]
-    assert len(set(place_chain)) == 400  # the four sets of piles the downstream chain is measured on never overlap
+    place_chain = [seed for first in (*(first for _, first, _ in REPORTS), seeds.PLACE_CHAIN_HELD_OUT_3_FIRST) for seed in range(first, first + 100)]
+    assert len(set(place_chain)) == 500  # the five sets of piles the downstream chain is measured on never overlap
     assert not set(owner) & set(place_chain)  # the validation piles the downstream chain was tuned on, and its fresh ones
 
 
