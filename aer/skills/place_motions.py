@@ -97,9 +97,10 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     tally.sim_time_s += planner.execute(approach).sim_time_s
     fell_in = "on the way above the release" if task.agent.attached() is None else None
     met: dict[str, str] = {}  # what the held object first touched on its way down
+    labels = {**object_labels(task), "table": "table"}  # the table and pile objects, the robot's links left out
 
-    def meets() -> bool:
-        met.update(_met_by_held(task))
+    def meets() -> bool:  # every control step of the descent
+        met.update((name, labels[name]) for name in task.agent.held_contacts() if name in labels)
         return bool(met)
 
     touched = planner.execute(descent, stop_when=meets)
@@ -121,13 +122,6 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     tally.sim_time_s += planner.hold(config.settle_steps).sim_time_s
     retreat(planner, config, tally)
     return final, ""
-
-
-def _met_by_held(task) -> dict[str, str]:
-    """The table and pile objects the held object touches now, the robot's links left out: {actor name: what it
-    is}, e.g. {'obj_08': '019_pitcher_base (obj_08)', 'table': 'table'}."""
-    names = {**object_labels(task), "table": "table"}
-    return {name: names[name] for name in task.agent.held_contacts() if name in names}
 
 
 def _back_up(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
