@@ -26,6 +26,10 @@ class SecondLookConfig:
     turns_deg: tuple[float, ...] = (60.0, -60.0, 90.0, -90.0)
     """Turns of the object tried for the view, degrees, about the world x and y axes and about the axis that
     turns the estimate into each rival."""
+    max_views: int = 3
+    """Turned views at most: a view that ties keeps only the tied hypotheses for the next one (pile 300664's
+    regrasped pitcher: the right fit 5.33 mm^2 against its end-over-end twin's 5.54), and one where the arm
+    hides the target (pile 300513: 0 points) is passed over."""
     min_difference_m: float = 0.008
     """A view is worth the motion when, for every pair of hypotheses, the surfaces they predict differ by at
     least this much at ``DIFFERENCE_PERCENTILE`` of the points (:func:`view_difference`), metres: a mustard
@@ -60,6 +64,7 @@ class SecondLookConfig:
               f"must be in [disagreement_deg, 180] degrees, got {self.min_correction_deg}")
         check(len(self.look_xyz) == 3 and self.look_xyz[2] > 0.1, "look_xyz", f"must be (x, y, z) with z > 0.1 m, got {self.look_xyz}")
         check(all(0 < abs(t) <= 180 for t in self.turns_deg), "turns_deg", f"turns must be in (0, 180] degrees, got {self.turns_deg}")
+        check(self.max_views >= 1, "max_views", f"must be at least 1, got {self.max_views}")
         check(self.min_difference_m > 0, "min_difference_m", f"must be > 0 metres, got {self.min_difference_m}")
 
 

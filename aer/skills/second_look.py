@@ -11,7 +11,9 @@ over end) or when colour could not tell a box's twins apart. Both are one top vi
 2. otherwise, or if that did not settle it, the cup turns the object under the top camera so that the
    hypotheses would look most different (the turn of ``turns_deg`` about a horizontal world axis whose
    predicted views differ most, :func:`view_difference`), a frame is taken there and the hypothesis that
-   fits it best is kept (:func:`aer.vision.pose_estimation.choose_among`).
+   fits it best is kept (:func:`aer.vision.pose_estimation.choose_among`), the view's own fit among them
+   (every hypothesis of a cluttered top view can be wrong); a tie is turned again to tell the tied apart,
+   up to ``max_views`` views.
 
 An estimate not in doubt is checked on the view after the lift (:func:`check_after_lift`): the top view
 of a pile can fit a box 90 deg off as well as the truth and raise no doubt. An estimate made afresh from
@@ -160,44 +162,76 @@ def look_again(
 
 
 def _turn_and_look(planner, outcome, estimate: PoseEstimate, target_id, asset_set, pose_config, config: SecondLookConfig):
+    """Up to ``config.max_views`` turned views of the held target, each contesting the hypotheses still in
+    the running (:func:`_contest_in_view`): the first clear winner gives the grasp in its frame
+    ('resolved_by_turn'); a tie keeps only the tied for the next view, turned again to tell them apart. When
+    no view decides, the last view's best fit stands ('ambiguous'), or the grasp-time estimate when no view
+    was seen."""
     task = planner.base_env
     model_id = task.model_ids[task.target_index]
-    sealed, tcp = _sealed(estimate, outcome), _tcp(task)
-    now = [tcp @ np.linalg.inv(sealed) @ h for h in (estimate.matrix, *estimate.rivals)]
-    shown = now + ([] if estimate.rivals else geometric_twins(now[0], model_id, asset_set)[1:])  # colour twins only differ in colour
+    now = _tcp(task) @ np.linalg.inv(_sealed(estimate, outcome))
+    candidates, seen = [now @ h for h in (estimate.matrix, *estimate.rivals)], None
+    set_scene_obstacles(planner)
+    planner.carry_box(*carried_box(task, outcome.tcp_in_object))
+    for _ in range(config.max_views):
+        outcome, motion = _turn_to_view(planner, outcome, candidates, model_id, asset_set, config)
+        if motion is None:
+            break
+        if task.agent.attached() is None:
+            return outcome, "dropped_while_turning"
+        candidates = [motion @ c for c in candidates]
+        contest = _contest_in_view(task, candidates, target_id, asset_set, pose_config, own_fit=seen is None)
+        if contest is None:  # the arm hid the target: the next turn shows another side
+            continue
+        seen = contest
+        outcome = _with_grasp(outcome, seen.matrix, _tcp(task))
+        if not seen.in_doubt:
+            return outcome, "resolved_by_turn"
+        candidates = [seen.matrix, *seen.rivals]
+    return outcome, "ambiguous"
+
+
+def _turn_to_view(planner, outcome: GraspOutcome, candidates: list[np.ndarray], model_id: str, asset_set: str,
+                  config: SecondLookConfig) -> tuple[GraspOutcome, np.ndarray | None]:
+    """Turn the held target to the view that tells ``candidates`` (each (4, 4) model -> world now) apart best
+    (:func:`view_difference` over :func:`_turns`), the first of them that plans. A single candidate is in
+    doubt by colour only: it is told from its geometric twins. Returns the outcome with the robot and
+    planning time grown, and the world motion made ((4, 4) from the object's pose before to after), None when
+    no view differs by ``config.min_difference_m`` or none plans."""
+    task = planner.base_env
+    shown = candidates + ([] if len(candidates) > 1 else geometric_twins(candidates[0], model_id, asset_set)[1:])
     camera = np.asarray(layout.CAMERA_EYE)  # the top camera's centre (fixed)
-    motions = _turns(now, model_id, asset_set, config)
+    motions = _turns(candidates, model_id, asset_set, config)
     ranked = sorted(
         ((view_difference([m @ h for h in shown], model_id, asset_set, camera), -_turn_of(m), i) for i, m in enumerate(motions)), reverse=True
     )
-    set_scene_obstacles(planner)
-    planner.carry_box(*carried_box(task, outcome.tcp_in_object))
-    planning = 0.0
+    tcp, planning = _tcp(task), 0.0
     for difference, _, index in ranked:
         if difference < config.min_difference_m:
             break
         plan = planner.plan_to_pose(pose_world=pose7(motions[index] @ tcp))
         planning += plan.planning_time_s
-        if not plan.ok:
-            continue
-        sim = planner.execute(plan).sim_time_s
-        outcome = dataclasses.replace(outcome, sim_time_s=outcome.sim_time_s + sim, planning_time_s=outcome.planning_time_s + planning)
-        if task.agent.attached() is None:
-            return outcome, "dropped_while_turning"
-        return _choose_in_view(task, outcome, estimate, now, tcp, target_id, asset_set, pose_config)
-    return dataclasses.replace(outcome, planning_time_s=outcome.planning_time_s + planning), "ambiguous"
+        if plan.ok:
+            sim = planner.execute(plan).sim_time_s
+            grown = dataclasses.replace(outcome, sim_time_s=outcome.sim_time_s + sim, planning_time_s=outcome.planning_time_s + planning)
+            return grown, _tcp(task) @ np.linalg.inv(tcp)
+    return dataclasses.replace(outcome, planning_time_s=outcome.planning_time_s + planning), None
 
 
-def _choose_in_view(task, outcome, estimate, now, tcp_before, target_id, asset_set, pose_config):
-    """The hypothesis the frame at the view supports, as the grasp's frame; 'ambiguous' when it still ties."""
-    tcp = _tcp(task)
-    moved = tcp @ np.linalg.inv(tcp_before)
+def _contest_in_view(task, candidates: list[np.ndarray], target_id: int, asset_set: str, pose_config: PoseEstimationConfig, *,
+                     own_fit: bool) -> PoseEstimate | None:
+    """The fit a new top frame of the held target supports among ``candidates`` (each (4, 4) model -> world
+    now), with ``own_fit`` also the view's own fit and its rivals, all refined on it (:func:`choose_among`);
+    None when the view shows too little of the target or nothing fits. The first view seen brings its own
+    fit because every hypothesis of a cluttered top view can be wrong: a pitcher's four were 87-179 deg off
+    on validation pile 300602, where the turned view's own fit was 0.05 deg off. Later views only decide
+    among the tied, whom the earlier ones left in the running."""
     points, colours, camera = _held_view(CameraFrame.capture(task), target_id)
     model_id = task.model_ids[task.target_index]
-    seen = choose_among(points, [moved @ h for h in now], model_id, asset_set, pose_config, camera, colours)
-    if not seen.ok or seen.in_doubt:
-        return outcome, "ambiguous"
-    return _with_grasp(outcome, seen.matrix, tcp), "resolved_by_turn"
+    own = estimate_pose(points, model_id, asset_set, pose_config, camera, colours) if own_fit else None
+    joining = (own.matrix, *own.rivals) if own is not None and own.ok else ()
+    seen = choose_among(points, [*candidates, *joining], model_id, asset_set, pose_config, camera, colours)
+    return seen if seen.ok else None
 
 
 def view_difference(hypotheses: list[np.ndarray], model_id: str, asset_set: str, camera: np.ndarray) -> float:

@@ -82,6 +82,34 @@ def test_a_pitcher_turned_end_over_end_by_the_first_view_is_set_right_by_a_turne
 
 @pytest.mark.render
 @pytest.mark.slow
+def test_a_pitcher_whose_every_hypothesis_is_wrong_is_set_right_by_the_turned_views_own_fit():
+    """Validation pile 300602: the pile's top view fits the pitcher poorly (no estimate), and the in-cup view
+    after a grasp made without one fits it with three rivals, all four 87-179 deg off (placed 87 deg off when
+    the turned look chose only among them). The turned view's own fit joins the contest, and the grasp ends
+    within 1 cm and 5 deg of the truth."""
+    env = gym.make(TASK_ID)
+    try:
+        obs, _ = env.reset(seed=300602)
+        task = env.unwrapped
+        model_id, seg_id = task.model_ids[task.target_index], int(obs["extra"]["target_seg_id"])
+        planner = SuctionMotionPlanner(task, MotionConfig())
+        outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=seg_id, target_index=task.target_index,
+                        config=GraspConfig(), rng=np.random.default_rng(0))
+        assert model_id == "019_pitcher_base" and outcome.ok and outcome.tcp_in_object is None, outcome
+        in_cup = target_pose(PoseEstimationConfig(), CameraFrame.capture(task), seg_id, model_id, "ycb")
+        truth = sim_pose_matrix(task.target.pose)
+        assert in_cup.in_doubt and min(pose_error(h, truth, model_id, "ycb")[1] for h in (in_cup.matrix, *in_cup.rivals)) > 60  # all wrong
+        outcome, verdict = estimate_in_cup(planner, outcome, target_id=seg_id, asset_set="ycb", pose_config=PoseEstimationConfig(),
+                                           config=SecondLookConfig())
+        error = np.linalg.inv(true_tcp_in_object(task)) @ outcome.tcp_in_object
+        assert verdict == "resolved_by_turn", verdict
+        assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 5, error
+    finally:
+        env.close()
+
+
+@pytest.mark.render
+@pytest.mark.slow
 def test_an_in_cup_estimate_in_doubt_is_settled_by_the_turned_look():
     """Validation pile 300562: a grasp made without an estimate (the grasp-time one failed) holds the lying
     pitcher; the in-cup view fits it 27.9 deg off with rivals, and that fit was taken as it was (placed
