@@ -54,7 +54,8 @@ class SecondLookConfig:
     """An agreeing fit of the view after the lift replaces the grasp-time estimate only when it rests on at
     least this many points: held by its big face, a sugar box can show 62 under the cup (validation pile
     300590: that fit 2.3 cm off, the grasp-time estimate 0.5 cm); the fits that replaced estimates 1.5-10.1 deg
-    off with ones within 0.12 deg rested on 1,038-3,690 (a lone sugar box, piles 300468, 300472, 300473)."""
+    off with ones within 0.12 deg rested on 1,038-3,690 (a lone sugar box, piles 300468, 300472, 300473). A
+    view of fewer points cannot correct a disagreeing estimate either: the turned look decides."""
 
     def __post_init__(self):
         check(self.refit_min_points >= 0, "refit_min_points", f"must be >= 0 points, got {self.refit_min_points}")

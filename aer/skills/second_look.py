@@ -110,8 +110,9 @@ def _weigh_lifted_fit(planner, outcome: GraspOutcome, estimate: PoseEstimate, fr
     0.05 deg at 2.03 mm; 0.1 mm / 0.04-0.08 deg on piles 300468, 300472, 300473). One that disagrees is contested
     (:func:`choose_among`): a clear winner that agrees with the grasp's frame is taken likewise, one turned
     more than ``min_correction_deg`` from it gives the grasp in its frame ('corrected_after_lift'); a tie,
-    or a winner nearer than that, is a doubt between the two that the turned look settles (:func:`look_again`'s
-    verdicts)."""
+    a winner nearer than that, or a view of fewer than ``refit_min_points`` points (pile 300682: a sugar box
+    held by its big face showed 98, whose colours picked a fit 88 deg off over the grasp-time estimate, 0.2
+    deg off) is a doubt between the two that the turned look settles (:func:`look_again`'s verdicts)."""
     task = planner.base_env
     model_id, tcp = task.model_ids[task.target_index], _tcp(task)
     moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the grasp's frame, moved with the cup
@@ -120,7 +121,7 @@ def _weigh_lifted_fit(planner, outcome: GraspOutcome, estimate: PoseEstimate, fr
     if _agree(fresh.matrix, moved, model_id, asset_set, config):  # the lifted view, free of the pile, is the closer
         refined = contest if contest.ok and _agree(contest.matrix, moved, model_id, asset_set, config) else fresh
         return _refit(outcome, refined, tcp, config), kept
-    if contest.ok and not contest.in_doubt:
+    if contest.ok and not contest.in_doubt and len(points) >= config.refit_min_points:
         if _agree(contest.matrix, moved, model_id, asset_set, config):
             return _refit(outcome, contest, tcp, config), kept
         if pose_error(contest.matrix, moved, model_id, asset_set)[1] > config.min_correction_deg:

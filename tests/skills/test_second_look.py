@@ -221,3 +221,18 @@ def reset_lone_sugar_box(env) -> dict:
         "target_index": 0, "goal": {"xy": list(layout.GOAL_PAD_XY), "yaw": 0.0},
     }
     return env.reset(options={"scene": scene})[0]
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_lifted_view_of_few_points_does_not_correct_the_grasp_time_estimate_but_the_turned_look_decides(tmp_path):
+    """Validation pile 300682, the whole episode (one random push, then the grasp): the sugar box is held by
+    its big face, and the view after the lift shows 98 of its points, whose colours picked a fit 88 deg off
+    over the grasp-time estimate (0.2 deg off): 'corrected_after_lift', placed 179 deg off its goal. A view
+    that small now only raises the doubt, and the turned look keeps the right fit: placed."""
+    from aer.evaluation.runner import EvalConfig, run_episode
+
+    config = EvalConfig(method="random", first_seed=300682, episodes=1, out_dir=tmp_path)
+    record = run_episode(config, {"episode": 0, "seed": 300682})
+    assert record["target_model"] == "004_sugar_box" and record["pushes"] == 1, record
+    assert record["pose_appearance"] == "resolved_by_turn" and record["success"], record
