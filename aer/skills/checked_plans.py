@@ -59,29 +59,36 @@ def path_is_clear(planner, trajectory: np.ndarray) -> bool:
 
 
 LINKS_RIGID_WITH_CUP = ("panda_link7", "suction_cup")
-"""Links that joint 7 does not move relative to the cup: a held box keeps its pose to them, so it is never
+"""Links that joint 7 does not move relative to the cup: a held object keeps its pose to them, so it is never
 tested against them (link 8 and the TCP carry no collision geometry)."""
 
 
 def carried_box_hits_arm(planner, qpos: np.ndarray) -> bool:
-    """Whether the carried box (``planner.carried_box``) overlaps one of the arm's links from the base to
-    link 6 at arm joints ``qpos`` (7,), radians. mplib 0.1.1 checks an attached box against the world only,
-    not against the robot it hangs on (a 0.6 m box at the TCP gives no self-collision): a held sugar box was
-    knocked out of the cup by link 2 so (occluded test pile 2). The robot model's joints are restored."""
+    """Whether the carried object overlaps one of the arm's links from the base to link 6 at arm joints
+    ``qpos`` (7,), radians: its convex hull (``planner.carried_hull``) when the planner has it, else its box
+    (``planner.carried_box``). mplib 0.1.1 checks an attached box against the world only, not against the
+    robot it hangs on (a 0.6 m box at the TCP gives no self-collision): a held sugar box was knocked out of
+    the cup by link 2 so (occluded test pile 2). The box alone is too coarse beside the wrist: a bleach
+    bottle held on its curved side has its box overlap link 5 where it hangs (validation pile 300620, its
+    hull clear), so that every path failed at its first step. The robot model's joints are restored."""
     from mplib.pymp.collision_detection import fcl
 
     mp = planner.planner
-    size, box_in_tcp = planner.carried_box
+    if planner.carried_hull is not None:
+        shape, shape_in_tcp = fcl.Convex(*planner.carried_hull), np.eye(4)
+    else:
+        size, shape_in_tcp = planner.carried_box
+        shape = fcl.Box(size)
     saved = mp.robot.get_qpos()
     mp.robot.set_qpos(mp.pad_qpos(np.asarray(qpos, np.float64).copy()), True)
     try:
         tcp = mp.pinocchio_model.get_link_pose(mp.link_name_2_idx[planner.MOVE_GROUP])  # base frame, like the links
-        box_pose = pose_matrix(tcp[:3], tcp[3:]) @ box_in_tcp
-        box = fcl.CollisionObject(fcl.Box(size), box_pose[:3, 3], rotation_to_quat(box_pose[:3, :3]))
+        pose = pose_matrix(tcp[:3], tcp[3:]) @ shape_in_tcp
+        carried = fcl.CollisionObject(shape, pose[:3, 3], rotation_to_quat(pose[:3, :3]))
         model = mp.robot.get_fcl_model()
         request = fcl.CollisionRequest()
         return any(
-            fcl.collide(box, link, request).is_collision()
+            fcl.collide(carried, link, request).is_collision()
             for name, link in zip(model.get_collision_link_names(), model.get_collision_objects())
             if name not in LINKS_RIGID_WITH_CUP
         )

@@ -188,6 +188,9 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         self.config, self.fast = config, fast
         self.carried_box: tuple[np.ndarray, np.ndarray] | None = None
         """(3,) size, metres, and (4, 4) pose in the TCP frame of the box carried in collision checks; None: none."""
+        self.carried_hull: tuple[np.ndarray, np.ndarray] | None = None
+        """The carried object's convex hull, tested against the arm's links in its box's stead: (V, 3)
+        vertices in the TCP frame, metres, and (F, 3) int32 faces; None: the box is tested."""
         self._obstacle_source = None
         self._set_limits(carrying=False)
         self.on_step = None
@@ -239,9 +242,12 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
     def current_qpos(self) -> np.ndarray:
         return self.robot.get_qpos().cpu().numpy()[0]
 
-    def carry_box(self, size: np.ndarray | None, pose_in_tcp: np.ndarray | None = None) -> None:
-        """Carry a box of ``size`` (3,) metres at ``pose_in_tcp`` (4, 4) in collision checks; None stops."""
+    def carry_box(self, size: np.ndarray | None, pose_in_tcp: np.ndarray | None = None, hull_in_tcp: tuple | None = None) -> None:
+        """Carry a box of ``size`` (3,) metres at ``pose_in_tcp`` (4, 4) in collision checks; None stops.
+        ``hull_in_tcp``: the carried object's convex hull ((V, 3) vertices in the TCP frame, metres; (F, 3)
+        faces), tested against the arm's own links instead of the box (:attr:`carried_hull`)."""
         self.carried_box = None if size is None else (np.asarray(size, np.float64), np.asarray(pose_in_tcp, np.float64))
+        self.carried_hull = None if size is None or hull_in_tcp is None else hull_in_tcp
         if self.carrying:
             rotation, position = pose_in_tcp[:3, :3], pose_in_tcp[:3, 3]
             self.planner.update_attached_box(self.carried_box[0], np.concatenate([position, nearest_quat(rotation)]))

@@ -9,6 +9,7 @@ frame (the grasp).
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -19,7 +20,7 @@ from aer.skills.grasp import drop_detail, object_labels
 from aer.skills.place_config import PlaceConfig
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.layout import ROBOT_BASE_XYZ
-from aer_tasks.objects import bbox_min_max, yaw_symmetry
+from aer_tasks.objects import bbox_min_max, model_mesh, yaw_symmetry
 from aer_tasks.poses import pose7, pose_from_rotation, quat_yaw, sim_pose_matrix, yaw_rotation
 
 if TYPE_CHECKING:
@@ -233,16 +234,29 @@ def _voxels_in_held_box(planner: SuctionMotionPlanner) -> np.ndarray:
     return np.all(np.abs((cloud - box[:3, 3]) @ box[:3, :3]) <= size / 2 + planner.config.obstacle_voxel_m, axis=1)
 
 
-def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """(3,) size, metres, and (4, 4) pose in the TCP frame of the held object's bounding box, shrunk by
-    ``shrink_m`` per side: so that the face under the cup does not count as touching the cup, nor the face
-    let down at a release as touching the table (1 cm obstacle voxels at z = 0). Kept full size on the
-    faces not held, the box changed the release plans: two sugar boxes placed upright at the goal were
-    knocked over on the way back (piles 300222, 300263)."""
+def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """What the planner carries for the held target (:meth:`~aer.skills.motion.SuctionMotionPlanner.carry_box`):
+    (3,) size, metres, and (4, 4) pose in the TCP frame of the object's bounding box, shrunk by ``shrink_m``
+    per side, and its convex hull in the TCP frame ((V, 3) vertices, metres; (F, 3) faces), full size, for
+    the test against the arm. The box is shrunk so that the face under the cup does not count as touching
+    the cup, nor the face let down at a release as touching the table (1 cm obstacle voxels at z = 0). Kept
+    full size on the faces not held, the box changed the release plans: two sugar boxes placed upright at
+    the goal were knocked over on the way back (piles 300222, 300263)."""
     lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
     centre = np.eye(4)
     centre[:3, 3] = (lo + hi) / 2
-    return np.maximum(hi - lo - 2 * shrink_m, 0.005), np.linalg.inv(tcp_in_object) @ centre
+    object_in_tcp = np.linalg.inv(tcp_in_object)
+    vertices, faces = model_hull(task.model_ids[task.target_index], task._asset_set)
+    hull = (vertices @ object_in_tcp[:3, :3].T + object_in_tcp[:3, 3], faces)
+    return np.maximum(hi - lo - 2 * shrink_m, 0.005), object_in_tcp @ centre, hull
+
+
+@functools.lru_cache(maxsize=16)
+def model_hull(model_id: str, asset_set: str) -> tuple[np.ndarray, np.ndarray]:
+    """The convex hull of the class's model in its canonical frame: (V, 3) float64 vertices, metres, and (F, 3)
+    int32 faces (cached)."""
+    hull = model_mesh(model_id, asset_set).convex_hull
+    return np.asarray(hull.vertices, np.float64), np.asarray(hull.faces, np.int32)
 
 
 def set_scene_obstacles(planner: SuctionMotionPlanner) -> None:
@@ -267,12 +281,12 @@ def reaches_holding(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, t
     obstacle cloud, as :func:`plan_carrying` needs. The planner's carried box is put back after. Checked
     without the box, every cup turn of a regrasped drill passed (validation pile 300217), and its goal
     place then had no IK with the box."""
-    saved_box = planner.carried_box
+    saved_box, saved_hull = planner.carried_box, planner.carried_hull
     planner.carry_box(*carried_box(planner.base_env, tcp_in_object))
     try:
         return planner.reachable(pose_world=pose7(tcp_pose_world))
     finally:
-        planner.carry_box(*(saved_box or (None,)))
+        planner.carry_box(*(saved_box or (None,)), saved_hull)
 
 
 def goal_reachable(planner: SuctionMotionPlanner, tcp_in_object: np.ndarray, config: PlaceConfig) -> bool:

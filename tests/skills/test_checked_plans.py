@@ -113,3 +113,34 @@ def test_the_table_top_is_an_obstacle_where_the_camera_does_not_see_it(planner):
     finally:
         planner.set_obstacles(None)
         planner.carry_box(*carried)
+
+
+def test_a_bleach_bottle_held_on_its_curved_side_hangs_clear_of_the_wrist_by_its_hull_though_its_box_overlaps_link_5():
+    """Validation pile 300620: the bleach bottle held on its curved side, lifted (the joints and grasp as
+    found there). Its bounding box overlaps link 5 where it hangs, so every checked path failed at its first
+    step (89 'no_clear_path', no intermediate release); the bottle's convex hull, which the arm is now
+    tested against, is clear of link 5 (it touches only the cup), and still hits the arm when the wrist bends
+    back."""
+    from aer.skills.place_motions import carried_box
+    from aer_tasks import layout
+
+    env = gym.make(TASK_ID)
+    scene = {
+        "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
+        "objects": [{"model_id": "021_bleach_cleanser", "pose": [0.5, 0.1, 0.001, 1.0, 0.0, 0.0, 0.0]}],
+        "target_index": 0, "goal": {"xy": list(layout.GOAL_PAD_XY), "yaw": 0.0},
+    }
+    try:
+        env.reset(options={"scene": scene})
+        planner = SuctionMotionPlanner(env)
+        lifted = np.array([-0.02426, 0.946871, -0.572235, -1.047321, 1.600383, 0.516271, 0.137062])
+        object_in_tcp = np.array([[-0.032317, 0.576164, -0.816695, -0.036762], [0.120372, 0.813418, 0.569089, 0.01769],
+                                  [0.992203, -0.079916, -0.095642, 0.027255], [0.0, 0.0, 0.0, 1.0]])
+        size, box_in_tcp, hull = carried_box(env.unwrapped, np.linalg.inv(object_in_tcp))
+        planner.carry_box(size, box_in_tcp)
+        assert carried_box_hits_arm(planner, lifted)
+        planner.carry_box(size, box_in_tcp, hull)
+        assert not carried_box_hits_arm(planner, lifted)
+        assert carried_box_hits_arm(planner, lifted - np.array([0, 0, 0, 0, 0, 0.5, 0]))  # joint 6 bent back: the hull swings into the arm
+    finally:
+        env.close()
