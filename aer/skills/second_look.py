@@ -103,31 +103,51 @@ def check_after_lift(
 def _weigh_lifted_fit(planner, outcome: GraspOutcome, estimate: PoseEstimate, fresh: PoseEstimate, view: tuple, kept: str, target_id: int,
                       asset_set: str, pose_config: PoseEstimationConfig, config: SecondLookConfig) -> tuple[GraspOutcome, str]:
     """The held target's pose as ``outcome``'s grasp frame has it (``estimate`` made at the seal) against
-    ``fresh``, a fit of the held ``view`` (:func:`_lifted_fit`). Both are refined on that view and the better
-    fit kept (:func:`choose_among`). When they agree, it gives the grasp in its frame (:func:`_refit`) and the
-    verdict ``kept``: refined from the grasp's frame too, the view's fit escapes its own local minima (pile
-    300593's cracker box: the fresh fit 9.0 mm / 4.0 deg off at 2.51 mm RMS, the grasp's frame refined 0.1 mm /
-    0.05 deg at 2.03 mm; 0.1 mm / 0.04-0.08 deg on piles 300468, 300472, 300473). One that disagrees is contested
-    (:func:`choose_among`): a clear winner that agrees with the grasp's frame is taken likewise, one turned
-    more than ``min_correction_deg`` from it gives the grasp in its frame ('corrected_after_lift'); a tie,
-    a winner nearer than that, or a view of fewer than ``refit_min_points`` points (pile 300682: a sugar box
-    held by its big face showed 98, whose colours picked a fit 88 deg off over the grasp-time estimate, 0.2
-    deg off) is a doubt between the two that the turned look settles (:func:`look_again`'s verdicts)."""
+    ``fresh``, a fit of the held ``view`` (:func:`_lifted_fit`), and against the grasp's frame turned half
+    round each of its axes (:func:`_half_turns`: the turns a partial top view confuses). All are refined on
+    that view and contested (:func:`choose_among`):
+
+    - rivals (fits as good, turned away from the winner) are a doubt the turned look settles (pile 300655:
+      a pitcher's grasp-time estimate, 178.5 deg off about its axis, refined to 7.45 mm^2 on the lifted view,
+      its half turn to 5.90 and the truth; the view's own fit was 98 deg off);
+    - a winner that agrees with the grasp's frame gives the grasp in its frame (:func:`_refit`) and the
+      verdict ``kept``: refined from the grasp's frame too, the view's fit escapes its own local minima (pile
+      300593's cracker box: the fresh fit 9.0 mm / 4.0 deg off at 2.51 mm RMS, the grasp's frame refined
+      0.1 mm / 0.05 deg at 2.03 mm; 0.1 mm / 0.04-0.08 deg on piles 300468, 300472, 300473);
+    - a winner turned more than ``min_correction_deg`` from it, on a view of at least ``refit_min_points``
+      points, gives the grasp in its frame ('corrected_after_lift');
+    - anything else is a doubt between the two (a winner nearer than that; pile 300682: a sugar box held by
+      its big face showed 98 points, whose colours picked a fit 88 deg off over the grasp-time estimate, 0.2
+      deg off). Returns the outcome and the verdict (the turned look's, :func:`look_again`, on a doubt)."""
     task = planner.base_env
     model_id, tcp = task.model_ids[task.target_index], _tcp(task)
     moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the grasp's frame, moved with the cup
     points, colours, camera = view
-    contest = choose_among(points, [moved, fresh.matrix], model_id, asset_set, pose_config, camera, colours)  # both refined on the view
-    if _agree(fresh.matrix, moved, model_id, asset_set, config):  # the lifted view, free of the pile, is the closer
-        refined = contest if contest.ok and _agree(contest.matrix, moved, model_id, asset_set, config) else fresh
-        return _refit(outcome, refined, tcp, config), kept
-    if contest.ok and not contest.in_doubt and len(points) >= config.refit_min_points:
-        if _agree(contest.matrix, moved, model_id, asset_set, config):
-            return _refit(outcome, contest, tcp, config), kept
-        if pose_error(contest.matrix, moved, model_id, asset_set)[1] > config.min_correction_deg:
-            return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
-    doubt = dataclasses.replace(estimate, rivals=(_sealed(estimate, outcome) @ np.linalg.inv(tcp) @ fresh.matrix,))  # at the seal, as the estimate
+    contest = choose_among(points, [moved, fresh.matrix, *_half_turns(moved, model_id, asset_set)], model_id, asset_set, pose_config, camera, colours)
+    if not contest.ok:
+        return outcome, kept
+    agrees = _agree(contest.matrix, moved, model_id, asset_set, config)
+    if agrees and not contest.rivals:
+        return _refit(outcome, contest, tcp, config), kept
+    if not contest.in_doubt and len(points) >= config.refit_min_points and pose_error(contest.matrix, moved, model_id, asset_set)[1] > config.min_correction_deg:
+        return _with_grasp(outcome, contest.matrix, tcp), "corrected_after_lift"
+    others = [h for h in (contest.matrix, *contest.rivals) if not _agree(h, moved, model_id, asset_set, config)]
+    at_seal = _sealed(estimate, outcome) @ np.linalg.inv(tcp)
+    doubt = dataclasses.replace(estimate, rivals=tuple(at_seal @ h for h in others))  # the grasp's frame and the others, at the seal
     return _turn_and_look(planner, outcome, doubt, target_id, asset_set, pose_config, config) if config.enabled else (outcome, "ambiguous")
+
+
+def _half_turns(pose: np.ndarray, model_id: str, asset_set: str) -> list[np.ndarray]:
+    """(4, 4) ``pose`` turned 180 deg about each of its model x, y and z axes through the bounding box's
+    centre: end over end, and about a pitcher's or bottle's own axis."""
+    lo, hi = bbox_min_max(model_id, asset_set)
+    centre = (lo + hi) / 2
+    turns = []
+    for axis in np.eye(3):
+        turn = pose_from_rotation(np.zeros(3), Rotation.from_rotvec(np.pi * axis).as_matrix())
+        turn[:3, 3] = centre - turn[:3, :3] @ centre
+        turns.append(pose @ turn)
+    return turns
 
 
 def _agree(pose: np.ndarray, other: np.ndarray, model_id: str, asset_set: str, config: SecondLookConfig) -> bool:

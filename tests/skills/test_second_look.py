@@ -225,14 +225,28 @@ def reset_lone_sugar_box(env) -> dict:
 
 @pytest.mark.render
 @pytest.mark.slow
-def test_a_lifted_view_of_few_points_does_not_correct_the_grasp_time_estimate_but_the_turned_look_decides(tmp_path):
+def test_a_lifted_view_of_few_points_does_not_correct_the_grasp_time_estimate(tmp_path):
     """Validation pile 300682, the whole episode (one random push, then the grasp): the sugar box is held by
     its big face, and the view after the lift shows 98 of its points, whose colours picked a fit 88 deg off
     over the grasp-time estimate (0.2 deg off): 'corrected_after_lift', placed 179 deg off its goal. A view
-    that small now only raises the doubt, and the turned look keeps the right fit: placed."""
+    that small no longer corrects an estimate (at most it raises a doubt for the turned look): placed."""
     from aer.evaluation.runner import EvalConfig, run_episode
 
     config = EvalConfig(method="random", first_seed=300682, episodes=1, out_dir=tmp_path)
     record = run_episode(config, {"episode": 0, "seed": 300682})
     assert record["target_model"] == "004_sugar_box" and record["pushes"] == 1, record
+    assert record["pose_appearance"] != "corrected_after_lift" and record["success"], record
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_a_pitcher_estimated_half_turned_about_its_axis_without_doubt_is_caught_after_the_lift(tmp_path):
+    """Validation pile 300655, the whole episode: the grasp-time estimate of the pitcher, 178.5 deg off about
+    its own axis, had no rival, and the lifted view's own fit (98 deg off) lost to it, so it was placed 171
+    deg off. Its half turn, contested on the lifted view too, fits as well (5.90 mm^2 against 7.45): a doubt,
+    which the turned look settles; placed."""
+    from aer.evaluation.runner import EvalConfig, run_episode
+
+    record = run_episode(EvalConfig(method="random", first_seed=300655, episodes=1, out_dir=tmp_path), {"episode": 0, "seed": 300655})
+    assert record["target_model"] == "019_pitcher_base", record
     assert record["pose_appearance"] == "resolved_by_turn" and record["success"], record
