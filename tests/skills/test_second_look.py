@@ -82,14 +82,16 @@ def test_a_pitcher_turned_end_over_end_by_the_first_view_is_set_right_by_a_turne
 
 @pytest.mark.render
 @pytest.mark.slow
-def test_a_pitcher_whose_every_hypothesis_is_wrong_is_set_right_by_the_turned_views_own_fit():
-    """Validation pile 300602: the pile's top view fits the pitcher poorly (no estimate), and the in-cup view
-    after a grasp made without one fits it with three rivals, all four 87-179 deg off (placed 87 deg off when
-    the turned look chose only among them). The turned view's own fit joins the contest, and the grasp ends
-    within 1 cm and 5 deg of the truth."""
+@pytest.mark.parametrize(("seed", "wrong_fits", "off_deg"), [(300562, 1, 20.0), (300602, 4, 60.0)])
+def test_an_in_cup_estimate_in_doubt_is_settled_by_the_turned_look(seed, wrong_fits, off_deg):
+    """A grasp made without an estimate (the grasp-time one failed) holds a lying pitcher, and the in-cup
+    view fits it with rivals. Validation pile 300562: that fit 27.9 deg off was taken as it was (placed 28
+    deg off). Pile 300602: all four fits are 87-179 deg off (placed 87 deg off when the turned look chose
+    only among them); the turned view's own fit joins the contest. Settled by the turned look, the grasp
+    is within 1 cm and 5 deg of the truth on both."""
     env = gym.make(TASK_ID)
     try:
-        obs, _ = env.reset(seed=300602)
+        obs, _ = env.reset(seed=seed)
         task = env.unwrapped
         model_id, seg_id = task.model_ids[task.target_index], int(obs["extra"]["target_seg_id"])
         planner = SuctionMotionPlanner(task, MotionConfig())
@@ -97,34 +99,9 @@ def test_a_pitcher_whose_every_hypothesis_is_wrong_is_set_right_by_the_turned_vi
                         config=GraspConfig(), rng=np.random.default_rng(0))
         assert model_id == "019_pitcher_base" and outcome.ok and outcome.tcp_in_object is None, outcome
         in_cup = target_pose(PoseEstimationConfig(), CameraFrame.capture(task), seg_id, model_id, "ycb")
-        truth = sim_pose_matrix(task.target.pose)
-        assert in_cup.in_doubt and min(pose_error(h, truth, model_id, "ycb")[1] for h in (in_cup.matrix, *in_cup.rivals)) > 60  # all wrong
-        outcome, verdict = estimate_in_cup(planner, outcome, target_id=seg_id, asset_set="ycb", pose_config=PoseEstimationConfig(),
-                                           config=SecondLookConfig())
-        error = np.linalg.inv(true_tcp_in_object(task)) @ outcome.tcp_in_object
-        assert verdict == "resolved_by_turn", verdict
-        assert np.linalg.norm(error[:3, 3]) < 0.01 and np.degrees(Rotation.from_matrix(error[:3, :3]).magnitude()) < 5, error
-    finally:
-        env.close()
-
-
-@pytest.mark.render
-@pytest.mark.slow
-def test_an_in_cup_estimate_in_doubt_is_settled_by_the_turned_look():
-    """Validation pile 300562: a grasp made without an estimate (the grasp-time one failed) holds the lying
-    pitcher; the in-cup view fits it 27.9 deg off with rivals, and that fit was taken as it was (placed
-    28 deg off). Settled by the turned look, the grasp is within 1 cm and 5 deg of the truth."""
-    env = gym.make(TASK_ID)
-    try:
-        obs, _ = env.reset(seed=300562)
-        task = env.unwrapped
-        model_id, seg_id = task.model_ids[task.target_index], int(obs["extra"]["target_seg_id"])
-        planner = SuctionMotionPlanner(task, MotionConfig())
-        outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=seg_id, target_index=task.target_index,
-                        config=GraspConfig(), rng=np.random.default_rng(0))
-        assert model_id == "019_pitcher_base" and outcome.ok and outcome.tcp_in_object is None, outcome
-        in_cup = target_pose(PoseEstimationConfig(), CameraFrame.capture(task), seg_id, model_id, "ycb")
-        assert in_cup.in_doubt and pose_error(in_cup.matrix, sim_pose_matrix(task.target.pose), model_id, "ycb")[1] > 20  # the doubt is real
+        fits = (in_cup.matrix, *in_cup.rivals)[:wrong_fits]
+        assert in_cup.in_doubt and len(fits) == wrong_fits  # the doubt is real, and these fits are off:
+        assert min(pose_error(fit, sim_pose_matrix(task.target.pose), model_id, "ycb")[1] for fit in fits) > off_deg
         outcome, verdict = estimate_in_cup(planner, outcome, target_id=seg_id, asset_set="ycb", pose_config=PoseEstimationConfig(),
                                            config=SecondLookConfig())
         error = np.linalg.inv(true_tcp_in_object(task)) @ outcome.tcp_in_object
