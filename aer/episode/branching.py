@@ -30,7 +30,8 @@ from aer.episode.config import EpisodeConfig
 from aer.episode.perception import Perceiver, Perception
 from aer.geometry import RoiWindow, roi_window
 from aer.skills.grasp import GraspOutcome, grasp
-from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
+from aer.skills.motion import SuctionMotionPlanner
+from aer.skills.planner_seed import seed_planner_rng
 from aer.skills.push import FreeMotion, PushOutcome, push_action
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.physx_state import canonical_state, restore_state

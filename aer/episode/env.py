@@ -45,7 +45,8 @@ from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
 from aer.episode.state import EpisodeState
 from aer.geometry import NUM_DIRECTIONS, ROI
 from aer.skills.grasp import GraspOutcome, grasp
-from aer.skills.motion import SuctionMotionPlanner, seed_planner_rng
+from aer.skills.motion import SuctionMotionPlanner
+from aer.skills.planner_seed import seed_planner_rng
 from aer.skills.push import push_action
 from aer.skills.second_look import estimate_in_cup, settle_estimate
 from aer.vision.heightmap import CameraFrame, obstacle_points

@@ -14,7 +14,6 @@ the flags set before it; ManiSkill's ``PandaStickMotionPlanningSolver`` crashes 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ from mani_skill.examples.motionplanning.base_motionplanner.motionplanner import 
 
 from aer.config import check
 from aer.skills.checked_plans import plan_to_roomy_ik, plan_until_clear
+from aer.skills.planner_seed import seed_planner_rng
 from aer.skills.trajectory import PANDA_JOINT_ACCEL_RAD_S2, PANDA_JOINT_SPEED_RAD_S, at_control_steps, capped_tcp_speed
 from aer_tasks.agent import PandaSuction, resolved_srdf_path, resolved_urdf_path
 from aer_tasks.layout import ROBOT_BASE_XYZ, table_top_points
@@ -138,32 +138,6 @@ def cup_down_quat(yaw: float = 0.0) -> np.ndarray:
 def cup_down_pose(position_world: np.ndarray, yaw: float = 0.0) -> np.ndarray:
     """[x, y, z, qw, qx, qy, qz] goal in the base frame: TCP at ``position_world``, cup down, turned by ``yaw``."""
     return np.concatenate([world_to_base(position_world), cup_down_quat(yaw)])
-
-
-def seed_planner_rng(seed: int) -> None:
-    """Seed the planner's two random sources: the C library's ``rand()``, from which mplib's IK
-    (pinocchio's random configurations) draws its restarts, and OMPL's seed generator, from which each
-    RRT-Connect query's sampler takes its seed (OMPL seeds it from the clock otherwise). Unseeded, the same
-    scene gives other plans, and so other episodes, from one run to the next."""
-    import ctypes
-
-    ctypes.CDLL(None).srand(ctypes.c_uint(seed % 2**32))
-    _ompl_library().ompl_set_seed(ctypes.c_ulong(seed % 2**32 or 1))  # OMPL refuses 0
-
-
-@functools.cache
-def _ompl_library():
-    """mplib's bundled OMPL (found and loaded once per process), with ``ompl::RNG::setSeed(std::uint_fast32_t)`` bound as ``ompl_set_seed``."""
-    import ctypes
-    from pathlib import Path
-
-    import mplib
-
-    [path] = (Path(mplib.__file__).parent.parent / "mplib.libs").glob("libompl-*.so*")
-    library = ctypes.CDLL(str(path))
-    library.ompl_set_seed = library._ZN4ompl3RNG7setSeedEm
-    library.ompl_set_seed.argtypes, library.ompl_set_seed.restype = [ctypes.c_ulong], None
-    return library
 
 
 class SuctionMotionPlanner(BaseMotionPlanningSolver):
