@@ -28,12 +28,13 @@ REPORTS: tuple[tuple[str, int, tuple[str, ...]], ...] = (
       "3b60e1a", "ceafe06", "80d9130", "13ccd6d")),
     ("results/diagnostics/place_chain_fresh", seeds.PLACE_CHAIN_FRESH_FIRST, ("before", "6d48e13", "80d9130")),
     ("results/diagnostics/place_chain_held_out", seeds.PLACE_CHAIN_HELD_OUT_FIRST, ("before", "80d9130", "880fafb", "523b8b5")),
-    ("results/diagnostics/place_chain_held_out_2", seeds.PLACE_CHAIN_HELD_OUT_2_FIRST, ("before", "094ec1e")),
+    ("results/diagnostics/place_chain_held_out_2", seeds.PLACE_CHAIN_HELD_OUT_2_FIRST, ("before", "094ec1e", "c309923")),
+    ("results/diagnostics/place_chain_held_out_3", seeds.PLACE_CHAIN_HELD_OUT_3_FIRST, ("before", "c309923")),
 )
 """Each report's folder (the report is ``<folder>.md``), its 100 piles' first seed and its sections, oldest
 first: a section is the subfolder of that name, holding the records made at the commit it names ("before":
-the commit before issue 19, e8e26cf, or before the round for the second held-out piles, c92653b; "after":
-0a25f2b; "6d48e13": ceafe06's code)."""
+the commit before issue 19, e8e26cf, or before the round for the second and third held-out piles, c92653b
+and 81c305b; "after": 0a25f2b; "6d48e13": ceafe06's code)."""
 COMMAND = "python scripts/evaluate.py --method random --first-seed {first} --episodes 100 --workers 2 --out-dir {folder}"
 """The command that makes a section's records, run from a checkout of its commit."""
 
