@@ -25,7 +25,7 @@ PLACED_GOAL = GRASPED_GOAL = 0.95
 REPORTS: tuple[tuple[str, int, tuple[str, ...]], ...] = (
     ("results/diagnostics/place_chain", seeds.PLACE_CHAIN_FIRST,
      ("before", "fb323fe", "286ebba", "a2ac233", "after", "b7fbbd3", "fb34e86", "48aafd4", "56a9602", "c18af48", "e0635ff", "2c637cc",
-      "3b60e1a", "ceafe06", "80d9130", "13ccd6d")),
+      "3b60e1a", "ceafe06", "80d9130", "13ccd6d", "c309923")),
     ("results/diagnostics/place_chain_fresh", seeds.PLACE_CHAIN_FRESH_FIRST, ("before", "6d48e13", "80d9130")),
     ("results/diagnostics/place_chain_held_out", seeds.PLACE_CHAIN_HELD_OUT_FIRST, ("before", "80d9130", "880fafb", "523b8b5")),
     ("results/diagnostics/place_chain_held_out_2", seeds.PLACE_CHAIN_HELD_OUT_2_FIRST, ("before", "094ec1e", "c309923")),
