@@ -74,11 +74,7 @@ def carried_box_hits_arm(planner, qpos: np.ndarray) -> bool:
     from mplib.pymp.collision_detection import fcl
 
     mp = planner.planner
-    if planner.carried_hull is not None:
-        shape, shape_in_tcp = fcl.Convex(*planner.carried_hull), np.eye(4)
-    else:
-        size, shape_in_tcp = planner.carried_box
-        shape = fcl.Box(size)
+    shape, shape_in_tcp = planner.carried_shape()
     saved = mp.robot.get_qpos()
     mp.robot.set_qpos(mp.pad_qpos(np.asarray(qpos, np.float64).copy()), True)
     try:

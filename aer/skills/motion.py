@@ -165,6 +165,7 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         self.carried_hull: tuple[np.ndarray, np.ndarray] | None = None
         """The carried object's convex hull, tested against the arm's links in its box's stead: (V, 3)
         vertices in the TCP frame, metres, and (F, 3) int32 faces; None: the box is tested."""
+        self._carried_shape = None  # carried_shape()'s geometry, built once per carry_box
         self._obstacle_source = None
         self._set_limits(carrying=False)
         self.on_step = None
@@ -222,9 +223,23 @@ class SuctionMotionPlanner(BaseMotionPlanningSolver):
         faces), tested against the arm's own links instead of the box (:attr:`carried_hull`)."""
         self.carried_box = None if size is None else (np.asarray(size, np.float64), np.asarray(pose_in_tcp, np.float64))
         self.carried_hull = None if size is None or hull_in_tcp is None else hull_in_tcp
+        self._carried_shape = None
         if self.carrying:
             rotation, position = pose_in_tcp[:3, :3], pose_in_tcp[:3, 3]
             self.planner.update_attached_box(self.carried_box[0], np.concatenate([position, nearest_quat(rotation)]))
+
+    def carried_shape(self):
+        """The carried object as an fcl collision geometry and its (4, 4) pose in the TCP frame: its hull
+        (:attr:`carried_hull`) when given, else its box. Built once per :meth:`carry_box` (a 1,812-vertex
+        bleach-bottle hull takes 3.5 ms; the dense check tests it at every step of a path)."""
+        from mplib.pymp.collision_detection import fcl
+
+        if self._carried_shape is None:
+            if self.carried_hull is not None:
+                self._carried_shape = fcl.Convex(*self.carried_hull), np.eye(4)
+            else:
+                self._carried_shape = fcl.Box(self.carried_box[0]), self.carried_box[1]
+        return self._carried_shape
 
     @property
     def carrying(self) -> bool:

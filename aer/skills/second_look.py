@@ -247,10 +247,12 @@ def _contest_in_view(task, candidates: list[np.ndarray], target_id: int, asset_s
     fit because every hypothesis of a cluttered top view can be wrong: a pitcher's four were 87-179 deg off
     on validation pile 300602, where the turned view's own fit was 0.05 deg off. Later views only decide
     among the tied, whom the earlier ones left in the running."""
-    points, colours, camera = _held_view(CameraFrame.capture(task), target_id)
+    if own_fit:
+        own, (points, colours, camera) = _lifted_fit(task, target_id, asset_set, pose_config)
+        joining = (own.matrix, *own.rivals) if own.ok else ()
+    else:
+        (points, colours, camera), joining = _held_view(CameraFrame.capture(task), target_id), ()
     model_id = task.model_ids[task.target_index]
-    own = estimate_pose(points, model_id, asset_set, pose_config, camera, colours) if own_fit else None
-    joining = (own.matrix, *own.rivals) if own is not None and own.ok else ()
     seen = choose_among(points, [*candidates, *joining], model_id, asset_set, pose_config, camera, colours)
     return seen if seen.ok else None
 
