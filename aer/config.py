@@ -27,7 +27,7 @@ from typing import Any, Literal, TypeVar
 
 import yaml
 
-from aer_tasks.validation import ConfigError, OutOfRange, check
+from aer_tasks.config_checks import ConfigError, OutOfRange, check
 
 __all__ = ["ConfigError", "check", "dump_config", "from_dict", "load_config", "parse_cli", "to_dict"]
 

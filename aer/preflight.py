@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from aer_tasks.objects import DEFAULT_MODEL_IDS
-from aer_tasks.preflight import PreflightError, RendererReport, ensure_assets, ensure_renderer
+from aer_tasks.system_checks import PreflightError, RendererReport, ensure_assets, ensure_renderer
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 """The checkout this code runs from (the project installs editable): the folder the scripts' relative

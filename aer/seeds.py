@@ -7,7 +7,7 @@ A scene seed fixes a random pile (``AERClutter-v1`` reset with that seed). The r
 - validation ranges choose (models, thresholds, presets);
 - training ranges feed the learner; benchmark and soak ranges only time and measure memory.
 
-Use the ranges' ``first`` as defaults (``first_scene_seed: int = seeds.TRAINING.first``) and give each
+Use the ranges' ``first`` as defaults (``first_seed: int = seeds.TRAINING.first``) and give each
 parallel worker its own slice (``TRAINING.slice(i, n)``), so scenes never repeat across workers.
 """
 
@@ -68,7 +68,7 @@ CHALLENGING = SeedRange(
 )
 CHALLENGING_30_FIRST = CHALLENGING.first + 1_000
 """First seed searched for the 30 challenging test scenes (``aer.evaluation.scenes.SCENE_SETS['challenging30']``)."""
-TRAINING = SeedRange("training", 200_000, 100_000, "training", "Training scenes (scripts/train.py's first_scene_seed).")
+TRAINING = SeedRange("training", 200_000, 100_000, "training", "Training scenes (scripts/train.py's first_seed).")
 VALIDATION = SeedRange(
     "validation", 300_000, 100_000, "validation",
     "Model and preset selection: training's validation rounds (300000-300005), push-ranking piles "

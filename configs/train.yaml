@@ -2,7 +2,7 @@
 # About 3 h on one CPU core (resumable: --resume RUN_DIR).
 name: train
 seed: 0
-first_scene_seed: 200000
+first_seed: 200000
 total_transitions: 2500
 learning_starts: 64
 updates_per_transition: 2

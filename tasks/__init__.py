@@ -10,16 +10,16 @@ As with ``import mani_skill.envs``, importing :mod:`aer_tasks.envs` registers th
     env = gym.make("AERClutter-v1")
 
 This package's own ``__init__`` stays light (no ManiSkill import), so the checks in
-:mod:`aer_tasks.preflight` can run in about a second, before anything heavy is loaded. It points
+:mod:`aer_tasks.system_checks` can run in about a second, before anything heavy is loaded. It points
 ``MS_ASSET_DIR`` at a YCB set the asset search finds (unless set already) before any submodule imports
 ManiSkill, which reads it once, at import.
 """
 
 import os as _os
 
-from aer_tasks import preflight as _preflight
+from aer_tasks import system_checks as _checks
 from aer_tasks.objects import DEFAULT_MODEL_IDS as _MODEL_IDS
 
 _os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")
-if "MS_ASSET_DIR" not in _os.environ and (_found := _preflight.find_asset_dir(_MODEL_IDS)) is not None:
+if "MS_ASSET_DIR" not in _os.environ and (_found := _checks.find_asset_dir(_MODEL_IDS)) is not None:
     _os.environ["MS_ASSET_DIR"] = str(_found)

@@ -39,7 +39,7 @@ from mani_skill.agents.registration import register_agent
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.actor import Actor
 
-from aer_tasks.validation import check
+from aer_tasks.config_checks import check
 
 ASSET_DIR = Path(__file__).resolve().parent / "assets" / "panda_suction"
 """Folder of the URDF template (``panda_suction.urdf.in``) and the SRDF (``panda_suction.srdf``)."""

@@ -9,8 +9,8 @@ import numpy as np
 
 from aer_tasks import layout
 from aer_tasks.agent import SuctionConfig
+from aer_tasks.config_checks import check
 from aer_tasks.objects import CATALOGUE, DEFAULT_MODEL_IDS, NON_TARGET_MODEL_IDS, AssetSet
-from aer_tasks.validation import check
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from aer_tasks import preflight
+from aer_tasks import system_checks as checks
 from aer_tasks.objects import DEFAULT_MODEL_IDS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,12 +42,12 @@ def test_missing_assets_stop_the_demo_before_any_work_with_the_fix(tmp_path):
 
 
 def test_asset_search_reports_missing_models(tmp_path):
-    assert preflight.missing_ycb_models(tmp_path, DEFAULT_MODEL_IDS) == ["info_pick_v0.json"]
-    found = preflight.find_asset_dir(DEFAULT_MODEL_IDS)
-    assert found is not None and not preflight.missing_ycb_models(found, DEFAULT_MODEL_IDS)
-    assert preflight.missing_ycb_models(found, ("999_not_a_model",)) == ["999_not_a_model"]
+    assert checks.missing_ycb_models(tmp_path, DEFAULT_MODEL_IDS) == ["info_pick_v0.json"]
+    found = checks.find_asset_dir(DEFAULT_MODEL_IDS)
+    assert found is not None and not checks.missing_ycb_models(found, DEFAULT_MODEL_IDS)
+    assert checks.missing_ycb_models(found, ("999_not_a_model",)) == ["999_not_a_model"]
 
 
 def test_working_renderer_is_found():
-    report = preflight.ensure_renderer()
+    report = checks.ensure_renderer()
     assert report.device

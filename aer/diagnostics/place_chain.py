@@ -3,7 +3,7 @@ many are placed within the task's 2 cm / 15 deg; of the targets that reached 90 
 were grasped; each with a Wilson interval, and every loss by its reason. One section per evaluation
 folder (e.g. before and after a change, on the same piles), the command that made each beside it.
 
-A failed place is named as :func:`aer.evaluation.losses.place_loss` names it.
+A failed place is named as :func:`aer.evaluation.lost_targets.place_loss` names it.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from collections import Counter
 from pathlib import Path
 
 from aer import seeds
-from aer.evaluation.losses import place_loss
+from aer.evaluation.lost_targets import place_loss
 from aer.evaluation.report import load_records, scene_key
 from aer.evaluation.stats import Estimate, mcnemar_p, paired_success_interval, wilson_interval
 

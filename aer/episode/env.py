@@ -265,7 +265,7 @@ class AEReorientEnv(EnvBase):
                 observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, self.task.robot_seg_ids),
             )
         state.last_push = outcome
-        state.pushes_failed += outcome.swept and outcome.status != "ok"
+        state.push_failures += outcome.swept and outcome.status != "ok"
         if outcome.swept:
             state.unplannable.clear()
         else:  # the approach and descent are the same for every direction: only the push segment's failure is direction's own

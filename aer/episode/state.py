@@ -31,7 +31,7 @@ class EpisodeState:
     planning_time_s: float = 0.0
     pushes: int = 0
     """Pushes executed (the arm swept the push segment), the ones the push budget counts."""
-    pushes_failed: int = 0
+    push_failures: int = 0
     """Executed pushes whose lift or way back to observe had no plan."""
     unplannable_pushes: int = 0
     """Unplannable pushes: the planner found no plan before the arm moved (not executed, not in ``pushes``)."""

@@ -18,7 +18,7 @@ from aer.learning.model_io import load_model
 from aer_tasks.scene_file import SceneFileError, load_scene
 
 _EXCEPTION_LINE = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt|Fault)\b.*|^Fatal Python error:.*")
-"""A traceback's last line (``ValueError: ...``, ``aer_tasks.validation.ConfigError: ...``) or the
+"""A traceback's last line (``ValueError: ...``, ``aer_tasks.config_checks.ConfigError: ...``) or the
 interpreter's own fatal error line (a segfault in the simulator or planner)."""
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from aer.config import check
-from aer.evaluation.losses import place_loss
+from aer.evaluation.lost_targets import place_loss
 from aer.evaluation.stats import mcnemar_p, mean_interval, paired_success_interval, wilson_interval
 
 METHOD_ORDER = ("none", "random", "heuristic", "learned", "lookahead")
@@ -172,7 +172,7 @@ def _loss_lines(rows: list[dict]) -> list[str]:
     """The section on where each row lost its targets: before the grasp, or after it and why."""
     lines = ["", "## Where the targets were lost", "",
              "Of each row's episodes (errors left out): those that ended without the target held, and those that held it",
-             "and did not place it, by the place's reason (`aer.evaluation.losses.place_loss`); placed of grasped with its",
+             "and did not place it, by the place's reason (`aer.evaluation.lost_targets.place_loss`); placed of grasped with its",
              "Wilson 95 % interval. A push policy changes what reaches the grasp; what is lost after it is the downstream",
              "chain's (issue 19).", "",
              "| Setting | Method | Not grasped | Grasped, not placed | Placed of grasped | Losses after the grasp |", "|---|---|---|---|---|---|"]

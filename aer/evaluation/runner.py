@@ -85,8 +85,9 @@ class EvalConfig:
         return self.scenes in shipped_scene_sets()
 
     @property
-    def scenes_name(self) -> str:
-        """'random-<N>obj', or the scene set's (folder's) name."""
+    def scenes_slug(self) -> str:
+        """The scene set in file names (``<method>__<slug>.jsonl``): 'random-<N>obj' (random piles carry
+        their object count), or the scene set's (folder's) name."""
         if self.scenes == "random":
             return f"random-{self.episode.task.num_objects}obj"
         return self.scenes if self.shipped_scenes else Path(self.scenes).name
@@ -94,14 +95,14 @@ class EvalConfig:
     @property
     def scenes_label(self) -> str:
         """What records name the scene set: 'random', or the scene set's (folder's) name."""
-        return self.scenes if self.scenes == "random" else self.scenes_name
+        return self.scenes if self.scenes == "random" else self.scenes_slug
 
     @property
     def jsonl_path(self) -> Path:
-        return self.out_dir / f"{self.method}__{self.scenes_name}.jsonl"
+        return self.out_dir / f"{self.method}__{self.scenes_slug}.jsonl"
 
     def video_path(self, episode: int) -> Path:
-        return self.out_dir / "videos" / f"{self.method}__{self.scenes_name}__ep{episode:03d}.mp4"
+        return self.out_dir / "videos" / f"{self.method}__{self.scenes_slug}__ep{episode:03d}.mp4"
 
     def strip_path(self, episode: int) -> Path:
         """The filmed episode's push strip (Fig. 8 style: the top view before each push, the push drawn, and after the last)."""
@@ -313,7 +314,7 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "visibility_start": round(state.start_visibility, 4),
         "visibility_final_grasp": round(state.visibility, 4),
         "pushes": state.pushes,
-        "push_failures": state.pushes_failed,
+        "push_failures": state.push_failures,
         "unplannable_pushes": state.unplannable_pushes,
         "max_unplannable_pushes": env.config.max_unplannable_pushes,
         "unplannable_radius_m": env.config.unplannable_radius_m,

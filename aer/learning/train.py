@@ -40,7 +40,7 @@ from aer.learning.model_io import load_model
 from aer.learning.replay import compact, expand
 from aer.learning.train_config import TrainConfig
 from aer.learning.trainer import Trainer, build
-from aer.learning.validation import validate, write_qmap
+from aer.learning.validation_rounds import validate, write_qmap
 
 log = logging.getLogger(__name__)
 RESUMABLE_CHANGES = ("total_transitions", "offline_updates", "stop_after_episodes", "wandb", "runs_root")
@@ -243,7 +243,7 @@ def _end_episode(trainer: Trainer, batch: TensorDict) -> None:
     trainer.log({
         "episode/return": trainer.episode_return, "episode/pushes": state.pushes,
         "episode/visibility_gain_per_push": gain / max(state.pushes, 1),
-        "episode/grasped": float(state.end_reason == "grasped"), "episode/push_failures": state.pushes_failed,
+        "episode/grasped": float(state.end_reason == "grasped"), "episode/push_failures": state.push_failures,
         "episode/unplannable_pushes": state.unplannable_pushes,
     }, trainer.transitions)
     log.info("episode %d: %d pushes (%d unplannable), return %.2f, %s", trainer.episodes, state.pushes, state.unplannable_pushes, trainer.episode_return, state.end_reason)

@@ -34,8 +34,8 @@ class TrainConfig:
     name: str = "train"
     """Run name: the folder is ``<runs_root>/<name>__<seed>__<time>/``."""
     seed: int = 0
-    """Seeds torch, numpy and the exploration; training scenes start at ``first_scene_seed``."""
-    first_scene_seed: int = seeds.TRAINING.first
+    """Seeds torch, numpy and the exploration; training scenes start at ``first_seed``."""
+    first_seed: int = seeds.TRAINING.first
     """First training scene seed, in :data:`aer.seeds.TRAINING` (never a test or validation scene)."""
     total_transitions: int = 2500
     """Training stops at the first episode end at or after this many transitions (pushes)."""

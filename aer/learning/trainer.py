@@ -5,7 +5,7 @@ env -> model -> exploration -> buffer -> loss -> target updater -> optimizer -> 
 it resets the env, which draws the first scene).
 
 - env: :class:`aer.episode.env.AEReorientEnv` with ``skip_solved_scenes`` (one transition = one push),
-  scenes from ``first_scene_seed`` on (:data:`aer.seeds.TRAINING`).
+  scenes from ``first_seed`` on (:data:`aer.seeds.TRAINING`).
 - model: :class:`aer.learning.fcn.PushFCN` inside a TorchRL ``QValueActor`` that masks invalid pushes.
 - exploration: :class:`aer.learning.exploration.MixedExploration` after the actor.
 - buffer: ``TensorDictPrioritizedReplayBuffer`` over ``LazyMemmapStorage`` in the run folder, transitions
@@ -91,8 +91,8 @@ def build(config: TrainConfig, run_dir: Path) -> Trainer:
     np.random.seed(config.seed)
     random.seed(config.seed)
 
-    # env: one step is one push; the scene seeds advance from first_scene_seed.
-    env = AEReorientEnv(config.episode, seed=config.first_scene_seed)
+    # env: one step is one push; the scene seeds advance from first_seed.
+    env = AEReorientEnv(config.episode, seed=config.first_seed)
 
     # model: Q over every push; the actor's argmax ignores pushes the action mask forbids.
     net = PushFCN(config.network)

@@ -1,7 +1,7 @@
 """The place-chain report (aer.diagnostics.place_chain) on hand-made records."""
 
 from aer.diagnostics.place_chain import chain_summary, write_report
-from aer.evaluation.losses import place_loss
+from aer.evaluation.lost_targets import place_loss
 
 
 def record(success, grasped, visibility, place_status=None, grasp_status="ok", reason="", **extra):

@@ -119,7 +119,7 @@ def test_a_worker_that_dies_records_its_exception(tmp_path):
     config = EvalConfig(method="learned", model=model, out_dir=tmp_path)
     model.unlink()  # the worker's own check of its config now fails
     record = runner._run_episode_process(config, {"episode": 0, "seed": 0})
-    assert record["error"].startswith("worker process failed (exit code 1): aer_tasks.validation.ConfigError: evaluation job")
+    assert record["error"].startswith("worker process failed (exit code 1): aer_tasks.config_checks.ConfigError: evaluation job")
     assert f"no model file {model}" in record["error"] and record["failure_reason"] == "error: " + record["error"]
     assert "Traceback" in (tmp_path / "errors.log").read_text()
 

@@ -19,7 +19,7 @@ from mani_skill.utils.building.actors.ycb import get_ycb_builder
 from mani_skill.utils.registration import register_env
 
 from aer_tasks.agent import PandaSuction, SuctionConfig, resolved_srdf_path
-from aer_tasks.preflight import PreflightError, ensure_assets
+from aer_tasks.system_checks import PreflightError, ensure_assets
 
 ENV_ID = "AerTestPandaSuction-v0"
 WORKSPACE_CENTRE = np.array([0.5, 0.0])
@@ -68,7 +68,7 @@ class SuctionTestEnv(BaseEnv):
 
 @pytest.fixture(scope="module")
 def ycb_assets():
-    """The YCB set found as the scripts find it (``aer_tasks.preflight``); a skip that names the fix if absent."""
+    """The YCB set found as the scripts find it (``aer_tasks.system_checks``); a skip that names the fix if absent."""
     try:
         return ensure_assets(("003_cracker_box",), allow_download=False)
     except PreflightError as err:

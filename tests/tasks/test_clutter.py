@@ -206,7 +206,7 @@ def test_bad_scene_files_are_rejected_with_the_field_named(tmp_path):
 
 
 def test_bad_task_config_names_the_key():
-    from aer_tasks.validation import ConfigError
+    from aer_tasks.config_checks import ConfigError
 
     with pytest.raises(ConfigError, match="key 'num_objects'"):
         gym.make(TASK_ID, num_objects=0)
