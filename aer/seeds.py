@@ -71,26 +71,11 @@ CHALLENGING_30_FIRST = CHALLENGING.first + 1_000
 TRAINING = SeedRange("training", 200_000, 100_000, "training", "Training scenes (scripts/train.py's first_seed).")
 VALIDATION = SeedRange(
     "validation", 300_000, 100_000, "validation",
-    "Model and preset selection: training's validation rounds (300000-300005), push-ranking piles "
-    "(300000-300029), the fresh piles never used to choose (300100-300159), the place chain's piles (300200-300299) "
-    "its fresh piles (300400-300499), its held-out piles (300500-300599), its second held-out piles (300600-300699) and its third (300700-300799), "
-    "the validation scene sets (occluded_val from 310000, challenging30_val from 320000), the validation push "
-    "data (from 330000: the learner's model selection, never trained on) and the teleported-branch check (from 340000).",
+    "Model and preset selection: training's validation rounds (300000-300005), the validation scene sets "
+    "(occluded_val from 310000, challenging30_val from 320000) and the validation push data (from 330000: the "
+    "learner's model selection, never trained on). Studies draw their piles from this range too, each named in "
+    "its studies/<name>/manifest.json (the place chain's 300200-300799, the teleport check's from 340000).",
 )
-PLACE_CHAIN_FIRST = VALIDATION.first + 200
-"""First of the place chain's 100 validation piles (scripts/place_chain.py: the downstream chain's losses)."""
-PLACE_CHAIN_FRESH_FIRST = VALIDATION.first + 400
-"""First of the place chain's 100 fresh validation piles: never looked at while the chain's losses on the
-piles above chose its fixes, they say whether its numbers hold beyond those piles (scripts/place_chain.py)."""
-PLACE_CHAIN_HELD_OUT_FIRST = VALIDATION.first + 500
-"""First of the place chain's 100 held-out validation piles, registered once the fresh piles above had been
-looked at (and so chose fixes too): run only before and after the last round of issue 19's fixes, never to choose."""
-PLACE_CHAIN_HELD_OUT_2_FIRST = VALIDATION.first + 600
-"""First of the place chain's second 100 held-out validation piles, registered once the held-out piles above had
-been looked at (one of their losses chose a fix): run only before and after the next round of fixes, never to choose."""
-PLACE_CHAIN_HELD_OUT_3_FIRST = VALIDATION.first + 700
-"""First of the place chain's third 100 held-out validation piles, registered once the second held-out piles had
-been run after their round (and so looked at): for the round after issue 19's 094ec1e, never to choose."""
 OCCLUDED_VALIDATION_FIRST = VALIDATION.first + 10_000
 """First seed searched for the occluded validation scenes (``SCENE_SETS['occluded_val']``)."""
 CHALLENGING_30_VALIDATION_FIRST = VALIDATION.first + 20_000
@@ -98,10 +83,7 @@ CHALLENGING_30_VALIDATION_FIRST = VALIDATION.first + 20_000
 PUSH_VALIDATION_FIRST = VALIDATION.first + 30_000
 """First pile of the validation push data (``configs/collect_val.yaml``): occluded start states, many pushes
 each, that choose the push learner's model and never train it."""
-TELEPORT_CHECK_FIRST = VALIDATION.first + 40_000
-"""First pile of the teleported-branch check (``scripts/teleport_check.py``): whether a branch may skip the
-arm's free-space moves, a choice of the collector's, so made on validation piles."""
-SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (scripts/soak.py).")
+SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's evaluation episodes (python -m studies.soak).")
 PUSH_DATA = SeedRange(
     "push_data", 600_000, 100_000, "training",
     "The branching push dataset (scripts/collect_pushes.py): its piles from 600000, each a few decision points; "

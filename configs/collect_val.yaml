@@ -2,7 +2,7 @@
 # point per pile. It chooses the push learner's model (aer/learning/pretrain.py) and never trains it.
 # python scripts/collect_pushes.py --config configs/collect_val.yaml  (resumable: run it again to continue)
 name: collect_val
-out_dir: results/push_data_val
+out_dir: data/push_data_val
 first_seed: 330000  # aer.seeds.PUSH_VALIDATION_FIRST, in the validation range
 piles: 100
 decisions_per_pile: 1

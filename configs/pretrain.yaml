@@ -2,8 +2,8 @@
 # python scripts/pretrain.py --config configs/pretrain.yaml  (resumable: --resume runs/pretrain__0__<time>)
 name: pretrain
 seed: 0
-dataset: results/push_data  # training seeds (aer.seeds.PUSH_DATA)
-validation: results/push_data_val  # validation seeds: chooses the model, never trains it
+dataset: data/push_data  # training seeds (aer.seeds.PUSH_DATA)
+validation: data/push_data_val  # validation seeds: chooses the model, never trains it
 cache_dir: runs/push_obs_cache
 max_piles: 0
 max_visibility: 0.9  # the env pushes only below explore_below_visibility

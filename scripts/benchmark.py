@@ -4,7 +4,7 @@
     python scripts/benchmark.py --repeats 50
 
 The VPG-style DenseNet-121 baseline needs torchvision (pip install -e .[benchmark]); without it its rows are
-left out, with a note. What is timed: aer/diagnostics/stages.py.
+left out, with a note. What is timed: aer/benchmark/stages.py.
 """
 
 import sys
@@ -13,8 +13,8 @@ from aer.preflight import preflight, require_repo_root
 
 if __name__ == "__main__":
     require_repo_root()
+    from aer.benchmark.suite import BenchmarkConfig, run_benchmark
     from aer.config import parse_cli
-    from aer.diagnostics.benchmark import BenchmarkConfig, run_benchmark
 
     config = parse_cli(BenchmarkConfig, description=__doc__)
     preflight()

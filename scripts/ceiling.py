@@ -5,8 +5,8 @@ how repeatable a push's gain is. Resumable; two processes may split the seeds (d
     python scripts/ceiling.py --first-seed 705000 --states 50   # a second process's half
     python scripts/ceiling.py --report-only                     # the report from every records file
 
-Writes results/diagnostics/ceiling/states-<first seed>.jsonl and results/diagnostics/ceiling.md (+ .png,
-.json). What is measured: aer/diagnostics/ceiling.py; the report: aer/diagnostics/ceiling_report.py.
+Writes results/ceiling/states/states-<first seed>.jsonl and results/ceiling/ceiling.md (+ .png,
+.json). What is measured: aer/evaluation/ceiling.py; the report: aer/evaluation/ceiling_report.py.
 """
 
 import shlex
@@ -17,8 +17,8 @@ from aer.preflight import require_repo_root
 if __name__ == "__main__":
     require_repo_root()
     from aer.config import parse_cli
-    from aer.diagnostics.ceiling import CeilingConfig, measure
-    from aer.diagnostics.ceiling_report import write_report
+    from aer.evaluation.ceiling import CeilingConfig, measure
+    from aer.evaluation.ceiling_report import write_report
     from aer.preflight import preflight
     from aer.rundir import code_version
 

@@ -4,7 +4,7 @@ object's outcome recorded (states and outcomes, no images). Resumable: run it ag
     python scripts/collect_pushes.py                           # configs/collect.yaml: 750 piles, 2 workers
     python scripts/collect_pushes.py --piles 4 --out-dir /tmp/push_data
 
-Writes results/push_data/piles/<seed>.npz and results/push_data/manifest.json. What is collected:
+Writes data/push_data/piles/<seed>.npz and data/push_data/manifest.json. What is collected:
 aer/pushdata/collect.py; the format: aer/pushdata/store.py; loading and relabelling: aer/pushdata/dataset.py.
 """
 

@@ -1,6 +1,6 @@
 """Training curves of a run folder as a PNG.
 
-    python scripts/plot_training.py --run-dir runs/train__0__20261214-232042 --out results/learned/dqn_run2/training_curve.png
+    python scripts/plot_training.py --run-dir runs/train__0__20261214-232042 --out results/archive/learned_dqn_run2/training_curve.png
 
 A run with offline updates (configs/train_refit.yaml) gets its loss and validation against updates; a
 pre-training run (scripts/pretrain.py: it holds curve.jsonl) its validations against updates.

@@ -4,7 +4,7 @@
     python scripts/pretrain.py --config configs/pretrain.yaml --network.directions rotate --directions-per-state 4
     python scripts/pretrain.py --config configs/pretrain.yaml --resume runs/pretrain__0__<time>
 
-Needs results/push_data (training) and results/push_data_val (validation: python scripts/collect_pushes.py
+Needs data/push_data (training) and data/push_data_val (validation: python scripts/collect_pushes.py
 --config configs/collect_val.yaml). The loss, the data and the model selection: aer/learning/pretrain.py.
 """
 

@@ -4,7 +4,7 @@ Why ``set_state_dict`` alone is not exact: PhysX keeps state that ManiSkill's st
 (contact pairs and their caches, friction anchors, sleep and wake counters, the order in which pairs
 were found). With ``set_state_dict`` alone the same push from the same saved state differed between
 repeats by up to 3.8 visibility points and 6 mm in object positions on YCB piles
-(``results/diagnostics/branching.md``). Neither putting every body to sleep, parking the objects apart
+(``studies/branching_check/report.md``). Neither putting every body to sleep, parking the objects apart
 for a step, removing and re-adding the objects, nor PhysX's enhanced determinism removed it. What does is
 a *fresh PhysX scene*: every entity (robot links, objects, table, cameras, lights) is moved, in its
 original order, into a new ``sapien.Scene`` with a new ``PhysxCpuSystem`` and the same render system,

@@ -1,8 +1,9 @@
 """The house rules, checked on the source tree (static: nothing is imported or run).
 
-- Imports go one way, down the data flow (DESIGN.md section 3): a module imports from its own stage or a
-  lower one, never from a higher one, and ``aer_tasks`` never imports ``aer``. Every import counts, also
-  the ones inside functions.
+- Imports go one way, down the data flow (task -> observation -> policy -> primitive, README "Layout"): a
+  module imports from its own stage or a lower one, never from a higher one, and ``aer_tasks`` never imports
+  ``aer``. Every import counts, also the ones inside functions.
+- The product (``aer``, ``aer_tasks``) imports no study (``studies/``).
 - The import graph has no cycle.
 - No module is past about 400 lines; every script is a thin entry point; no script imports another; no
   test edits ``sys.path``.
@@ -14,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-STAGES = ("aer_tasks", "aer", "aer.vision", "aer.skills", "aer.episode", "aer.pushdata", "aer.learning", "aer.evaluation", "aer.diagnostics")
+STAGES = ("aer_tasks", "aer", "aer.vision", "aer.skills", "aer.episode", "aer.pushdata", "aer.learning", "aer.evaluation", "aer.benchmark")
 """Lowest first: ``aer`` is the top-level modules (config, geometry, seeds, rundir, preflight) every stage uses."""
 MAX_MODULE_LINES = 420
 MAX_SCRIPT_LINES = 45
@@ -64,6 +65,25 @@ def test_imports_never_go_up_a_stage():
         if stage_of(target) > stage_of(module) and not target.startswith(module + ".")  # a package may import its own modules
     ]
     assert not upward, "\n".join(upward)
+
+
+def test_the_product_imports_no_study():
+    files = module_files()
+    reaching = sorted(
+        name for name, path in files.items()
+        for node in ast.walk(ast.parse(path.read_text()))
+        if (isinstance(node, ast.Import) and any(a.name.split(".")[0] == "studies" for a in node.names))
+        or (isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").split(".")[0] == "studies")
+    )
+    assert not reaching, f"the product imports a study: {reaching}"
+
+
+def test_every_package_of_the_tree_is_in_the_distribution():
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    tree = {name for name, path in module_files().items() if path.name == "__init__.py"}
+    assert tree == listed, f"pyproject.toml's packages: missing {sorted(tree - listed)}, stale {sorted(listed - tree)}"
 
 
 def test_import_graph_has_no_cycle():

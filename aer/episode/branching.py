@@ -62,7 +62,7 @@ class BranchingConfig:
     free_motion: FreeMotion = "simulated"
     """'simulated': each branch is the env's push, bit for bit; 'teleported': the arm's two moves through
     free space are not simulated (``aer.skills.push``), a fidelity trade for labels a minute measured in
-    ``results/diagnostics/teleport.md``."""
+    ``studies/teleport/report.md``."""
 
     def __post_init__(self):
         check(self.restore in ("fresh_physx", "rebuild", "state_dict"), "restore", f"unknown restore method {self.restore!r}")

@@ -1,6 +1,6 @@
 """Where an episode lost its target, from its record (``aer.evaluation.runner``): before the grasp, or
 after it, and then how (:func:`place_loss`). Table 1's loss section and the place-chain report
-(:mod:`aer.diagnostics.place_chain`) name losses so.
+(:mod:`studies.place_chain.study`) name losses so.
 
 A target released but outside the task's 2 cm / 15 deg ('placed_off_goal') is named by how it missed:
 turned more than 135 deg (upside down, or a front/back turn of a near-symmetric object), tilted (more

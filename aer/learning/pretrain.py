@@ -56,9 +56,9 @@ class PretrainConfig:
     """Run name: the folder is ``<runs_root>/<name>__<seed>__<time>/``."""
     seed: int = 0
     """Seeds the weights, the batches and the augmentation."""
-    dataset: Path = Path("results/push_data")
+    dataset: Path = Path("data/push_data")
     """The training push data (training seeds only: ``aer.seeds.PUSH_DATA``)."""
-    validation: Path = Path("results/push_data_val")
+    validation: Path = Path("data/push_data_val")
     """The validation push data (validation seeds only): chooses the model, never trains it."""
     cache_dir: Path = Path("runs/push_obs_cache")
     """Where the regenerated heightmaps of both datasets are cached (``<seed>.npz``; made once)."""

@@ -40,7 +40,7 @@ class CollectConfig:
     """One collection run (``configs/collect.yaml`` holds these defaults)."""
 
     name: str = "collect"
-    out_dir: str = "results/push_data"
+    out_dir: str = "data/push_data"
     """The dataset folder: ``piles/<seed>.npz`` and ``manifest.json``."""
     first_seed: int = seeds.PUSH_DATA.first
     """First pile seed: a registered training range (``aer.seeds.PUSH_DATA``), or a validation range for data

@@ -77,7 +77,7 @@ class PoseEstimationConfig:
     """Best-ranked hypotheses refined on ``max_points``; the one with the lowest RMSE is the estimate. 24
     refines them all: the coarse ranking (3 ICP steps on 100 points) drops the right fit of a pitcher
     lying on its side (ranked 19th on pile 300211), which 12 then turned end over end and 24 found
-    (``results/diagnostics/pose_flips.md``); with 3, a sugar box on a narrow side came out 45-80 deg off."""
+    (``studies/pose_flips/report.md``); with 3, a sugar box on a narrow side came out 45-80 deg off."""
     refine_iterations: int = 25
     """ICP iterations per refined candidate (stops earlier once the step is below ``tolerance_m``)."""
     tolerance_m: float = 1.0e-5

@@ -54,10 +54,10 @@ def test_rows_group_by_setting_and_method_in_paper_order(tmp_path):
     assert none["gain_per_push"].count == 0
     assert none["refused_pushes"].value == 0 and none["refused_pushes"].count == 1  # records before the field have none
     assert gain_per_push(records[0]) == pytest.approx(0.2)
-    write_table1(rows, tmp_path / "t.md", tmp_path / "t.csv", "cmd", eval_dir=Path("results/validation/run"))
+    write_table1(rows, tmp_path / "t.md", tmp_path / "t.csv", "cmd", eval_dir=Path("results/archive/validation_dqn/run"))
     text = (tmp_path / "t.md").read_text()
     assert "| random, 12 objects | none | 4 | 0 | 25.0 %" in text and "(1/4)" in text and "`cmd`" in text
-    assert "records in `results/validation/run/`" in text
+    assert "records in `results/archive/validation_dqn/run/`" in text
     table = list(csv.DictReader((tmp_path / "t.csv").open()))
     assert len(table) == 4 and float(table[1]["success_mean"]) == 0.5
     assert random["commits"] == {"abc1234": 1, "not recorded": 1}

@@ -31,11 +31,12 @@ def test_scene_seeds_lie_in_ranges_of_their_role_and_no_two_sets_share_one():
             assert seeds.range_of(seed) not in (seeds.TRAINING, seeds.PUSH_DATA), (name, seed)
             assert seed not in owner, f"seed {seed} is in {owner.get(seed)} and {name}"
             owner[seed] = name
-    from aer.diagnostics.place_chain import REPORTS
+    from studies import manifest
 
-    place_chain = [seed for first in (*(first for _, first, _ in REPORTS), seeds.PLACE_CHAIN_HELD_OUT_3_FIRST) for seed in range(first, first + 100)]
+    place_chain = [seed for report in manifest("place_chain")["reports"] for seed in range(report["first_seed"], report["first_seed"] + 100)]
     assert len(set(place_chain)) == 500  # the five sets of piles the downstream chain is measured on never overlap
     assert not set(owner) & set(place_chain)  # the validation piles the downstream chain was tuned on, and its fresh ones
+    assert all(seeds.range_of(seed) is seeds.VALIDATION for seed in place_chain)
 
 
 def test_unknown_scene_set_names_the_shipped_ones():

@@ -6,7 +6,7 @@ import functools
 import pytest
 import torch
 
-from aer.diagnostics.stages import RandomValidPush
+from aer.benchmark.stages import RandomValidPush
 from aer.episode.config import EpisodeConfig
 from aer.episode.env import AEReorientEnv
 from aer.episode.reward import CHANGE_BONUS, GRASP_BONUS, visibility_reward

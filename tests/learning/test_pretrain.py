@@ -122,8 +122,8 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(collected, t
 def test_a_policy_that_picks_a_recorded_push_gains_what_the_collector_recorded(collected):
     """The validation push choice rebuilds the start state exactly: replaying the pile's first recorded
     executed push through it gives that push's recorded gain, and the random pushes are the record's."""
-    from aer.diagnostics.policy_push import PolicyPushConfig, run
     from aer.episode.branching import visibilities
+    from aer.evaluation.policy_push import PolicyPushConfig, run
     from aer.pushdata.dataset import PushDataset
 
     record = next(iter(PushDataset(collected / "val").piles.values()))

@@ -65,7 +65,7 @@ def test_push_from_5cm_behind_moves_a_lone_box_10_to_20cm_along(env, direction, 
 
 @pytest.mark.slow
 def test_a_teleported_push_skips_the_free_moves_and_pushes_a_lone_box_as_the_simulated_push_does(env):
-    """``free_motion='teleported'`` (the branching collector's measured trade, ``aer/diagnostics/teleport.py``):
+    """``free_motion='teleported'`` (the branching collector's measured trade, ``studies/teleport/study.py``):
     less robot time simulated, the arm back at observe, and a lone box pushed to within 2 cm of where the
     simulated push leaves it."""
     centre, along = np.array([0.45, 0.0]), np.array([1.0, 0.0])
@@ -195,7 +195,7 @@ def test_push_and_grasp_of_a_lone_box_take_the_robot_time_of_an_arm_at_rated_spe
     """The benchmark's primitives (results/benchmarks.md, "Primitives"): a push from 5 cm behind the lying
     sugar box, then a grasp of it, within issue 18's goals of simulated robot time (6 s and 4 s; at half
     of mplib's 1 rad/s limits they took 16.7 s and 8 s). Simulated time: deterministic, not a wall clock."""
-    from aer.diagnostics.stages import GRASP_ROBOT_TIME_GOAL_MS, PUSH_ROBOT_TIME_GOAL_MS
+    from aer.benchmark.stages import GRASP_ROBOT_TIME_GOAL_MS, PUSH_ROBOT_TIME_GOAL_MS
 
     centre = np.array([0.45, 0.0])
     obs, task, planner = start(env, [("004_sugar_box", [*centre, 0.0226, *FLAT])])

@@ -1,7 +1,7 @@
 name: pretrain_channels
 seed: 0
-dataset: /work/main/results/push_data
-validation: /work/main/results/push_data_val
+dataset: /work/main/data/push_data
+validation: /work/main/data/push_data_val
 cache_dir: /work/main/runs/push_obs_cache
 max_piles: 0
 targets: all
