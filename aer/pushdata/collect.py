@@ -26,7 +26,7 @@ from aer import seeds
 from aer.config import check, to_dict
 from aer.episode.branching import Brancher, BranchingConfig, BranchOutcome, DecisionPoint, valid_actions
 from aer.episode.config import EpisodeConfig
-from aer.pushdata.store import PileRecord, flatten_state, load_pile, pile_path, save_pile
+from aer.pushdata.store import PileRecord, flatten_state, load_pile, pile_checksums, pile_path, save_pile
 from aer.rundir import code_version
 from aer_tasks.clutter import ClutterConfig
 
@@ -202,6 +202,7 @@ def write_manifest(config: CollectConfig, command: str, run_wall_s: float) -> di
         "labelled_examples": examples,
         "pile_wall_s": sum(r.meta["wall_s"] for r in records),
         "runs": old["runs"] + [{"command": command, "commit": code_version(), "wall_s": run_wall_s, "workers": config.workers}],
+        "checksums": pile_checksums(folder),
     }
     path.write_text(json.dumps(manifest, indent=1) + "\n")
     return manifest

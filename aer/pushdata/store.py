@@ -25,6 +25,7 @@ Array names and shapes (D decision points, P pushes, N objects, S state floats):
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import zipfile
@@ -93,6 +94,12 @@ def unflatten_state(flat: np.ndarray, layout: list) -> dict:
         node[leaf] = torch.from_numpy(np.array(flat[offset : offset + size], np.float32)).reshape(1, size)
         offset += size
     return state
+
+
+def pile_checksums(folder: Path) -> dict[str, str]:
+    """``{"piles/<seed>.npz": sha256 hex}`` for every pile record under ``folder`` (the dataset's manifest
+    carries it, so a copy of the dataset can be checked file by file)."""
+    return {f"piles/{p.name}": hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted((Path(folder) / "piles").glob("*.npz"))}
 
 
 def pile_path(folder: Path, seed: int) -> Path:

@@ -9,6 +9,7 @@ from tensordict import TensorDict
 
 from aer.episode.config import EpisodeConfig
 from aer.episode.reward import GRASP_BONUS, grasped_from_reward
+from aer.preflight import REPO_ROOT
 from aer.pushdata.collect import CollectConfig, _record, collect_pile, write_manifest
 from aer.pushdata.labels import pile_examples
 from aer_tasks.clutter import ClutterConfig
@@ -118,3 +119,14 @@ def test_a_pile_without_a_decision_point_is_recorded_with_empty_arrays(tmp_path)
     loaded = load_pile(tmp_path / "600578.npz")
     assert loaded.num_decisions == 0 and loaded.meta["skipped"] == "no_valid_push"
     assert len(pile_examples(loaded, 200, "none", None)["action"]) == 0
+
+
+def test_the_committed_datasets_match_their_manifests_checksums():
+    import json
+
+    from aer.pushdata.store import pile_checksums
+
+    for folder in (REPO_ROOT / "data" / "push_data", REPO_ROOT / "data" / "push_data_val"):
+        manifest = json.loads((folder / "manifest.json").read_text())
+        assert pile_checksums(folder) == manifest["checksums"], folder
+        assert len(manifest["checksums"]) == manifest["piles"] == len(manifest["seeds"]["collected"]), folder
