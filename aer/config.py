@@ -5,9 +5,10 @@ This module owns the rules every config in the project follows:
 - a config is a frozen dataclass whose fields carry a docstring (tyro shows it as ``--help``);
 - a YAML preset may set any subset of the fields; an unknown key or a value of the wrong type is a
   :class:`ConfigError` that names the key (``episode.task.num_objects``) and the file that set it;
-- presets compose: ``--config base.yaml more.yaml`` deep-merges the files in order (a later file's value
-  wins, key by key; a nested section absent from every file keeps its dataclass defaults; a section a
-  file sets starts from the nested dataclass's own defaults, as in one file);
+- presets state differences: ``--config base.yaml more.yaml`` deep-merges the files in order over the
+  config's defaults (a later file's value wins, key by key, down to the leaves), so a section a file sets
+  keeps every default it does not name, the parent's included (EvalConfig's episode estimates the grasp
+  pose whether or not a preset sets ``episode.max_pushes``);
 - command-line flags (tyro) override the presets: ``--config configs/demo.yaml --seed 3``;
 - range checks live in each dataclass's ``__post_init__`` and raise :class:`ConfigError` too.
 
@@ -37,8 +38,8 @@ T = TypeVar("T")
 def load_config(
     cls: type[T], paths: str | Path | Sequence[str | Path] | None = None, overrides: dict[str, Any] | None = None
 ) -> T:
-    """Build ``cls`` from its defaults, then the YAML files ``paths`` deep-merged in order (later files
-    win), then a nested ``overrides`` mapping.
+    """Build ``cls`` from its defaults, then the YAML files ``paths`` deep-merged over them in order (later
+    files win, key by key, down to the leaves), then a nested ``overrides`` mapping.
 
     Raises :class:`ConfigError` naming the offending key and the file that set it.
     """
@@ -50,7 +51,9 @@ def load_config(
         data = _merge(data, loaded)
         origins.update(dict.fromkeys(_leaf_keys(loaded), str(path)))
     source = " + ".join(str(p) for p in files) or "defaults"
-    config = from_dict(cls, data, source=source, origins=origins)
+    # A preset states differences: a section it sets starts from the parent's default (EvalConfig's episode
+    # estimates the grasp pose, TrainConfig's skips solved scenes), not from the section class's defaults.
+    config = from_dict(cls, _merge(to_dict(cls()), data), source=source, origins=origins)
     if overrides:
         config = from_dict(cls, _merge(to_dict(config), overrides), source="overrides")
     return config

@@ -1,19 +1,13 @@
 # The validation push data: occluded start states (target below 50 % visible), 16 pushes each, one decision
 # point per pile. It chooses the push learner's model (aer/learning/pretrain.py) and never trains it.
+# Differences from CollectConfig's defaults (aer/pushdata/collect.py) only.
 # python scripts/collect_pushes.py --config configs/collect_val.yaml  (resumable: run it again to continue)
 name: collect_val
 out_dir: data/push_data_val
-first_seed: 330000  # aer.seeds.PUSH_VALIDATION_FIRST, in the validation range
+first_seed: 330000  # aer.seeds.PUSH_VALIDATION_FIRST
 piles: 100
 decisions_per_pile: 1
 pushes_per_decision: 16
-workers: 2
 episode:
   task:
-    num_objects: 12
-    asset_set: ycb
     target_visibility_range: [0.01, 0.5]
-branching:
-  restore: fresh_physx
-  alone_reuse_m: 0.001
-  alone_reuse_deg: 0.5

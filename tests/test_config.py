@@ -130,7 +130,31 @@ def test_every_shipped_preset_loads_with_its_dataclass(path):
     assert isinstance(load_config(cls, path), cls)
 
 
-@pytest.mark.parametrize("name", ["demo.yaml", "eval.yaml", "collect.yaml"])
+def _differences(values: dict, defaults: dict) -> dict:
+    """The keys of ``values`` (nested) whose value is not the default's."""
+    out = {}
+    for key, value in values.items():
+        if isinstance(value, dict) and isinstance(defaults.get(key), dict):
+            if nested := _differences(value, defaults[key]):
+                out[key] = nested
+        elif value != defaults.get(key):
+            out[key] = value
+    return out
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.name)
+def test_every_preset_states_only_its_differences_from_the_defaults(path):
+    import yaml
+
+    from aer.config import to_dict
+
+    cls = preset_class(path)
+    written = yaml.safe_load(path.read_text()) or {}
+    defaults = to_dict(cls())
+    assert _differences(written, defaults) == written, f"{path.name} repeats defaults: {sorted(set(written) - set(_differences(written, defaults)))}"
+
+
+@pytest.mark.parametrize("name", ["demo.yaml", "eval.yaml", "collect.yaml", "train.yaml", "pretrain.yaml"])
 def test_the_demo_and_evaluation_presets_are_their_dataclass_defaults(name):
     path = CONFIGS / name
     assert load_config(preset_class(path), path) == preset_class(path)()
@@ -161,10 +185,9 @@ def test_out_of_range_values_of_the_training_preset_name_the_key(tmp_path):
     from aer.learning.train_config import TrainConfig
 
     preset = Path(__file__).parents[1] / "configs" / "train.yaml"
-    text = preset.read_text()
     with pytest.raises(ConfigError, match=r"key 'episode\.perception\.action_mask\.push\.length_m' must be in \(0, 0\.4\] m, got -0\.1"):
-        load_config(TrainConfig, write(tmp_path, text + "episode:\n  perception:\n    action_mask:\n      push:\n        length_m: -0.1\n"))
+        load_config(TrainConfig, [preset, write(tmp_path, "episode:\n  perception:\n    action_mask:\n      push:\n        length_m: -0.1\n")])
     with pytest.raises(ConfigError, match=r"key 'network\.directions' must be one of 'rotate', 'channels', got 0"):
-        load_config(TrainConfig, write(tmp_path, text.replace("directions: channels", "directions: 0")))
+        load_config(TrainConfig, [preset, write(tmp_path, "network:\n  directions: 0\n")])
     with pytest.raises(ConfigError, match=r"key 'gamma' must be in \[0, 1\), got 1\.5"):
-        load_config(TrainConfig, write(tmp_path, text.replace("gamma: 0.5", "gamma: 1.5")))
+        load_config(TrainConfig, [preset, write(tmp_path, "gamma: 1.5\n")])

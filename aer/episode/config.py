@@ -9,7 +9,7 @@ from aer.config import check
 from aer.episode.perception import PerceptionConfig
 from aer.skills.grasp import GraspConfig
 from aer.skills.motion import MotionConfig
-from aer.skills.place_config import SecondLookConfig
+from aer.skills.place_config import RegraspSettings, SecondLookConfig
 from aer.vision.pose_estimation import PoseEstimationConfig
 from aer_tasks.clutter import ClutterConfig
 
@@ -55,6 +55,11 @@ class EpisodeConfig:
     """Grasp candidates and execution."""
     motion: MotionConfig = field(default_factory=MotionConfig)
     """Planning and execution."""
+
+    @property
+    def regrasp(self) -> RegraspSettings:
+        """What the place's regrasp reuses of this episode: its grasp, pose estimate and second look."""
+        return RegraspSettings(grasp=self.grasp, pose_estimation=self.pose_estimation, second_look=self.second_look)
 
     def __post_init__(self):
         check(self.max_pushes >= 1, "max_pushes", "must be at least 1")

@@ -293,7 +293,7 @@ def _place_held_target(env, config: EvalConfig):
         return None
     model_id = env.task.model_ids[env.task.target_index]
     settle = settle_table(model_id, config.episode.task.asset_set, config.place.intermediate_clearance_m) if config.intermediate_release else None
-    return place(env.planner, config=config.place, tcp_in_object=grasp.tcp_in_object, settle=settle)
+    return place(env.planner, config=config.place, tcp_in_object=grasp.tcp_in_object, settle=settle, regrasp=config.episode.regrasp)
 
 
 def _record(env, config: EvalConfig, spec: dict, placed) -> dict:

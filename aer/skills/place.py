@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from aer.skills.place_config import PlaceConfig
+from aer.skills.place_config import PlaceConfig, RegraspSettings
 from aer.skills.place_intermediate import intermediate
 from aer.skills.place_motions import (
     PlaceTally,
@@ -86,7 +86,8 @@ class PlaceOutcome:
 
 
 def place(
-    planner: SuctionMotionPlanner, *, config: PlaceConfig, tcp_in_object: np.ndarray, settle: SettleTable | None = None
+    planner: SuctionMotionPlanner, *, config: PlaceConfig, tcp_in_object: np.ndarray, settle: SettleTable | None = None,
+    regrasp: RegraspSettings | None = None,
 ) -> PlaceOutcome:
     """Reorient and place the held target at the task's goal pose; the arm ends at its observe pose.
 
@@ -95,10 +96,12 @@ def place(
     gives the oracle's.
 
     ``settle`` is the target class's table (:func:`aer.skills.settle.settle_table`); without it the
-    intermediate step is not tried. Obstacles are taken from a fresh top-camera frame (robot and target
+    intermediate step is not tried; ``regrasp`` is what the regrasp after it reuses of the episode's pick
+    (``EpisodeConfig.regrasp``: its grasp, pose estimate and second look; None: their defaults). Obstacles are taken from a fresh top-camera frame (robot and target
     excluded).
     """
     task, tally = planner.base_env, PlaceTally(tcp_in_object=np.asarray(tcp_in_object, np.float64))
+    regrasp = regrasp or RegraspSettings()
     if task.agent.attached() is not task.target:
         return _outcome(task, tally, "no_grasp", "the cup does not hold the target", False, 0)
     set_scene_obstacles(planner)
@@ -110,7 +113,7 @@ def place(
     if status == "no_plan" and settle is None:
         status, reason = "goal_unreachable", reason + "; no settle table: intermediate step not tried"
     while status == "no_plan" and tries < config.max_intermediate_tries:
-        status, reason, released = intermediate(planner, config, settle, tally)
+        status, reason, released = intermediate(planner, config, settle, tally, regrasp)
         tries += int(released)
         if status == "regrasped":
             set_scene_obstacles(planner)

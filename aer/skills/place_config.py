@@ -70,6 +70,20 @@ class SecondLookConfig:
 
 
 @dataclass(frozen=True)
+class RegraspSettings:
+    """What the regrasp after an intermediate release reuses of the episode's first pick, so that one value
+    has one place (``EpisodeConfig.regrasp`` builds it from ``episode.grasp``, ``episode.pose_estimation`` and
+    ``episode.second_look``); not a config node of its own."""
+
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+    """How the released target is grasped again."""
+    pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
+    """How the settled target's pose is estimated before the regrasp."""
+    second_look: SecondLookConfig = field(default_factory=SecondLookConfig)
+    """How the regrasped target is looked at again when that estimate is in doubt."""
+
+
+@dataclass(frozen=True)
 class PlaceConfig:
     """Geometry, budgets and perception of the place primitive."""
 
@@ -133,12 +147,6 @@ class PlaceConfig:
     """Check the carried object (its bounding box attached to the TCP) for collisions while planning."""
     regrasp_attempts: int = 2
     """Looks and grasps of the released target before the intermediate step fails."""
-    regrasp: GraspConfig = field(default_factory=GraspConfig)
-    """How the released target is grasped again (the episode's grasp)."""
-    pose_estimation: PoseEstimationConfig = field(default_factory=PoseEstimationConfig)
-    """How the settled object's pose is estimated after an intermediate release."""
-    second_look: SecondLookConfig = field(default_factory=SecondLookConfig)
-    """How the regrasped target is looked at again when that estimate is in doubt (as after the first grasp)."""
 
     def spot_radius_m(self, model_id: str, asset_set: str) -> float:
         """Radius of the free table a release of ``model_id`` needs around its spot, metres."""

@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from aer.skills.grasp import drop_detail, grasp
 from aer.skills.motion import cup_down_quat
-from aer.skills.place_config import PlaceConfig
+from aer.skills.place_config import PlaceConfig, RegraspSettings
 from aer.skills.place_motions import (
     PlaceTally,
     execute_release,
@@ -45,7 +45,8 @@ if TYPE_CHECKING:
     from aer.skills.motion import SuctionMotionPlanner
 
 
-def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: SettleTable, tally: PlaceTally) -> tuple[str, str, bool]:
+def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: SettleTable, tally: PlaceTally,
+                 regrasp: RegraspSettings) -> tuple[str, str, bool]:
     """Release the held target at the best intermediate candidate and regrasp it: the candidates released
     ``intermediate_clearance_m`` above the table (``settle``), then, while none was released, those of each
     of ``higher_release_clearances_m`` (their own settle tables).
@@ -76,7 +77,7 @@ def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: Set
                 return status, reason, True
             for _ in range(config.regrasp_attempts):
                 return_to_observe(planner, tally)  # the arm out of the camera's view before each look
-                status, reason = _regrasp(planner, config, tally)
+                status, reason = _regrasp(planner, config, regrasp, tally)
                 if status not in ("regrasp_failed", "pose_estimation_failed"):
                     break
             return status, reason, True
@@ -193,25 +194,25 @@ def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceCon
     return [(float(x), float(y)) for x, y in kept]
 
 
-def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:
+def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, regrasp: RegraspSettings, tally: PlaceTally) -> tuple[str, str]:
     """Estimate the settled target's pose from a fresh frame and pick it with :func:`aer.skills.grasp.grasp`
-    (``config.regrasp``: its flattest, most upward patch first, several seal attempts); an estimate in doubt
+    (``regrasp.grasp``, the episode's grasp: its flattest, most upward patch first, several seal attempts); an estimate in doubt
     is settled by a second look, any other checked after the lift (:func:`aer.skills.second_look.settle_estimate`). Each candidate's cup turns from
     which the goal is reachable (:func:`goal_reachable`) go first: the turn the arm reached first left a
     drill (validation pile 300217) with no IK at any goal pose."""
     task = planner.base_env
     frame = CameraFrame.capture(task)
     model_id, target_id = task.model_ids[task.target_index], seg_id(task.target)
-    estimate = target_pose(config.pose_estimation, frame, target_id, model_id, task._asset_set, sim_pose_matrix(task.target.pose))
+    estimate = target_pose(regrasp.pose_estimation, frame, target_id, model_id, task._asset_set, sim_pose_matrix(task.target.pose))
     if not estimate.ok:
         return "pose_estimation_failed", estimate.reason
     outcome = grasp(
-        planner, frame=frame, target_id=target_id, target_index=task.target_index, config=config.regrasp,
+        planner, frame=frame, target_id=target_id, target_index=task.target_index, config=regrasp.grasp,
         rng=np.random.default_rng(0), object_pose=estimate.matrix, prefer_grasp=lambda grasp_in_object: goal_reachable(planner, grasp_in_object, config),
     )
     if outcome.ok:
-        outcome, _ = settle_estimate(planner, outcome, estimate, target_id=target_id, asset_set=task._asset_set, pose_config=config.pose_estimation,
-                                config=config.second_look)
+        outcome, _ = settle_estimate(planner, outcome, estimate, target_id=target_id, asset_set=task._asset_set, pose_config=regrasp.pose_estimation,
+                                config=regrasp.second_look)
     tally.sim_time_s += outcome.sim_time_s
     tally.planning_time_s += outcome.planning_time_s
     if outcome.status == "dropped":
