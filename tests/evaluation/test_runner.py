@@ -108,3 +108,25 @@ def test_a_failed_grasp_keeps_its_status_and_reason_in_the_failure_reason():
     assert _grasp_failure("visible_but_grasp_failed", unreachable) == "visible_but_grasp_failed: no_plan: no candidate passed IK"
     assert _grasp_failure("", unreachable) == "no_plan: no candidate passed IK"
     assert _grasp_failure("push_budget_spent", None) == "push_budget_spent" and _grasp_failure("", None) == "no_grasp"
+
+
+BEHAVIOUR_CHECK = ROOT / "tests" / "data" / "behaviour_check"
+WALL_CLOCK = {"commit", "cpu", "planning_time_s", "wall_time_s", "lookahead_wall_s", "lookahead_wall_s_per_decision"}
+"""Record fields that measure the machine or the checkout, not the episode."""
+
+
+def test_a_record_of_the_behaviour_check_replays_field_for_field(tmp_path):
+    """The random-push episode on occluded validation pile 310000 as main recorded it before issue 36's
+    restructuring (tests/data/behaviour_check/README.md): the same record today, wall-clock fields aside."""
+    import shutil
+
+    (expected,) = [r for r in map(json.loads, (BEHAVIOUR_CHECK / "random__check_scenes.jsonl").read_text().splitlines())
+                   if Path(r["scene_file"]).name == "occluded_val_00_seed310000.json"]
+    scenes = tmp_path / "check_scenes"
+    scenes.mkdir()
+    shutil.copy(ROOT / "tasks" / "scenes" / "occluded_val" / "occluded_val_00_seed310000.json", scenes)
+    path = evaluate(EvalConfig(method="random", scenes=str(scenes), out_dir=tmp_path), progress=False)
+    (record,) = map(json.loads, path.read_text().splitlines())
+    assert Path(record.pop("scene_file")).name == Path(expected.pop("scene_file")).name
+    assert {k: v for k, v in record.items() if k not in WALL_CLOCK} == {k: v for k, v in expected.items() if k not in WALL_CLOCK}
+    assert record["pushes"] == 1 and record["success"]  # a push, a grasp and a place: the whole chain is under test
