@@ -2,6 +2,7 @@
 of the project (a package missing from pyproject.toml's list would be absent from the wheel)."""
 
 import json
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -21,8 +22,15 @@ def run(*args: str, **kwargs) -> subprocess.CompletedProcess:
 
 
 def test_a_wheel_of_the_tree_installs_into_a_fresh_venv_and_imports_every_package(tmp_path):
-    # --no-build-isolation: the build uses this environment's setuptools instead of fetching one
-    run(sys.executable, "-m", "pip", "wheel", ".", "--no-deps", "--no-build-isolation", "-w", str(tmp_path / "dist"), cwd=ROOT)
+    # Built from a clean copy of the tracked tree: setuptools' build/ folder would carry files of earlier
+    # builds into the wheel. --no-build-isolation: the build uses this environment's setuptools.
+    source = tmp_path / "source"
+    tracked = run("git", "ls-files", "-z", cwd=ROOT).stdout.split("\0")
+    for name in filter(None, tracked):
+        if (ROOT / name).is_file() and not name.startswith(("results/", "data/", "studies/")):
+            (source / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, source / name)
+    run(sys.executable, "-m", "pip", "wheel", ".", "--no-deps", "--no-build-isolation", "-w", str(tmp_path / "dist"), cwd=source)
     (wheel,) = (tmp_path / "dist").glob("ae_reorient-*.whl")
     venv = tmp_path / "venv"
     run(sys.executable, "-m", "venv", str(venv))
