@@ -1,4 +1,4 @@
-"""Rates and means with 95 % intervals, unpaired and paired, for the evaluation's tables and the diagnostics.
+"""Rates and means with 95 % intervals, unpaired and paired, for the evaluation's tables, the ceiling and the studies.
 
 - :func:`wilson_interval`: a success rate (Wilson score interval).
 - :func:`mean_interval`: a mean (Student-t interval).

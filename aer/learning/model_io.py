@@ -1,5 +1,5 @@
 """Model files: the push FCN alone with its architecture (``model.pt``), what evaluation, the demo and
-the diagnostics load. The whole training state is :mod:`aer.learning.checkpoint`'s."""
+the studies load. The whole training state is :mod:`aer.learning.checkpoint`'s."""
 
 from __future__ import annotations
 

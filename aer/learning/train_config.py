@@ -1,7 +1,7 @@
 """The settings of one DQN training run (:class:`TrainConfig`).
 
 The defaults are the trained preset, ``configs/train.yaml`` (``tests/learning/test_train.py``
-holds them equal), so code that builds ``TrainConfig()`` (benchmarks, diagnostics) measures the
+holds them equal), so code that builds ``TrainConfig()`` (the benchmark, the studies) measures the
 configuration that was trained.
 """
 
