@@ -50,6 +50,6 @@ def test_a_wheel_of_the_tree_installs_into_a_fresh_venv_and_imports_every_packag
     assert all(Path(f).is_relative_to(venv) for f in files.values()), files  # imported from the wheel, not the tree
     installed = Path(files["aer"]).parents[1]
     for folder, package in (("aer", "aer"), ("tasks", "aer_tasks")):
-        tree = {p.relative_to(ROOT / folder) for p in (ROOT / folder).rglob("*.py")}
+        tree = {Path(n).relative_to(folder) for n in tracked if n.startswith(folder + "/") and n.endswith(".py")}
         assert tree <= {p.relative_to(installed / package) for p in (installed / package).rglob("*.py")}, package
     assert list((installed / "aer_tasks" / "scenes" / "occluded").glob("*.json")), "the shipped scene sets are package data"

@@ -27,7 +27,7 @@ def primitive_stages(repeats: int) -> list[StageTiming]:
     import gymnasium as gym
 
     from aer.skills.grasp import GraspConfig, grasp
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
     from aer.skills.push import PushConfig, push
     from aer.vision.heightmap import CameraFrame, obstacle_points
     from aer_tasks.envs import TASK_ID
@@ -42,7 +42,7 @@ def primitive_stages(repeats: int) -> list[StageTiming]:
     rows: dict[str, list[float]] = {}
     for i in range(repeats + 1):  # the first run warms up
         obs, _ = env.reset(options={"scene": scene})
-        task, planner = env.unwrapped, SuctionMotionPlanner(env)
+        task, planner = env.unwrapped, SuctionArm(env)
         frame = CameraFrame.from_observation(obs)
         start = time.perf_counter()
         pushed = push(planner, start_xy=np.array([0.45 - 0.088 - 0.05, 0.0]), direction=0, config=PushConfig(),

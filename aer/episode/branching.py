@@ -27,12 +27,12 @@ import numpy as np
 
 from aer.config import check
 from aer.episode.config import EpisodeConfig
+from aer.episode.moves import look, pick, push_at_decision
 from aer.episode.perception import Perceiver, Perception
 from aer.geometry import RoiWindow, roi_window
-from aer.skills.grasp import GraspOutcome, grasp
-from aer.skills.motion import SuctionMotionPlanner
-from aer.skills.planner_seed import seed_planner_rng
-from aer.skills.push import FreeMotion, PushOutcome, push_action
+from aer.skills.grasp import GraspOutcome
+from aer.skills.motion import SuctionArm
+from aer.skills.push import FreeMotion, PushOutcome
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.physx_state import canonical_state, restore_state
 from aer_tasks.scene_file import SceneSpec
@@ -193,14 +193,15 @@ class Brancher:
     def __init__(self, task, episode: EpisodeConfig, config: BranchingConfig = BranchingConfig(), perceiver: Perceiver | None = None):
         self.task, self.episode, self.config = task, episode, config
         self.perceiver = perceiver if perceiver is not None else Perceiver(episode.perception)
-        self.planner = SuctionMotionPlanner(task, episode.motion)
+        self.planner = SuctionArm(task, episode.motion)
 
     def save(self, planner_seed: int) -> DecisionPoint:
         """The current state as a decision point (one top-camera render and every object's alone picture,
         ~0.5-1 s). Refused while the cup holds something (the hold drive is not part of the state)."""
         if self.task.agent.attached() is not None:
             raise RuntimeError("cannot save a decision point while the suction cup holds an object")
-        frame, target_id, perception = self._look()
+        view = look(self.task, self.perceiver)
+        frame, target_id, perception = view.frame, view.target_id, view.perception
         ids = [int(o._objs[0].per_scene_id) for o in self.task.objects]
         masks = np.stack([perception.maps.mask_of(i) for i in ids])
         return DecisionPoint(
@@ -232,15 +233,13 @@ class Brancher:
             raise ValueError(f"action {action} is not a valid push at this decision point")
         restore_s = self.restore(point)
         start = time.perf_counter()
-        seed_planner_rng(point.planner_seed)
-        outcome = push_action(
-            self.planner, action, point.perception.window, config=self.episode.perception.action_mask.push,
-            observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=point.obstacles, free_motion=self.config.free_motion,
-        )
+        outcome = push_at_decision(self.planner, action, point.perception.window, episode=self.episode, obstacles=point.obstacles,
+                                   planner_seed=point.planner_seed, free_motion=self.config.free_motion)
         after, changed, seen, frame = point.objects, np.zeros(len(point.object_masks), np.int64), point.perception.target_seen, None
         looked = time.perf_counter()
         if outcome.swept:  # an unplannable push never moved the arm: the view is the decision point's
-            frame, _, perception = self._look()
+            view = look(self.task, self.perceiver)
+            frame, perception = view.frame, view.perception
             after = self._views(frame, reusable_alone(point.objects, object_poses(self.task), point.target_index, self.config))
             changed = np.array([
                 self.perceiver.height_change_around(point.perception.maps, mask, window, perception.maps)
@@ -250,7 +249,7 @@ class Brancher:
         look_s = time.perf_counter() - looked
         state_after, fault = copy.deepcopy(self.task.get_state_dict()), self.task.physics_fault()
         grasp_start = time.perf_counter()
-        grasped = self._grasp(point, frame) if then_grasp and frame is not None and seen and not fault else None
+        grasped = pick(self.planner, view, episode=self.episode, planner_seed=point.planner_seed).grasp if then_grasp and frame is not None and seen and not fault else None
         grasp_s = time.perf_counter() - grasp_start
         return BranchOutcome(
             action=int(action), push=outcome, target_index=point.target_index, before=point.objects, after=after,
@@ -265,23 +264,6 @@ class Brancher:
         if self.config.restore_after:
             self.restore(point)
         return outcomes
-
-    def _grasp(self, point: DecisionPoint, frame: CameraFrame) -> GraspOutcome:
-        outcome = grasp(
-            self.planner, frame=frame, target_id=point.target_id, target_index=point.target_index, config=self.episode.grasp,
-            rng=np.random.default_rng(point.planner_seed),
-        )
-        if not outcome.ok:
-            back = self.planner.plan_to_qpos(qpos=self.task.agent.keyframes["observe"].qpos, avoid_obstacles=False)
-            if back.ok:
-                self.planner.execute(back)
-        return outcome
-
-    def _look(self) -> tuple[CameraFrame, int, Perception]:
-        obs = self.task.get_obs(info={})
-        frame = CameraFrame.from_observation(obs)
-        target_id = int(obs["extra"]["target_seg_id"])
-        return frame, target_id, self.perceiver.perceive(frame, target_id)
 
     def _views(self, frame: CameraFrame, known_alone: list[int | None]) -> ObjectViews:
         readings = self.task.object_visibilities(frame.segmentation, known_alone)

@@ -40,17 +40,17 @@ from torchrl.envs import EnvBase
 from aer import seeds
 from aer.episode.action_mask import without_pushes_near
 from aer.episode.config import EpisodeConfig
+from aer.episode.moves import pick, push_at_decision, view_of
 from aer.episode.perception import Perceiver, Perception
 from aer.episode.reward import GRASP_BONUS, UNPLANNABLE_REWARD, push_reward
 from aer.episode.state import EpisodeState
 from aer.geometry import NUM_DIRECTIONS, ROI
-from aer.skills.grasp import GraspOutcome, grasp
-from aer.skills.motion import SuctionMotionPlanner
-from aer.skills.planner_seed import seed_planner_rng
-from aer.skills.push import push_action
-from aer.skills.second_look import estimate_in_cup, settle_estimate
-from aer.vision.heightmap import CameraFrame, obstacle_points
-from aer.vision.pose_estimation import target_pose
+from aer.skills.grasp import GraspOutcome
+from aer.skills.motion import SuctionArm
+from aer.skills.place import PlaceConfig, PlaceOutcome, place
+from aer.skills.place_motions import goal_reachable
+from aer.skills.settle import settle_table
+from aer.vision.heightmap import obstacle_points
 from aer_tasks.physx_state import restore_state
 
 NUM_ACTIONS = NUM_DIRECTIONS * ROI * ROI
@@ -64,7 +64,8 @@ class AEReorientEnv(EnvBase):
     (pushes, outcomes, times, end reason) for logs and evaluation records.
     """
 
-    def __init__(self, config: EpisodeConfig | None = None, *, seed: int = 0, scene_files: list | None = None, render_mode=None):
+    def __init__(self, config: EpisodeConfig | None = None, *, seed: int = 0, scene_files: list | None = None, render_mode=None,
+                 place: PlaceConfig | None = None):
         super().__init__(device="cpu", batch_size=[], allow_done_after_reset=True)
         import gymnasium as gym
 
@@ -77,7 +78,6 @@ class AEReorientEnv(EnvBase):
         self.perceiver = Perceiver(config.perception)
         self.scene_files = list(scene_files or [])
         self._next_seed, self._next_scene = seed, 0
-        self._rng = np.random.default_rng(seed)
         self.state: EpisodeState | None = None
         self.last_finished: EpisodeState | None = None
         """The state of the episode that ended last (a collector resets the env right after the done step,
@@ -89,10 +89,10 @@ class AEReorientEnv(EnvBase):
         self.on_pushed = None
         """Called after every executed push, once ``state`` holds the view after it (before the grasp
         attempt that follows), or None: a video shows the push's effect from there."""
-        self.grasp_preference = None
-        """Whether what follows a grasp can use it, given the (4, 4) TCP pose in the estimated object frame
-        (``grasp(prefer_grasp=...)``: each candidate's cup turns it accepts are tried first), or None. The
-        evaluation sets the place's goal check: a grasp from which no goal place has IK is lost downstream."""
+        self.place_config = place
+        """How a grasped target is placed (:meth:`place_held_target`), or None (training: the episode ends at
+        the grasp). With it, every grasp tries first the cup turns from which a goal place has IK: a grasp the
+        place cannot use is lost downstream."""
         self._make_specs()
 
     def _make_specs(self):
@@ -115,20 +115,17 @@ class AEReorientEnv(EnvBase):
     def _set_seed(self, seed: int | None):
         if seed is not None:
             self._next_seed = int(seed)
-            self._rng = np.random.default_rng(seed)
 
     def scene_cursor(self) -> dict:
-        """Where the next unfinished episode starts: its first scene seed (or scene file index) and the env's
-        RNG state. After an episode ended that is the next reset; during one (or just after a collector's
+        """Where the next unfinished episode starts: its first scene seed (or scene file index). After an episode ended that is the next reset; during one (or just after a collector's
         automatic reset) it is that episode's own start. :meth:`set_scene_cursor` on a fresh env replays it."""
         return dict(self._cursor() if self._episode_done else self._cursor_at_reset)
 
     def set_scene_cursor(self, cursor: dict) -> None:
         self._next_seed, self._next_scene = cursor["next_seed"], cursor["next_scene"]
-        self._rng.bit_generator.state = cursor["rng"]
 
     def _cursor(self) -> dict:
-        return {"next_seed": self._next_seed, "next_scene": self._next_scene, "rng": self._rng.bit_generator.state}
+        return {"next_seed": self._next_seed, "next_scene": self._next_scene}
 
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
         self._cursor_at_reset = self._cursor()
@@ -217,8 +214,9 @@ class AEReorientEnv(EnvBase):
             planner_seed = self._next_seed
             obs, _ = self.gym_env.reset(seed=self._next_seed)
             self._next_seed += 1
-        self.planner = SuctionMotionPlanner(self.gym_env, self.config.motion, seed=planner_seed)
+        self.planner = SuctionArm(self.gym_env, self.config.motion, seed=planner_seed)
         self._pile_seed = planner_seed
+        self._push_seed = seeds.decision_seed(planner_seed, 0)
         self.planner.on_step = self.on_robot_step
         self.state = EpisodeState(perception=None, visibility=0.0)
         self.state.wall_s["scene"] = time.perf_counter() - start
@@ -231,10 +229,9 @@ class AEReorientEnv(EnvBase):
         return self._perceive(obs)
 
     def _perceive(self, obs: dict) -> tuple[Perception, float]:
-        self._frame = CameraFrame.from_observation(obs)
-        self._target_id = int(obs["extra"]["target_seg_id"])
         with self._timed("perceive"):
-            perception = self._without_unplannable(self.perceiver.perceive(self._frame, self._target_id))
+            self._view = view_of(obs, self.perceiver)
+            perception = self._without_unplannable(self._view.perception)
         with self._timed("visibility"):
             visibility = float(self.task.target_visibility().visibility)
         return perception, visibility
@@ -258,11 +255,11 @@ class AEReorientEnv(EnvBase):
         action alone, so a push tried from a saved decision point (``aer.episode.branching``) is this one."""
         state = self.state
         restore_state(self.task, self.task.get_state_dict())
-        seed_planner_rng(self.decision_seed())
+        self._push_seed = self.decision_seed()
         with self._timed("push"):
-            outcome = push_action(
-                self.planner, action, state.perception.window, config=self.config.perception.action_mask.push,
-                observe_qpos=self.task.agent.keyframes["observe"].qpos, obstacles=obstacle_points(self._frame, self.task.robot_seg_ids),
+            outcome = push_at_decision(
+                self.planner, action, state.perception.window, episode=self.config, planner_seed=self._push_seed,
+                obstacles=obstacle_points(self._view.frame, self.task.robot_seg_ids),
             )
         state.last_push = outcome
         state.push_failures += outcome.swept and outcome.status != "ok"
@@ -285,42 +282,31 @@ class AEReorientEnv(EnvBase):
         return self._try_grasp()
 
     def _try_grasp(self) -> GraspOutcome:
-        with self._timed("grasp"):
-            return self._grasp_or_back()
-
-    def _grasp_or_back(self) -> GraspOutcome:
+        """The pick from the current view (``aer.episode.moves.pick``), seeded as the decision whose push
+        led here (the pile's first decision before any push), as a branch from that decision point picks."""
         state = self.state
-        estimate = None
-        if self.config.estimate_grasp_pose:
-            estimate = target_pose(self.config.pose_estimation, self._frame, self._target_id, self.task.model_ids[self.task.target_index], self.config.task.asset_set)
-            estimate = estimate if estimate.ok else None
-        outcome = grasp(
-            self.planner, frame=self._frame, target_id=self._target_id, target_index=self.task.target_index,
-            config=self.config.grasp, rng=self._rng, object_pose=None if estimate is None else estimate.matrix,
-            prefer_grasp=self.grasp_preference,
-        )
-        state.pose_appearance = "" if estimate is None else estimate.appearance
-        if outcome.ok and self.config.estimate_grasp_pose and estimate is None:  # the in-cup view is the one left
-            outcome, state.pose_appearance = estimate_in_cup(
-                self.planner, outcome, target_id=self._target_id, asset_set=self.config.task.asset_set,
-                pose_config=self.config.pose_estimation, config=self.config.second_look,
-            )
-        elif outcome.ok and estimate is not None:
-            outcome, state.pose_appearance = settle_estimate(
-                self.planner, outcome, estimate, target_id=self._target_id, asset_set=self.config.task.asset_set,
-                pose_config=self.config.pose_estimation, config=self.config.second_look,
-            )
-        if not outcome.ok:
-            self._back_to_observe()
-        state.last_grasp = outcome
-        state.sim_time_s += outcome.sim_time_s
-        state.planning_time_s += outcome.planning_time_s
-        return outcome
+        with self._timed("grasp"):
+            prefer = None if self.place_config is None else self._place_reachable
+            picked = pick(self.planner, self._view, episode=self.config, planner_seed=self._push_seed, prefer_grasp=prefer)
+        state.pose_appearance, state.last_grasp = picked.pose_appearance, picked.grasp
+        state.sim_time_s += picked.sim_time_s
+        state.planning_time_s += picked.grasp.planning_time_s
+        return picked.grasp
 
-    def _back_to_observe(self) -> None:
-        plan = self.planner.plan_to_qpos(qpos=self.task.agent.keyframes["observe"].qpos, avoid_obstacles=False)
-        if plan.ok:
-            self.state.sim_time_s += self.planner.execute(plan).sim_time_s
+    def _place_reachable(self, grasp_in_object: np.ndarray) -> bool:
+        """Whether the place has a goal pose with IK for the (4, 4) TCP pose ``grasp_in_object`` (object frame)."""
+        return goal_reachable(self.planner, grasp_in_object, self.place_config)
+
+    def place_held_target(self, intermediate_release: bool = True) -> PlaceOutcome | None:
+        """Reorient and place the target if the last grasp holds it with a known grasp pose (else None), as
+        ``place_config`` says; the regrasp after an intermediate release (allowed with ``intermediate_release``:
+        it needs the class's settle table, built once and cached) picks as this episode does."""
+        grasp = self.state.last_grasp
+        if self.place_config is None or not (self.task.target_held() and grasp is not None and grasp.tcp_in_object is not None):
+            return None
+        model_id = self.task.model_ids[self.task.target_index]
+        settle = settle_table(model_id, self.config.task.asset_set, self.place_config.intermediate_clearance_m) if intermediate_release else None
+        return place(self.planner, config=self.place_config, tcp_in_object=grasp.tcp_in_object, settle=settle, regrasp=self.config.regrasp)
 
     def _ending_after_push(self) -> tuple[bool, str]:
         state = self.state

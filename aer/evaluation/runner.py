@@ -208,20 +208,19 @@ def run_episode(config: EvalConfig, spec: dict) -> dict:
 
     from aer.episode.env import AEReorientEnv
     from aer.evaluation.video import FrameRecorder, write_strip
-    from aer.skills.place_motions import goal_reachable
 
     scene_files = [spec["scene_file"]] if "scene_file" in spec else None
     filmed = spec["episode"] in config.video_episodes
-    env = AEReorientEnv(config.episode, seed=spec.get("seed", 0), scene_files=scene_files, render_mode="rgb_array" if filmed else None)
+    env = AEReorientEnv(config.episode, seed=spec.get("seed", 0), scene_files=scene_files, render_mode="rgb_array" if filmed else None,
+                        place=config.place)
     recorder = env.on_robot_step = FrameRecorder(env.task, every=config.video_every) if filmed else None
     if filmed:
         env.on_pushed = lambda: _show_decision(env, recorder, None, f"after push {env.state.pushes}: visibility {env.state.visibility:.0%}")
-    env.grasp_preference = lambda grasp_in_object: goal_reachable(env.planner, grasp_in_object, config.place)
     rng = np.random.default_rng(spec.get("seed", spec["episode"]))
     try:
         td = env.reset()
         cost = _explore(env, td, config, rng, recorder)
-        placed = _place_held_target(env, config)
+        placed = env.place_held_target(config.intermediate_release)
         if recorder is not None:
             recorder.capture()
             recorder.write(config.video_path(spec["episode"]))
@@ -281,19 +280,6 @@ def _show_decision(env, recorder, action: int | None, caption: str) -> None:
     from aer.evaluation.video import push_panel
 
     recorder.show(push_panel(env.state.perception, action, env.config.perception.action_mask.push.length_m, caption), provisional=action is None)
-
-
-def _place_held_target(env, config: EvalConfig):
-    """Reorient and place the target if the last grasp holds it (with a known grasp pose); else None."""
-    from aer.skills.place import place
-    from aer.skills.settle import settle_table
-
-    grasp = env.state.last_grasp
-    if not (env.task.target_held() and grasp is not None and grasp.tcp_in_object is not None):
-        return None
-    model_id = env.task.model_ids[env.task.target_index]
-    settle = settle_table(model_id, config.episode.task.asset_set, config.place.intermediate_clearance_m) if config.intermediate_release else None
-    return place(env.planner, config=config.place, tcp_in_object=grasp.tcp_in_object, settle=settle, regrasp=config.episode.regrasp)
 
 
 def _record(env, config: EvalConfig, spec: dict, placed) -> dict:

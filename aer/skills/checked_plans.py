@@ -1,5 +1,5 @@
 """Plans checked more closely than mplib checks them (``checked=True`` in
-:meth:`aer.skills.motion.SuctionMotionPlanner.plan_to_pose` and ``plan_to_qpos``), for moves beside
+:meth:`aer.skills.motion.SuctionArm.plan_to_pose` and ``plan_to_qpos``), for moves beside
 objects the arm must not touch, such as one it has just placed:
 
 - the path is tested against the obstacle cloud every ``MotionConfig.dense_check_rad``, and planned again
@@ -10,7 +10,7 @@ objects the arm must not touch, such as one it has just placed:
   one has a path (mplib takes any solution, folded arms at joint limits included).
 
 Joint positions are (7,) float64 radians, arm joints 1-7. ``planner`` is the
-:class:`~aer.skills.motion.SuctionMotionPlanner` asking (this module is imported by it, not the reverse).
+:class:`~aer.skills.motion.SuctionArm` asking (this module is imported by it, not the reverse).
 """
 
 from __future__ import annotations

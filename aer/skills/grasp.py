@@ -25,7 +25,7 @@ from aer.vision.heightmap import CameraFrame, depth_to_world, obstacle_points
 from aer_tasks.poses import nearest_quat, pose_matrix, quat_multiply, rotation_between, sim_pose_matrix, z_turn_quat
 
 if TYPE_CHECKING:
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
 
 _NORMAL_BASELINE_PX = 4
@@ -147,7 +147,7 @@ def grasp_candidates(frame: CameraFrame, target_id: int, config: GraspConfig, rn
 
 
 def grasp(
-    planner: SuctionMotionPlanner, *, frame: CameraFrame, target_id: int, target_index: int, config: GraspConfig,
+    planner: SuctionArm, *, frame: CameraFrame, target_id: int, target_index: int, config: GraspConfig,
     rng: np.random.Generator, object_pose: np.ndarray | None = None, prefer_grasp: Callable[[np.ndarray], bool] | None = None,
 ) -> GraspOutcome:
     """Try to pick the target (segmentation id ``target_id``, object index ``target_index``) seen in ``frame``.
@@ -210,7 +210,7 @@ def grasp(
     return GraspOutcome("no_plan", reason, None, None, tried, sim, planning)
 
 
-def _back_off(planner: SuctionMotionPlanner, pre_pose: np.ndarray) -> tuple[float, float]:
+def _back_off(planner: SuctionArm, pre_pose: np.ndarray) -> tuple[float, float]:
     """Back the cup straight off to the pre-grasp pose ``pre_pose`` [x, y, z, qw, qx, qy, qz] after a missed
     seal; returns (robot time, planning wall time), seconds (no move when no straight plan exists: the next
     approach starts where the cup is)."""
@@ -239,7 +239,7 @@ def _cup_turns(candidate: GraspCandidate, prefer_grasp: Callable[[np.ndarray], b
     return sorted(turns, key=lambda quat: not prefer_grasp(to_object @ pose_matrix(candidate.position, quat)))
 
 
-def _approach(planner: SuctionMotionPlanner, candidate: GraspCandidate, quat: np.ndarray, start_qpos: np.ndarray | None, config: GraspConfig):
+def _approach(planner: SuctionArm, candidate: GraspCandidate, quat: np.ndarray, start_qpos: np.ndarray | None, config: GraspConfig):
     """The straight approach to ``overshoot_m`` past the candidate's surface, cup orientation ``quat`` (4,) wxyz,
     at most ``approach_speed_m_s``, from the joints ``start_qpos`` (7,) (None: the arm's current ones). Planned
     from the pre-grasp plan's end before the arm moves, so a pre-grasp pose with no straight way in

@@ -1,9 +1,10 @@
 """Motion for the suction Panda: plan with mplib (through ManiSkill's base solver) and execute in the sim.
 
-- :class:`SuctionMotionPlanner` plans in joint space (RRTConnect) or along straight lines (screw motion),
-  around obstacles from the camera's point cloud when asked, and returns a typed :class:`PlanResult`
-  (never a bare -1); :meth:`SuctionMotionPlanner.execute` runs a plan at the control rate and reports the
-  simulated robot time (the paper's time metric: robot motion only).
+- :class:`SuctionArm` is the arm of one env as the skills use it: it plans in joint space (RRTConnect) or
+  along straight lines (screw motion), around obstacles from the camera's point cloud when asked, and
+  returns a typed :class:`PlanResult` (never a bare -1); :meth:`SuctionArm.execute` runs a plan at the
+  control rate and reports the simulated robot time (the paper's time metric: robot motion only); it
+  holds the planning world (obstacle cloud, attached box) and the env (``base_env``) the skills act on.
 - Frames: the robot base sits at ``aer_tasks.layout.ROBOT_BASE_XYZ`` facing +x; goals are world poses
   ``[x, y, z, qw, qx, qy, qz]``.
 
@@ -140,8 +141,9 @@ def cup_down_pose(position_world: np.ndarray, yaw: float = 0.0) -> np.ndarray:
     return np.concatenate([world_to_base(position_world), cup_down_quat(yaw)])
 
 
-class SuctionMotionPlanner(BaseMotionPlanningSolver):
-    """Plans and executes arm motions of the suction Panda in one (CPU-sim) ``AERClutter-v1`` env.
+class SuctionArm(BaseMotionPlanningSolver):
+    """The suction Panda's arm in one (CPU-sim) ``AERClutter-v1`` env: plans its motions, executes them and
+    holds the planning world (a planner, an executor and the world handle the skills reach through).
 
     ``fast=True`` executes through the task's ``advance`` (no observation rendered per control step);
     ``fast=False`` goes through ``env.step``, so wrappers such as ``RecordEpisode`` see every step.

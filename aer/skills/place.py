@@ -42,7 +42,7 @@ from aer_tasks.objects import bbox_min_max, yaw_symmetry
 from aer_tasks.poses import pose_from_rotation, quat_yaw, yaw_rotation
 
 if TYPE_CHECKING:
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
 __all__ = ["PlaceConfig", "PlaceOutcome", "place"]
 
@@ -86,7 +86,7 @@ class PlaceOutcome:
 
 
 def place(
-    planner: SuctionMotionPlanner, *, config: PlaceConfig, tcp_in_object: np.ndarray, settle: SettleTable | None = None,
+    planner: SuctionArm, *, config: PlaceConfig, tcp_in_object: np.ndarray, settle: SettleTable | None = None,
     regrasp: RegraspSettings | None = None,
 ) -> PlaceOutcome:
     """Reorient and place the held target at the task's goal pose; the arm ends at its observe pose.
@@ -126,7 +126,7 @@ def place(
     return _outcome(task, tally, status, reason, tries > 0, tries)
 
 
-def lift_clear(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
+def lift_clear(planner: SuctionArm, config: PlaceConfig, tally: PlaceTally) -> None:
     """Raise the held object straight up until its lowest point, as the grasp estimate puts it, is
     ``carry_clearance_m`` above the table, or by a checked carrying plan where no straight one goes there;
     left as it is when neither has a plan (``PlaceConfig.carry_clearance_m``)."""
@@ -145,7 +145,7 @@ def lift_clear(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceT
         tally.sim_time_s += planner.execute(plan).sim_time_s
 
 
-def _place_direct(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:
+def _place_direct(planner: SuctionArm, config: PlaceConfig, tally: PlaceTally) -> tuple[str, str]:
     """Plan and execute the place from the current grasp; 'no_plan' when no goal candidate has one."""
     task = planner.base_env
     reasons = []
@@ -161,7 +161,7 @@ def _place_direct(planner: SuctionMotionPlanner, config: PlaceConfig, tally: Pla
     return "no_plan", "direct place: " + ", ".join(sorted(set(reasons)))
 
 
-def goal_blockers(planner: SuctionMotionPlanner) -> int:
+def goal_blockers(planner: SuctionArm) -> int:
     """Voxels of the obstacle cloud (the scene without the target) inside the target's bounding box at the goal,
     shrunk by ``GOAL_BOX_SHRINK_M`` per side, at the yaw symmetry that leaves fewest (0: the goal is free)."""
     task = planner.base_env
@@ -177,7 +177,7 @@ def goal_blockers(planner: SuctionMotionPlanner) -> int:
     return min(counts)
 
 
-def _wait_until_at_rest(planner: SuctionMotionPlanner, tally: PlaceTally, max_steps: int = 60) -> None:
+def _wait_until_at_rest(planner: SuctionArm, tally: PlaceTally, max_steps: int = 60) -> None:
     """Hold the arm until the released target rests (success is judged on a resting object), at most
     ``max_steps`` control steps (3 s)."""
     target = planner.base_env.target

@@ -42,10 +42,10 @@ from aer_tasks.objects import bbox_min_max
 from aer_tasks.poses import pose_from_rotation, quat_to_rotation, sim_pose_matrix, yaw_rotation
 
 if TYPE_CHECKING:
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
 
-def intermediate(planner: SuctionMotionPlanner, config: PlaceConfig, settle: SettleTable, tally: PlaceTally,
+def intermediate(planner: SuctionArm, config: PlaceConfig, settle: SettleTable, tally: PlaceTally,
                  regrasp: RegraspSettings) -> tuple[str, str, bool]:
     """Release the held target at the best intermediate candidate and regrasp it: the candidates released
     ``intermediate_clearance_m`` above the table (``settle``), then, while none was released, those of each
@@ -161,7 +161,7 @@ def _stands(rotation: np.ndarray, config: PlaceConfig) -> bool:
     return rotation[2, 2] >= np.cos(np.deg2rad(config.upright_tolerance_deg))
 
 
-def free_spots(planner: SuctionMotionPlanner, config: PlaceConfig) -> list[tuple[float, float]]:
+def free_spots(planner: SuctionArm, config: PlaceConfig) -> list[tuple[float, float]]:
     """The free release spots of the table now for the target (:func:`free_spots_in` of the planner's
     obstacle cloud, with the target's ``spot_radius_m``)."""
     task = planner.base_env
@@ -194,7 +194,7 @@ def free_spots_in(cloud_world: np.ndarray, goal_xy: np.ndarray, config: PlaceCon
     return [(float(x), float(y)) for x, y in kept]
 
 
-def _regrasp(planner: SuctionMotionPlanner, config: PlaceConfig, regrasp: RegraspSettings, tally: PlaceTally) -> tuple[str, str]:
+def _regrasp(planner: SuctionArm, config: PlaceConfig, regrasp: RegraspSettings, tally: PlaceTally) -> tuple[str, str]:
     """Estimate the settled target's pose from a fresh frame and pick it with :func:`aer.skills.grasp.grasp`
     (``regrasp.grasp``, the episode's grasp: its flattest, most upward patch first, several seal attempts); an estimate in doubt
     is settled by a second look, any other checked after the lift (:func:`aer.skills.second_look.settle_estimate`). Each candidate's cup turns from

@@ -24,7 +24,7 @@ from aer_tasks.objects import bbox_min_max, model_mesh, yaw_symmetry
 from aer_tasks.poses import pose7, pose_from_rotation, quat_yaw, sim_pose_matrix, yaw_rotation
 
 if TYPE_CHECKING:
-    from aer.skills.motion import PlanResult, SuctionMotionPlanner
+    from aer.skills.motion import PlanResult, SuctionArm
 
 
 @dataclass
@@ -70,7 +70,7 @@ def _outward(tcp_pose_world: np.ndarray) -> float:
     return float(axis[:2] @ (xy / (np.linalg.norm(xy) + 1e-9)) - axis[2])
 
 
-def plan_release(planner: SuctionMotionPlanner, tcp_release: np.ndarray, config: PlaceConfig, tally: PlaceTally):
+def plan_release(planner: SuctionArm, tcp_release: np.ndarray, config: PlaceConfig, tally: PlaceTally):
     """(approach, descent) plans to ``tcp_release`` (4, 4): RRTConnect to ``approach_m`` above it, then a
     straight descent planned from the approach's last waypoint; or the failing step's status (str)."""
     above = tcp_release.copy()
@@ -125,7 +125,7 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     return final, ""
 
 
-def _back_up(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
+def _back_up(planner: SuctionArm, config: PlaceConfig, tally: PlaceTally) -> None:
     """Lift the cup straight up by ``approach_m`` (still holding the object), where a straight plan goes there."""
     up = tcp_pose(planner.base_env)
     up[2, 3] += config.approach_m
@@ -134,7 +134,7 @@ def _back_up(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTal
         tally.sim_time_s += planner.execute(back).sim_time_s
 
 
-def retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTally) -> None:
+def retreat(planner: SuctionArm, config: PlaceConfig, tally: PlaceTally) -> None:
     """Back the cup off along its axis, ``retreat_m`` or, where no straight plan goes that far (a joint
     near its limit), half or a quarter of it; then lift it ``lift_m`` clear of everything within the
     target's ``spot_radius_m`` of it (the released object included): a cup that backed off a standing box
@@ -156,7 +156,7 @@ def retreat(planner: SuctionMotionPlanner, config: PlaceConfig, tally: PlaceTall
         tally.sim_time_s += planner.execute(plan).sim_time_s
 
 
-def _highest_near(planner: SuctionMotionPlanner, xy: np.ndarray, radius_m: float) -> float:
+def _highest_near(planner: SuctionArm, xy: np.ndarray, radius_m: float) -> float:
     """Height of the highest obstacle point within ``radius_m`` of the world point ``xy`` (2,), metres (0
     when none)."""
     cloud = planner.obstacle_cloud_world()
@@ -164,7 +164,7 @@ def _highest_near(planner: SuctionMotionPlanner, xy: np.ndarray, radius_m: float
     return float(cloud[near, 2].max()) if near.any() else 0.0
 
 
-def return_to_observe(planner: SuctionMotionPlanner, tally: PlaceTally, may_disturb: bool = True) -> None:
+def return_to_observe(planner: SuctionArm, tally: PlaceTally, may_disturb: bool = True) -> None:
     """Move the arm to its observe pose (out of the camera's view). With nothing in the cup, the path avoids
     everything on the table, the released target included (:func:`set_obstacles_around_released`): the arm
     ignoring it swept a cracker box placed upright 1.6 cm from its goal 0.24 m away. When no such path
@@ -185,7 +185,7 @@ def return_to_observe(planner: SuctionMotionPlanner, tally: PlaceTally, may_dist
         tally.sim_time_s += planner.execute(plan).sim_time_s
 
 
-def set_obstacles_around_released(planner: SuctionMotionPlanner, tally: PlaceTally) -> None:
+def set_obstacles_around_released(planner: SuctionArm, tally: PlaceTally) -> None:
     """Obstacles for moving away from a released target: a fresh frame's cloud (robot excluded, the target
     kept) and the surface of the target's bounding box where it was released (``tally.released_at``),
     sampled at the planner's voxel size. The arm beside the object hides most of it from the camera."""
@@ -207,7 +207,7 @@ def box_surface_points(lo: np.ndarray, hi: np.ndarray, step_m: float) -> np.ndar
     return grid[on_face]
 
 
-def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> PlanResult:
+def plan_carrying(planner: SuctionArm, tcp_goal: np.ndarray, config: PlaceConfig, tally: PlaceTally) -> PlanResult:
     """RRTConnect to a TCP world pose around the obstacle cloud, with the held object's bounding box
     attached to the TCP in the collision checks (``carry_attached_box``), the path checked densely
     (``checked=True``): OMPL tests an edge only every ~0.15 rad, and a held object carried between those
@@ -223,8 +223,8 @@ def plan_carrying(planner: SuctionMotionPlanner, tcp_goal: np.ndarray, config: P
         return planner.plan_to_pose(pose_world=pose7(tcp_goal), checked=True)
 
 
-def _voxels_in_held_box(planner: SuctionMotionPlanner) -> np.ndarray:
-    """(N,) bool over the obstacle voxels (:meth:`~aer.skills.motion.SuctionMotionPlanner.obstacle_cloud_world`):
+def _voxels_in_held_box(planner: SuctionArm) -> np.ndarray:
+    """(N,) bool over the obstacle voxels (:meth:`~aer.skills.motion.SuctionArm.obstacle_cloud_world`):
     those within one voxel of the carried box where it is now. The box bounds the held object, and a
     neighbour nested in its empty part (beside a drill's handle) put the start in collision: every plan
     then failed (validation pile 300258: 34 of 34). Those points can only be left by moving away."""
@@ -235,7 +235,7 @@ def _voxels_in_held_box(planner: SuctionMotionPlanner) -> np.ndarray:
 
 
 def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-    """What the planner carries for the held target (:meth:`~aer.skills.motion.SuctionMotionPlanner.carry_box`):
+    """What the planner carries for the held target (:meth:`~aer.skills.motion.SuctionArm.carry_box`):
     (3,) size, metres, and (4, 4) pose in the TCP frame of the object's bounding box, shrunk by ``shrink_m``
     per side, and its convex hull in the TCP frame ((V, 3) vertices, metres; (F, 3) faces), full size, for
     the test against the arm. The box is shrunk so that the face under the cup does not count as touching
@@ -259,14 +259,14 @@ def model_hull(model_id: str, asset_set: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(hull.vertices, np.float64), np.asarray(hull.faces, np.int32)
 
 
-def set_scene_obstacles(planner: SuctionMotionPlanner) -> None:
+def set_scene_obstacles(planner: SuctionArm) -> None:
     """Obstacles from a fresh top-camera frame, without the robot's links and the target."""
     task = planner.base_env
     frame = CameraFrame.capture(task)
     planner.set_obstacles(obstacle_points(frame, task.robot_seg_ids + [seg_id(task.target)]))
 
 
-def ik_ok(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, tcp_in_object: np.ndarray, tally: PlaceTally) -> bool:
+def ik_ok(planner: SuctionArm, tcp_pose_world: np.ndarray, tcp_in_object: np.ndarray, tally: PlaceTally) -> bool:
     """:func:`reaches_holding`, its wall time counted as planning."""
     start = time.perf_counter()
     try:
@@ -275,7 +275,7 @@ def ik_ok(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, tcp_in_obje
         tally.planning_time_s += time.perf_counter() - start
 
 
-def reaches_holding(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, tcp_in_object: np.ndarray) -> bool:
+def reaches_holding(planner: SuctionArm, tcp_pose_world: np.ndarray, tcp_in_object: np.ndarray) -> bool:
     """Whether IK reaches the (4, 4) TCP world pose holding the target by the grasp ``tcp_in_object`` (4, 4):
     an arm configuration with the arm and the target's bounding box (:func:`carried_box`) clear of the
     obstacle cloud, as :func:`plan_carrying` needs. The planner's carried box is put back after. Checked
@@ -289,7 +289,7 @@ def reaches_holding(planner: SuctionMotionPlanner, tcp_pose_world: np.ndarray, t
         planner.carry_box(*(saved_box or (None,)), saved_hull)
 
 
-def goal_reachable(planner: SuctionMotionPlanner, tcp_in_object: np.ndarray, config: PlaceConfig) -> bool:
+def goal_reachable(planner: SuctionArm, tcp_in_object: np.ndarray, config: PlaceConfig) -> bool:
     """Whether IK, holding the target by the grasp ``tcp_in_object`` (4, 4), reaches some goal TCP pose
     (:func:`goal_tcp_candidates`, :func:`reaches_holding`)."""
     return any(reaches_holding(planner, tcp, tcp_in_object) for tcp in goal_tcp_candidates(planner.base_env, tcp_in_object, config))

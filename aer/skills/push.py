@@ -27,7 +27,7 @@ from aer import geometry
 from aer.config import check
 
 if TYPE_CHECKING:
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
 FreeMotion = Literal["simulated", "teleported"]
 
@@ -109,7 +109,7 @@ class _Tally:
 
 
 def push_action(
-    planner: SuctionMotionPlanner, action: int, window: geometry.RoiWindow, *, config: PushConfig, observe_qpos: np.ndarray,
+    planner: SuctionArm, action: int, window: geometry.RoiWindow, *, config: PushConfig, observe_qpos: np.ndarray,
     obstacles: np.ndarray | None, free_motion: FreeMotion = "simulated",
 ) -> PushOutcome:
     """Execute the push of flat action index ``action`` (``geometry.decode_action``: direction and start
@@ -121,7 +121,7 @@ def push_action(
 
 
 def push(
-    planner: SuctionMotionPlanner, *, start_xy: np.ndarray, direction: int, config: PushConfig, observe_qpos: np.ndarray,
+    planner: SuctionArm, *, start_xy: np.ndarray, direction: int, config: PushConfig, observe_qpos: np.ndarray,
     obstacles: np.ndarray | None, free_motion: FreeMotion = "simulated",
 ) -> PushOutcome:
     """Execute one push in ``planner``'s env.
@@ -172,7 +172,7 @@ def push(
     return _outcome(status, reason, direction, start_xy, unit, tally, before, _object_positions(task), config)
 
 
-def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, quat, tally: _Tally, speed: float, teleported: bool):
+def _plan_until_contact(planner: SuctionArm, *, above, start, end, quat, tally: _Tally, speed: float, teleported: bool):
     """Plan the approach (around obstacles; ``teleported``: only its IK goal, a one-waypoint plan), the
     descent and the push segment, each from the planned end of the one before, executing nothing. Returns
     (status, reason, [(name, plan), ...]): 'ok' with the three plans, or the first step without a plan
@@ -199,7 +199,7 @@ def _plan_until_contact(planner: SuctionMotionPlanner, *, above, start, end, qua
     return "ok", "", plans
 
 
-def _ik_goal(planner: SuctionMotionPlanner, pose_world: np.ndarray):
+def _ik_goal(planner: SuctionArm, pose_world: np.ndarray):
     """A one-waypoint ``PlanResult`` at the IK solution for ``pose_world`` that clears the obstacles and is
     nearest the arm's joints (of the goal set the simulated approach's RRT-Connect plans to, the one its
     trees join most often), or 'no_ik'."""
@@ -217,7 +217,7 @@ def _ik_goal(planner: SuctionMotionPlanner, pose_world: np.ndarray):
     return PlanResult("ok", "", np.asarray(nearest, np.float64)[None, :7], elapsed)
 
 
-def _teleport(planner: SuctionMotionPlanner, qpos: np.ndarray, settle_s: float) -> float:
+def _teleport(planner: SuctionArm, qpos: np.ndarray, settle_s: float) -> float:
     """Put the arm at rest at joint positions ``qpos`` (7,) without simulating the way there, then hold it
     there one control step and ``settle_s`` more (drives at the new position). Returns the simulated time held, seconds."""
     import torch

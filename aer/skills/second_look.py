@@ -60,7 +60,7 @@ from aer_tasks.poses import pose7, pose_from_rotation, sim_pose_matrix
 
 if TYPE_CHECKING:
     from aer.skills.grasp import GraspOutcome
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
 __all__ = ["check_after_lift", "estimate_in_cup", "look_again", "settle_estimate", "view_difference"]
 
@@ -73,7 +73,7 @@ COLOUR_DIFFERENCE_M = 0.02
 
 
 def settle_estimate(
-    planner: SuctionMotionPlanner, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
+    planner: SuctionArm, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
     pose_config: PoseEstimationConfig, config: SecondLookConfig,
 ) -> tuple[GraspOutcome, str]:
     """After a grasp made with the pose estimate ``estimate``: :func:`look_again` when it is in doubt, else
@@ -83,7 +83,7 @@ def settle_estimate(
 
 
 def check_after_lift(
-    planner: SuctionMotionPlanner, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
+    planner: SuctionArm, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
     pose_config: PoseEstimationConfig, config: SecondLookConfig,
 ) -> tuple[GraspOutcome, str]:
     """Check ``estimate`` (the grasp-time ICP estimate, not in doubt) on a frame of the target where it hangs
@@ -157,7 +157,7 @@ def _agree(pose: np.ndarray, other: np.ndarray, model_id: str, asset_set: str, c
 
 
 def look_again(
-    planner: SuctionMotionPlanner, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
+    planner: SuctionArm, outcome: GraspOutcome, estimate: PoseEstimate, *, target_id: int, asset_set: str,
     pose_config: PoseEstimationConfig, config: SecondLookConfig,
 ) -> tuple[GraspOutcome, str]:
     """Settle the doubt of ``estimate`` (the grasp-time estimate, ``in_doubt``) about the target ``outcome``
@@ -326,7 +326,7 @@ def _with_grasp(outcome: GraspOutcome, object_pose: np.ndarray, tcp: np.ndarray)
 
 
 def estimate_in_cup(
-    planner: SuctionMotionPlanner, outcome: GraspOutcome, *, target_id: int, asset_set: str, pose_config: PoseEstimationConfig,
+    planner: SuctionArm, outcome: GraspOutcome, *, target_id: int, asset_set: str, pose_config: PoseEstimationConfig,
     config: SecondLookConfig,
 ) -> tuple[GraspOutcome, str]:
     """For a grasp made without a pose estimate (the one before it failed): estimate the target in the cup,

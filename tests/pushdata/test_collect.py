@@ -38,7 +38,7 @@ def test_a_branch_is_the_envs_push_and_relabelling_gives_the_envs_reward(env):
     outcome = next(o for o in (brancher.try_push(point, a) for a in valid_actions(point, 8, np.random.default_rng(0))) if o.push.swept)
     brancher.restore(point)
     after_push = []  # the step's view after the push (a failed grasp looks again, after the arm may have touched the pile)
-    env.on_pushed = lambda: after_push.append((object_poses(env.task), int((env._frame.segmentation == env._target_id).sum()), env.state.visibility))
+    env.on_pushed = lambda: after_push.append((object_poses(env.task), int((env._view.frame.segmentation == env._view.target_id).sum()), env.state.visibility))
     try:
         step = env.step(TensorDict({"action": torch.tensor(outcome.action)}, []))
     finally:

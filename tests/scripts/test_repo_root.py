@@ -41,7 +41,7 @@ def test_every_script_refuses_another_working_directory_before_parsing_its_flags
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("script", ["evaluate.py", "push_ranking.py", "make_table.py"])
+@pytest.mark.parametrize("script", ["evaluate.py", "policy_push.py", "make_table.py"])
 def test_a_script_started_from_elsewhere_stops_before_any_work(script, tmp_path):
     done = subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / script)], cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and MESSAGE in done.stderr, done.stderr[-2000:]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from aer.skills.checked_plans import carried_box_hits_arm, path_is_clear
-from aer.skills.motion import SuctionMotionPlanner, cup_down_pose, cup_down_quat
+from aer.skills.motion import SuctionArm, cup_down_pose, cup_down_quat
 from aer_tasks.envs import TASK_ID
 from aer_tasks.layout import ROBOT_BASE_XYZ
 
@@ -19,7 +19,7 @@ BOX_SIZE_M = np.array([0.08, 0.08, 0.38])
 def planner():
     env = gym.make(TASK_ID)
     env.reset(seed=0)
-    planner = SuctionMotionPlanner(env)
+    planner = SuctionArm(env)
     planner.set_obstacles(None)
     box_in_tcp = np.eye(4)
     box_in_tcp[2, 3] = BOX_SIZE_M[2] / 2 + 0.01  # its face 1 cm past the cup's tip
@@ -132,7 +132,7 @@ def test_a_bleach_bottle_held_on_its_curved_side_hangs_clear_of_the_wrist_by_its
     }
     try:
         env.reset(options={"scene": scene})
-        planner = SuctionMotionPlanner(env)
+        planner = SuctionArm(env)
         lifted = np.array([-0.02426, 0.946871, -0.572235, -1.047321, 1.600383, 0.516271, 0.137062])
         object_in_tcp = np.array([[-0.032317, 0.576164, -0.816695, -0.036762], [0.120372, 0.813418, 0.569089, 0.01769],
                                   [0.992203, -0.079916, -0.095642, 0.027255], [0.0, 0.0, 0.0, 1.0]])

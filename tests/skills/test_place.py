@@ -60,7 +60,7 @@ def config():
 
 def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layout.GOAL_PAD_XY, max_yaw=np.pi, goal_yaw=0.0):
     """Reset to one box lying on the table at a seeded xy and yaw; returns a planner for it."""
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
     rng = np.random.default_rng(seed)
     rotation = Rotation.from_euler("z", rng.uniform(-max_yaw, max_yaw)) * lying
@@ -75,7 +75,7 @@ def reset_lone_box(env, model_id: str, lying: Rotation, seed: int, goal_xy=layou
         "target_index": 0, "goal": {"xy": list(goal_xy), "yaw": goal_yaw},
     }
     env.reset(options={"scene": scene})
-    return SuctionMotionPlanner(env)
+    return SuctionArm(env)
 
 
 def suction(planner, tcp: np.ndarray) -> np.ndarray | None:
@@ -268,9 +268,9 @@ def test_a_box_let_down_against_a_neighbour_at_the_goal_is_lifted_back_not_relea
     }
     env.reset(options={"scene": scene})  # scenes keep objects in the workspace: the pitcher is moved beside the goal after
     task.objects[1].set_pose(sapien.Pose(*PITCHER_BESIDE_GOAL))
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
-    planner = SuctionMotionPlanner(env)
+    planner = SuctionArm(env)
     planner.hold(10)
     tcp_in_object = grasp_oracle(planner, top_face_tcp(task, target_pose(task)))
     releases = []
@@ -299,7 +299,7 @@ ARM_AT_RELEASE = np.array([1.18223739, -1.6883049, -1.95453584, -0.9052608, 0.08
 def reset_after_release(env, model_id: str, released: tuple, arm_qpos: np.ndarray):
     """Reset to a lone ``model_id`` at a pile's release state: the object at ``released`` (position (m),
     wxyz) on the goal pad, the arm at ``arm_qpos`` (7,) rad, at rest; returns (task, planner)."""
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
     scene = {
         "format": "ae-reorient-scene", "version": 1, "asset_set": "ycb", "seed": None,
@@ -307,7 +307,7 @@ def reset_after_release(env, model_id: str, released: tuple, arm_qpos: np.ndarra
         "target_index": 0, "goal": {"xy": [0.30, -0.56], "yaw": 0.0},
     }
     env.reset(options={"scene": scene})  # a scene file keeps objects in the pile's workspace: moved to the goal pad next
-    task, planner = env.unwrapped, SuctionMotionPlanner(env)
+    task, planner = env.unwrapped, SuctionArm(env)
     task.target.set_pose(sapien.Pose(*released))
     task.agent.robot.set_qpos(arm_qpos)
     task.agent.robot.set_qvel(np.zeros(7))
@@ -484,9 +484,9 @@ def test_a_goal_another_object_lies_on_is_reported_occupied_not_unreachable(env,
     }
     env.reset(options={"scene": scene})  # scenes keep objects in the workspace: the box is moved to the pad after
     task.objects[1].set_pose(sapien.Pose(p=[*layout.GOAL_PAD_XY, 0.035], q=ON_BIG_FACE.as_quat(scalar_first=True)))
-    from aer.skills.motion import SuctionMotionPlanner
+    from aer.skills.motion import SuctionArm
 
-    planner = SuctionMotionPlanner(env)
+    planner = SuctionArm(env)
     planner.hold(10)
     tcp_in_object = grasp_oracle(planner, top_face_tcp(task, target_pose(task)))
     outcome = place(planner, config=config, tcp_in_object=tcp_in_object, settle=settle_table("004_sugar_box", "ycb", config.intermediate_clearance_m))

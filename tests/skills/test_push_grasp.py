@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from aer.skills.grasp import GraspConfig, grasp
-from aer.skills.motion import SuctionMotionPlanner
+from aer.skills.motion import SuctionArm
 from aer.skills.push import PushConfig, push
 from aer.vision.heightmap import CameraFrame, obstacle_points
 from aer_tasks.poses import quat_multiply, z_turn_quat
@@ -35,7 +35,7 @@ def env():
 
 def start(env, objects, target_index=0):
     obs, _ = env.reset(options={"scene": scene(objects, target_index)})
-    return obs, env.unwrapped, SuctionMotionPlanner(env)
+    return obs, env.unwrapped, SuctionArm(env)
 
 
 def obstacles(obs, task):

@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aer.skills.grasp import GraspConfig, grasp
-from aer.skills.motion import MotionConfig, SuctionMotionPlanner
+from aer.skills.motion import MotionConfig, SuctionArm
 from aer.skills.place_config import SecondLookConfig
 from aer.skills.place_motions import true_tcp_in_object
 from aer.skills.second_look import estimate_in_cup, look_again, settle_estimate, view_difference
@@ -67,7 +67,7 @@ def test_a_pitcher_turned_end_over_end_by_the_first_view_is_set_right_by_a_turne
         estimate = target_pose(PoseEstimationConfig(), frame, seg_id, model_id, "ycb")
         assert model_id == "019_pitcher_base" and estimate.in_doubt and estimate.rivals
         assert pose_error(estimate.matrix, sim_pose_matrix(task.target.pose), model_id, "ycb")[1] > 150  # the doubt is real
-        planner = SuctionMotionPlanner(task, MotionConfig())
+        planner = SuctionArm(task, MotionConfig())
         outcome = grasp(planner, frame=frame, target_id=seg_id, target_index=task.target_index, config=GraspConfig(),
                         rng=np.random.default_rng(0), object_pose=estimate.matrix)
         assert outcome.ok, outcome
@@ -94,7 +94,7 @@ def test_an_in_cup_estimate_in_doubt_is_settled_by_the_turned_look(seed, wrong_f
         obs, _ = env.reset(seed=seed)
         task = env.unwrapped
         model_id, seg_id = task.model_ids[task.target_index], int(obs["extra"]["target_seg_id"])
-        planner = SuctionMotionPlanner(task, MotionConfig())
+        planner = SuctionArm(task, MotionConfig())
         outcome = grasp(planner, frame=CameraFrame.from_observation(obs), target_id=seg_id, target_index=task.target_index,
                         config=GraspConfig(), rng=np.random.default_rng(0))
         assert model_id == "019_pitcher_base" and outcome.ok and outcome.tcp_in_object is None, outcome
@@ -134,7 +134,7 @@ def test_an_estimate_90_deg_off_is_corrected_by_the_view_after_the_lift_with_or_
                 turned = sim_pose_matrix(task.target.pose)
                 turned[:3, :3] = turned[:3, :3] @ Rotation.from_euler("x", off_deg, degrees=True).as_matrix()
                 estimate = dataclasses.replace(estimate, matrix=turned, appearance="ambiguous" if doubt == "colour" else estimate.appearance)
-            planner = SuctionMotionPlanner(task, MotionConfig())
+            planner = SuctionArm(task, MotionConfig())
             outcome = grasp(planner, frame=frame, target_id=seg_id, target_index=task.target_index, config=GraspConfig(),
                             rng=np.random.default_rng(0), object_pose=estimate.matrix)
             assert outcome.ok, outcome
@@ -170,7 +170,7 @@ def test_an_agreeing_lifted_fit_stuck_off_the_truth_is_refined_from_the_grasps_f
         obs = reset_lone_sugar_box(env)
         frame, seg_id = CameraFrame.from_observation(obs), int(obs["extra"]["target_seg_id"])
         estimate = target_pose(PoseEstimationConfig(), frame, seg_id, "004_sugar_box", "ycb")
-        planner = SuctionMotionPlanner(task, MotionConfig())
+        planner = SuctionArm(task, MotionConfig())
         outcome = grasp(planner, frame=frame, target_id=seg_id, target_index=task.target_index, config=GraspConfig(),
                         rng=np.random.default_rng(0), object_pose=estimate.matrix)
         assert estimate.ok and not estimate.in_doubt and outcome.ok, (estimate, outcome)
