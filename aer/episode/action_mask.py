@@ -10,7 +10,7 @@ A push (direction k, ROI cell) is valid when
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
@@ -27,8 +27,6 @@ from aer_tasks.agent import CUP_RADIUS_M
 class ActionMaskConfig:
     """Rules of the push action mask (see the module docstring)."""
 
-    push: PushConfig = field(default_factory=PushConfig)
-    """The push's length and height (the same object the push primitive uses)."""
     cup_radius_m: float = CUP_RADIUS_M
     """Radius of the cup's footprint, metres."""
     start_clearance_m: float = 0.005
@@ -51,13 +49,13 @@ class ActionMaskConfig:
 
 
 def push_action_mask(
-    height: np.ndarray, target_mask: np.ndarray, window: RoiWindow, reach: np.ndarray, config: ActionMaskConfig
+    height: np.ndarray, target_mask: np.ndarray, window: RoiWindow, reach: np.ndarray, config: ActionMaskConfig, push: PushConfig
 ) -> np.ndarray:
-    """(16, 224, 224) bool valid pushes starting in the ROI ``window``.
+    """(16, 224, 224) bool valid pushes starting in the ROI ``window``, for pushes of ``push``'s length.
 
     ``height``: (448, 448) float32 metres; ``target_mask``: (448, 448) bool; ``reach``: (448, 448) bool.
     """
-    reach_cells = int(np.ceil(config.push.length_m / CELL_M)) + 1
+    reach_cells = int(np.ceil(push.length_m / CELL_M)) + 1
     near = _pad(_near_target(target_mask, config), reach_cells)
     reach_padded = _pad(reach, reach_cells)
     r0, c0 = window.row0 + reach_cells, window.col0 + reach_cells
@@ -69,7 +67,7 @@ def push_action_mask(
     zero = np.zeros(2, int)
     base = _cup_fits(height, window, config) & roi_view(reach_padded, zero)
     mask = np.zeros((NUM_DIRECTIONS, ROI, ROI), bool)
-    for k, offsets in enumerate(_path_offsets(config.push.length_m, config.path_samples)):
+    for k, offsets in enumerate(_path_offsets(push.length_m, config.path_samples)):
         path_near = roi_view(near, offsets[0]).copy()
         for offset in offsets[1:]:
             path_near |= roi_view(near, offset)

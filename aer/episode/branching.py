@@ -192,7 +192,7 @@ class Brancher:
 
     def __init__(self, task, episode: EpisodeConfig, config: BranchingConfig = BranchingConfig(), perceiver: Perceiver | None = None):
         self.task, self.episode, self.config = task, episode, config
-        self.perceiver = perceiver if perceiver is not None else Perceiver(episode.perception)
+        self.perceiver = perceiver if perceiver is not None else Perceiver(episode.perception, episode.push)
         self.planner = SuctionArm(task, episode.motion)
 
     def save(self, planner_seed: int) -> DecisionPoint:

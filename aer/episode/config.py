@@ -10,6 +10,7 @@ from aer.episode.perception import PerceptionConfig
 from aer.skills.grasp import GraspConfig
 from aer.skills.motion import MotionConfig
 from aer.skills.place_config import RegraspSettings, SecondLookConfig
+from aer.skills.push import PushConfig
 from aer.vision.pose_estimation import PoseEstimationConfig
 from aer_tasks.clutter import ClutterConfig
 
@@ -49,6 +50,8 @@ class EpisodeConfig:
     second_look: SecondLookConfig = field(default_factory=SecondLookConfig)
     """After a grasp whose estimate is in doubt (rival fits, or twins colour could not tell apart): how the
     held target is shown to the camera again."""
+    push: PushConfig = field(default_factory=PushConfig)
+    """The push primitive's geometry and motion (length, heights, speeds); the action mask assumes the same."""
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     """Heightmaps, action mask and height change."""
     grasp: GraspConfig = field(default_factory=GraspConfig)

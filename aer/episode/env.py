@@ -75,7 +75,7 @@ class AEReorientEnv(EnvBase):
         self.gym_env = gym.make(TASK_ID, config=config.task, render_mode=render_mode)
         self.task = self.gym_env.unwrapped
         _freeze_long_lived_objects()
-        self.perceiver = Perceiver(config.perception)
+        self.perceiver = Perceiver(config.perception, config.push)
         self.scene_files = list(scene_files or [])
         self._next_seed, self._next_scene = seed, 0
         self.state: EpisodeState | None = None

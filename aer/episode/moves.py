@@ -57,7 +57,7 @@ def push_at_decision(
     decision was made on."""
     seed_planner_rng(planner_seed)
     return push_action(
-        planner, action, window, config=episode.perception.action_mask.push, observe_qpos=planner.base_env.agent.keyframes["observe"].qpos,
+        planner, action, window, config=episode.push, observe_qpos=planner.base_env.agent.keyframes["observe"].qpos,
         obstacles=obstacles, free_motion=free_motion,
     )
 

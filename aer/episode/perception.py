@@ -18,6 +18,7 @@ from aer.config import check
 from aer.episode.action_mask import ActionMaskConfig, push_action_mask
 from aer.episode.reachability import push_reach_map
 from aer.geometry import CELL_M, RoiWindow, roi_window
+from aer.skills.push import PushConfig
 from aer.vision.heightmap import CameraFrame, HeightMaps, height_change, make_heightmaps
 
 
@@ -71,10 +72,10 @@ class Perception:
 class Perceiver:
     """Turns camera frames into :class:`Perception` (holds the reachability map, computed once)."""
 
-    def __init__(self, config: PerceptionConfig = PerceptionConfig()):
-        self.config = config
-        mask_config = config.action_mask
-        self.reach = push_reach_map(mask_config.push, mask_config.reach_stride)
+    def __init__(self, config: PerceptionConfig = PerceptionConfig(), push: PushConfig | None = None):
+        """``push``: the episode's push geometry (``EpisodeConfig.push``; None: its defaults)."""
+        self.config, self.push = config, push or PushConfig()
+        self.reach = push_reach_map(self.push, config.action_mask.reach_stride)
         """(448, 448) bool: a push may start or end at each cell (``aer.episode.reachability.push_reach_map``)."""
 
     def perceive(self, frame: CameraFrame, target_id: int) -> Perception:
@@ -83,7 +84,7 @@ class Perceiver:
         target_mask = maps.mask_of(target_id)
         window = roi_window(target_mask)
         action_mask = (
-            None if window is None else push_action_mask(maps.height, target_mask, window, self.reach, self.config.action_mask)
+            None if window is None else push_action_mask(maps.height, target_mask, window, self.reach, self.config.action_mask, self.push)
         )
         return Perception(maps, target_mask, window, action_mask)
 

@@ -279,7 +279,7 @@ def _show_decision(env, recorder, action: int | None, caption: str) -> None:
         return
     from aer.evaluation.video import push_panel
 
-    recorder.show(push_panel(env.state.perception, action, env.config.perception.action_mask.push.length_m, caption), provisional=action is None)
+    recorder.show(push_panel(env.state.perception, action, env.config.push.length_m, caption), provisional=action is None)
 
 
 def _record(env, config: EvalConfig, spec: dict, placed) -> dict:

@@ -92,7 +92,7 @@ class ObservationCache:
 
     def __init__(self, cache_dir: str | Path, episode: EpisodeConfig, env=None):
         self.dir, self.env, self.episode = Path(cache_dir), env, episode
-        self.perceiver = Perceiver(episode.perception)
+        self.perceiver = Perceiver(episode.perception, episode.push)
         self._loaded: dict[int, dict[str, np.ndarray]] = {}
 
     def maps(self, record: PileRecord, seed: int) -> dict[str, np.ndarray]:
@@ -116,7 +116,7 @@ class ObservationCache:
         if row0 < 0:
             raise ValueError(f"object {target} is out of sight at decision {decision} of pile {seed}: it labels nothing")
         window = RoiWindow(int(row0), int(col0))
-        actions = push_action_mask(height, mask, window, self.perceiver.reach, self.episode.perception.action_mask)
+        actions = push_action_mask(height, mask, window, self.perceiver.reach, self.episode.perception.action_mask, self.episode.push)
         visibility = visibilities(record.arrays["decision_visible"][decision], record.arrays["decision_alone"][decision])[target]
         return {
             "height": torch.from_numpy(np.ascontiguousarray(window.crop(height)))[None],

@@ -6,6 +6,7 @@ import pytest
 from aer import geometry as G
 from aer.episode.action_mask import ActionMaskConfig, push_action_mask
 from aer.episode.perception import Perceiver, PerceptionConfig
+from aer.skills.push import PushConfig
 from aer.vision.heightmap import CameraFrame, height_change, make_heightmaps
 
 FLAT = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # 90 deg about y: a box lies on its largest face
@@ -65,7 +66,7 @@ def test_perceiver_finds_roi_and_valid_pushes_toward_a_lone_box(lone_box_obs):
 def test_reachability_map_covers_the_pile_not_the_far_edge():
     from aer.episode.reachability import reachability_map
 
-    reach = reachability_map(ActionMaskConfig().push.height_m)
+    reach = reachability_map(PushConfig().height_m)
     assert reach.shape == (448, 448)
     for xy, expected in (((0.45, 0.0), True), ((0.55, 0.2), True), ((0.94, 0.0), False), ((0.94, 0.44), False)):
         assert reach[tuple(G.world_to_cell(np.array(xy)))] == expected, xy
@@ -84,7 +85,7 @@ def synthetic_scene():
 def test_action_mask_rejects_a_push_into_a_wall_and_accepts_one_from_open_table():
     height, target = synthetic_scene()
     window = G.roi_window(target)
-    mask = push_action_mask(height, target, window, np.ones((448, 448), bool), ActionMaskConfig())
+    mask = push_action_mask(height, target, window, np.ones((448, 448), bool), ActionMaskConfig(), PushConfig())
     assert mask.shape == (16, 224, 224)
     toward_target = G.angle_to_direction(0.0)  # +x: from the open table below the target through it
     start = window.to_roi([224 - 70, 224])  # 14 cm before the target's centre, on free table
@@ -98,11 +99,11 @@ def test_action_mask_rejects_a_push_into_a_wall_and_accepts_one_from_open_table(
 def test_action_mask_respects_reach_and_can_be_all_invalid():
     height, target = synthetic_scene()
     window = G.roi_window(target)
-    nothing = push_action_mask(height, target, window, np.zeros((448, 448), bool), ActionMaskConfig())
+    nothing = push_action_mask(height, target, window, np.zeros((448, 448), bool), ActionMaskConfig(), PushConfig())
     assert not nothing.any()
     reach = np.ones((448, 448), bool)
     reach[:224] = False  # the rows on the robot's side unreachable: no push may start or end there
-    mask = push_action_mask(height, target, window, reach, ActionMaskConfig())
+    mask = push_action_mask(height, target, window, reach, ActionMaskConfig(), PushConfig())
     rows = window.to_grid(np.stack(np.nonzero(mask.any(0)), -1))[:, 0]
     assert mask.any() and rows.min() >= 224
 
