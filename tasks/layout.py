@@ -74,8 +74,8 @@ def table_top_points(step_m: float) -> np.ndarray:
     """(N, 3) float64 world points on a ``step_m`` grid over the table top, metres, half a step below it (their
     ``step_m`` voxels end at z = 0), less the robot base's footprint (read-only). The motion planner adds them
     to its obstacles: the camera does not see the table beside the base nor under the arm, and a wrist lowered
-    there at an intermediate release hit it (validation pile 300220: link 6 on the table at x = -0.05..0.13 m,
-    every release blocked)."""
+    there at an intermediate release hit it (link 6 on the table at x = -0.05..0.13 m, every release
+    blocked)."""
     (cx, cy), (hx, hy) = TABLE_CENTER_XY, TABLE_HALF_SIZE[:2]
     xs, ys = np.arange(cx - hx, cx + hx + 1e-9, step_m), np.arange(cy - hy, cy + hy + 1e-9, step_m)
     grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)

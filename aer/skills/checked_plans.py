@@ -68,9 +68,9 @@ def carried_box_hits_arm(planner, qpos: np.ndarray) -> bool:
     ``qpos`` (7,), radians: its convex hull (``planner.carried_hull``) when the planner has it, else its box
     (``planner.carried_box``). mplib 0.1.1 checks an attached box against the world only, not against the
     robot it hangs on (a 0.6 m box at the TCP gives no self-collision): a held sugar box was knocked out of
-    the cup by link 2 so (occluded test pile 2). The box alone is too coarse beside the wrist: a bleach
-    bottle held on its curved side has its box overlap link 5 where it hangs (validation pile 300620, its
-    hull clear), so that every path failed at its first step. The robot model's joints are restored."""
+    the cup by link 2 so. The box alone is too coarse beside the wrist: a bleach bottle held on its curved
+    side has its box overlap link 5 where it hangs (its hull clear), so that every path failed at its first
+    step. The robot model's joints are restored."""
     from mplib.pymp.collision_detection import fcl
 
     mp = planner.planner

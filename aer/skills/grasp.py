@@ -48,14 +48,14 @@ class GraspConfig:
     max_plan_attempts: int = 8
     """Candidates tried for a plan to the pre-grasp pose before giving up. Only candidates with IK for some cup
     turn count: those without are skipped (a pitcher 0.86-0.96 m from the robot's base, beyond reach at its
-    centre, had IK on its near side only, on candidates ranked 18th to 34th: held-out piles 300530, 300558, 300568)."""
+    centre, had IK on its near side only, on candidates ranked 18th to 34th)."""
     seal_attempts: int = 6
     """Candidates the cup goes to at most: after a touch without a seal, or no touch, it backs off to that
     candidate's pre-grasp pose and tries the next planned one. A lying cracker box's central candidate
     sits on the seam of its collision pieces (the model's mid-plane), where the contact normals fall
-    outside the seal angle: with one attempt that grasp failed although its neighbours seal. With 3, two
-    fully visible targets were left (held-out validation piles 300510, 300532): a mustard bottle's first
-    three candidates lay 43-46 deg up its curved side, its 4th sealed; a sugar box's 5th sealed."""
+    outside the seal angle: with one attempt that grasp failed although its neighbours seal. With 3, fully
+    visible targets were left: a mustard bottle's first three candidates lay 43-46 deg up its curved side,
+    its 4th sealed; a sugar box's 5th sealed."""
     min_spacing_m: float = 0.015
     """Candidates tried one after another are at least this far apart, metres."""
     approach_distance_m: float = 0.06
@@ -65,8 +65,7 @@ class GraspConfig:
     lift_m: float = 0.10
     """Lift after sealing, metres; where no straight lift that high has a plan (the pose out of reach at
     the cup's orientation, or a joint limit on the way), half of it, then a quarter: a drill sealed
-    beside the robot's base with the wrist near its limits (validation pile 300258) could lift 6 cm and
-    not 10, and left on the table it had no way out for the planner with its box attached."""
+    beside the robot's base with the wrist near its limits could lift 6 cm and not 10, and left on the table it had no way out for the planner with its box attached."""
     approach_speed_m_s: float = 0.1
     """Largest TCP speed of the straight approach into contact, m/s: the cup meets the object at most this fast
     (at 0.2 m/s a lying cracker box rocked on the impact and the cup touched an edge outside the seal angle)."""
@@ -242,9 +241,9 @@ def _cup_turns(candidate: GraspCandidate, prefer_grasp: Callable[[np.ndarray], b
 def _approach(planner: SuctionArm, candidate: GraspCandidate, quat: np.ndarray, start_qpos: np.ndarray | None, config: GraspConfig):
     """The straight approach to ``overshoot_m`` past the candidate's surface, cup orientation ``quat`` (4,) wxyz,
     at most ``approach_speed_m_s``, from the joints ``start_qpos`` (7,) (None: the arm's current ones). Planned
-    from the pre-grasp plan's end before the arm moves, so a pre-grasp pose with no straight way in
-    (validation pile 300270: a box beside the base, the wrist at a joint limit on the way down) costs no
-    motion and the next cup turn or candidate is tried."""
+    from the pre-grasp plan's end before the arm moves, so a pre-grasp pose with no straight way in (a box
+    beside the base, the wrist at a joint limit on the way down) costs no motion and the next cup turn or
+    candidate is tried."""
     touch_goal = candidate.position - candidate.normal * config.overshoot_m
     return planner.plan_straight(pose_world=np.concatenate([touch_goal, quat]), start_qpos=start_qpos, max_tcp_speed_m_s=config.approach_speed_m_s)
 

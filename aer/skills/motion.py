@@ -51,7 +51,7 @@ class MotionConfig:
     carrying_accel_scale: float = 0.3
     """Further fraction of the acceleration limits for trajectories planned while the cup holds an object
     (the finite suction hold slips under hard accelerations: limit the motion, not the suction). At the full
-    rating a drill (validation pile 300217) and a pitcher (300255) slipped 1 cm out of the cup while carried
+    rating a drill and a pitcher slipped 1 cm out of the cup while carried
     to their intermediate release, the cup turning at 2.2-3.9 rad/s; at 0.3 neither fell."""
     rrt_time_s: float = 1.0
     """Time budget of one RRTConnect query, seconds."""

@@ -27,9 +27,8 @@ class SecondLookConfig:
     """Turns of the object tried for the view, degrees, about the world x and y axes and about the axis that
     turns the estimate into each rival."""
     max_views: int = 3
-    """Turned views at most: a view that ties keeps only the tied hypotheses for the next one (pile 300664's
-    regrasped pitcher: the right fit 5.33 mm^2 against its end-over-end twin's 5.54), and one where the arm
-    hides the target (pile 300513: 0 points) is passed over."""
+    """Turned views at most: a view that ties keeps only the tied hypotheses for the next one, and one where the
+    arm hides the target (no points) is passed over."""
     min_difference_m: float = 0.008
     """A view is worth the motion when, for every pair of hypotheses, the surfaces they predict differ by at
     least this much at ``DIFFERENCE_PERCENTILE`` of the points (:func:`view_difference`), metres: a mustard
@@ -37,9 +36,9 @@ class SecondLookConfig:
     under 6 mm from above)."""
     check_after_lift: bool = True
     """Check an estimate not in doubt on the view after the lift (:func:`aer.skills.second_look.check_after_lift`):
-    a top view of the pile can fit a box 90 deg off well and say nothing (validation pile 300279); and a box in
-    doubt by colour only against that view's own estimate when no twin of its estimate agrees with it (all
-    twins of a fit 90 deg off are 90 deg off: validation pile 300411)."""
+    a top view of the pile can fit a box 90 deg off well and say nothing; and a box in doubt by colour only
+    against that view's own estimate when no twin of its estimate agrees with it (all twins of a fit 90 deg
+    off are 90 deg off)."""
     disagreement_deg: float = 15.0
     """The estimate made from the view after the lift disagrees with the grasp-time one when they are turned
     by more than this (degrees; the goal's tolerance) ..."""
@@ -47,15 +46,14 @@ class SecondLookConfig:
     """... or apart by more than this (metres; the goal's tolerance): then the two are contested on that view."""
     min_correction_deg: float = 45.0
     """A clear winner of that contest replaces the grasp-time estimate only when turned more than this from
-    it, degrees: a first fit far off is a wrong twin-like fit (88-90 deg on validation piles 300279, 300411),
-    while two one-view fits 15-45 deg apart are as likely the lifted view's error (pile 300442: the pitcher's
-    grasp-time estimate 0.0 deg off, the lifted view's 21.6 deg); the turned look decides those."""
+    it, degrees: a first fit far off is a wrong twin-like fit (the wrong fits seen were 88-90 deg off), while
+    two one-view fits 15-45 deg apart are as likely the lifted view's error; the turned look decides those."""
     refit_min_points: int = 500
     """An agreeing fit of the view after the lift replaces the grasp-time estimate only when it rests on at
-    least this many points: held by its big face, a sugar box can show 62 under the cup (validation pile
-    300590: that fit 2.3 cm off, the grasp-time estimate 0.5 cm); the fits that replaced estimates 1.5-10.1 deg
-    off with ones within 0.12 deg rested on 1,038-3,690 (a lone sugar box, piles 300468, 300472, 300473). A
-    view of fewer points cannot correct a disagreeing estimate either: the turned look decides."""
+    least this many points: held by its big face, a sugar box can show about 60 under the cup, and a fit on
+    so few was centimetres off where the grasp-time estimate was not; the fits that replaced estimates
+    1.5-10.1 deg off with ones within 0.12 deg rested on 1,000-3,700. A view of fewer points cannot correct a
+    disagreeing estimate either: the turned look decides."""
 
     def __post_init__(self):
         check(self.refit_min_points >= 0, "refit_min_points", f"must be >= 0 points, got {self.refit_min_points}")
@@ -96,8 +94,8 @@ class PlaceConfig:
     higher_release_clearances_m: tuple[float, ...] = (0.05, 0.09)
     """Gaps tried in turn, each with its own settle table, when no intermediate release at
     ``intermediate_clearance_m`` was made: a box held by a side face and released standing has the hand
-    beside it, below the cup, and low down the hand meets the table (validation piles 300220 and 300277:
-    none of 60 releases had IK at 1 cm; 12 had at 5 cm, 28 at 10 cm), metres."""
+    beside it, below the cup, and low down the hand meets the table (where none of 60 releases had IK at
+    1 cm, 12 had at 5 cm and 28 at 10 cm), metres."""
     release_reach_m: float = 0.01
     """The cup lets go only within this distance of its release pose, metres; an arm stopped further off (a
     link on another object) lifts back and tries the next candidate: a sugar box let go 6 cm above the
@@ -105,16 +103,16 @@ class PlaceConfig:
     carry_clearance_m: float = 0.05
     """Before the first carrying plan, the held object is raised until its lowest point (under the grasp
     estimate) is this high above the table, metres: a grasp whose straight lift fell short leaves it low,
-    and a carrying path planned from there skims the table (validation pile 300205: a bleach bottle
-    lifted 5 cm of 10 was knocked out of the cup on the table)."""
+    and a carrying path planned from there skims the table (a bleach bottle lifted 5 cm of 10 was knocked
+    out of the cup on the table)."""
     retreat_m: float = 0.06
     """Straight retreat of the cup along its own axis, away from the released object, metres."""
     lift_m: float = 0.10
     """Straight lift after the retreat, metres."""
     goal_yaw_offsets_deg: tuple[float, ...] = (0.0, -5.0, 5.0, -10.0, 10.0)
     """Goal yaws tried around each symmetric equivalent of the goal yaw (within the task's 15 deg), degrees,
-    nearest first: what an offset spends of the 15 deg, the estimate and the settling cannot (validation
-    pile 300472: a drill estimated 10 deg off, released at 10 deg, placed 19.3 deg off)."""
+    nearest first: what an offset spends of the 15 deg, the estimate and the settling cannot (a drill
+    estimated 10 deg off and released at 10 deg was placed 19.3 deg off)."""
     settle_steps: int = 30
     """Control steps held after a release for the object to come to rest (20 Hz: 1.5 s)."""
     max_intermediate_tries: int = 2

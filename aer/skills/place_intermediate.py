@@ -199,7 +199,7 @@ def _regrasp(planner: SuctionArm, config: PlaceConfig, regrasp: RegraspSettings,
     (``regrasp.grasp``, the episode's grasp: its flattest, most upward patch first, several seal attempts); an estimate in doubt
     is settled by a second look, any other checked after the lift (:func:`aer.skills.second_look.settle_estimate`). Each candidate's cup turns from
     which the goal is reachable (:func:`goal_reachable`) go first: the turn the arm reached first left a
-    drill (validation pile 300217) with no IK at any goal pose."""
+    drill with no IK at any goal pose."""
     task = planner.base_env
     frame = CameraFrame.capture(task)
     model_id, target_id = task.model_ids[task.target_index], seg_id(task.target)

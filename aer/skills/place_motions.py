@@ -90,9 +90,9 @@ def execute_release(planner, plans, config: PlaceConfig, tally: PlaceTally, fina
     ``approach_m`` back up, still holding the object. The descent stops where the held object first touches
     anything (a wrist force sensor's cue): the table, and it is released there (an estimate that puts the
     object's lowest point higher than it is would otherwise press it into the table, out of the compliant
-    hold); another object, and pressing on would tilt it in the cup: validation pile 300578's cracker box,
-    let down beside a lying pitcher that its shrunken collision box (:func:`carried_box`) missed, was
-    released 10 deg tilted against it and fell over."""
+    hold); another object, and pressing on would tilt it in the cup: a cracker box let down beside a lying
+    pitcher that its shrunken collision box (:func:`carried_box`) missed was released 10 deg tilted against
+    it and fell over."""
     task = planner.base_env
     approach, descent = plans
     tally.sim_time_s += planner.execute(approach).sim_time_s
@@ -139,8 +139,8 @@ def retreat(planner: SuctionArm, config: PlaceConfig, tally: PlaceTally) -> None
     near its limit), half or a quarter of it; then lift it ``lift_m`` clear of everything within the
     target's ``spot_radius_m`` of it (the released object included): a cup that backed off a standing box
     at half its height would otherwise start its way home beside the box. Without any back-off the lift
-    drags the cup up the object's side (validation pile 300249: a standing pitcher tipped over, joint 2
-    75 mrad from its limit). A missing straight plan skips that segment."""
+    drags the cup up the object's side (a standing pitcher tipped over, joint 2 75 mrad from its limit). A
+    missing straight plan skips that segment."""
     task = planner.base_env
     plan = tally.plan(planner.plan_straight_by(-config.retreat_m * tcp_pose(task)[:3, 2]))
     if plan.ok:
@@ -169,8 +169,8 @@ def return_to_observe(planner: SuctionArm, tally: PlaceTally, may_disturb: bool 
     everything on the table, the released target included (:func:`set_obstacles_around_released`): the arm
     ignoring it swept a cracker box placed upright 1.6 cm from its goal 0.24 m away. When no such path
     exists, or the cup still holds the target, the path ignores obstacles; unless ``may_disturb`` is False
-    (the target placed at its goal), when the arm stays where it is: validation pile 300262's bleach bottle,
-    placed with the cup beside it and the wrist at a joint limit, was swept off the table by that path."""
+    (the target placed at its goal), when the arm stays where it is: a bleach bottle placed with the cup
+    beside it and the wrist at a joint limit was swept off the table by that path."""
     observe = planner.base_env.agent.keyframes["observe"].qpos
     plan = None
     if planner.base_env.agent.attached() is None:
@@ -227,7 +227,7 @@ def _voxels_in_held_box(planner: SuctionArm) -> np.ndarray:
     """(N,) bool over the obstacle voxels (:meth:`~aer.skills.motion.SuctionArm.obstacle_cloud_world`):
     those within one voxel of the carried box where it is now. The box bounds the held object, and a
     neighbour nested in its empty part (beside a drill's handle) put the start in collision: every plan
-    then failed (validation pile 300258: 34 of 34). Those points can only be left by moving away."""
+    then failed (34 of 34). Those points can only be left by moving away."""
     size, box_in_tcp = planner.carried_box
     box = tcp_pose(planner.base_env) @ box_in_tcp
     cloud = planner.obstacle_cloud_world()
@@ -241,7 +241,7 @@ def carried_box(task, tcp_in_object: np.ndarray, shrink_m: float = 0.01) -> tupl
     the test against the arm. The box is shrunk so that the face under the cup does not count as touching
     the cup, nor the face let down at a release as touching the table (1 cm obstacle voxels at z = 0). Kept
     full size on the faces not held, the box changed the release plans: two sugar boxes placed upright at
-    the goal were knocked over on the way back (piles 300222, 300263)."""
+    the goal were knocked over on the way back."""
     lo, hi = bbox_min_max(task.model_ids[task.target_index], task._asset_set)
     centre = np.eye(4)
     centre[:3, 3] = (lo + hi) / 2
@@ -279,8 +279,8 @@ def reaches_holding(planner: SuctionArm, tcp_pose_world: np.ndarray, tcp_in_obje
     """Whether IK reaches the (4, 4) TCP world pose holding the target by the grasp ``tcp_in_object`` (4, 4):
     an arm configuration with the arm and the target's bounding box (:func:`carried_box`) clear of the
     obstacle cloud, as :func:`plan_carrying` needs. The planner's carried box is put back after. Checked
-    without the box, every cup turn of a regrasped drill passed (validation pile 300217), and its goal
-    place then had no IK with the box."""
+    without the box, every cup turn of a regrasped drill passed, and its goal place then had no IK with
+    the box."""
     saved_box, saved_hull = planner.carried_box, planner.carried_hull
     planner.carry_box(*carried_box(planner.base_env, tcp_in_object))
     try:

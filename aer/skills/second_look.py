@@ -88,9 +88,8 @@ def check_after_lift(
 ) -> tuple[GraspOutcome, str]:
     """Check ``estimate`` (the grasp-time ICP estimate, not in doubt) on a frame of the target where it hangs
     after the lift, away from the pile: an estimate made afresh from it is weighed against the grasp's frame
-    (:func:`_weigh_lifted_fit`); none leaves the outcome as it is. An agreeing fresh fit was 0.04-0.12 deg
-    from the truth on validation piles 300468, 300472, 300473, where the grasp-time estimates were 1.1-10.1
-    deg off. Returns the outcome and the verdict (``estimate.appearance`` unless corrected or turned)."""
+    (:func:`_weigh_lifted_fit`); none leaves the outcome as it is. Where probed, an agreeing fresh fit was
+    0.04-0.12 deg from the truth where the grasp-time estimates were 1.1-10.1 deg off. Returns the outcome and the verdict (``estimate.appearance`` unless corrected or turned)."""
     task = planner.base_env
     if not config.check_after_lift or estimate.method != "icp":
         return outcome, estimate.appearance
@@ -107,18 +106,17 @@ def _weigh_lifted_fit(planner, outcome: GraspOutcome, estimate: PoseEstimate, fr
     round each of its axes (:func:`_half_turns`: the turns a partial top view confuses). All are refined on
     that view and contested (:func:`choose_among`):
 
-    - rivals (fits as good, turned away from the winner) are a doubt the turned look settles (pile 300655:
-      a pitcher's grasp-time estimate, 178.5 deg off about its axis, refined to 7.45 mm^2 on the lifted view,
-      its half turn to 5.90 and the truth; the view's own fit was 98 deg off);
+    - rivals (fits as good, turned away from the winner) are a doubt the turned look settles (a pitcher's
+      grasp-time estimate half-turned about its axis fitted the lifted view no better than its half turn,
+      the truth; the view's own fit was far off);
     - a winner that agrees with the grasp's frame gives the grasp in its frame (:func:`_refit`) and the
-      verdict ``kept``: refined from the grasp's frame too, the view's fit escapes its own local minima (pile
-      300593's cracker box: the fresh fit 9.0 mm / 4.0 deg off at 2.51 mm RMS, the grasp's frame refined
-      0.1 mm / 0.05 deg at 2.03 mm; 0.1 mm / 0.04-0.08 deg on piles 300468, 300472, 300473);
+      verdict ``kept``: refined from the grasp's frame too, the view's fit escapes its own local minima (a
+      cracker box's fresh fit 9 mm / 4 deg off, the grasp's frame refined to 0.1 mm / 0.05 deg);
     - a winner turned more than ``min_correction_deg`` from it, on a view of at least ``refit_min_points``
       points, gives the grasp in its frame ('corrected_after_lift');
-    - anything else is a doubt between the two (a winner nearer than that; pile 300682: a sugar box held by
-      its big face showed 98 points, whose colours picked a fit 88 deg off over the grasp-time estimate, 0.2
-      deg off). Returns the outcome and the verdict (the turned look's, :func:`look_again`, on a doubt)."""
+    - anything else is a doubt between the two (a winner nearer than that, or one on too few points: a
+      sugar box held by its big face showed under a hundred, whose colours picked a fit 88 deg off over a
+      right grasp-time estimate). Returns the outcome and the verdict (the turned look's, :func:`look_again`, on a doubt)."""
     task = planner.base_env
     model_id, tcp = task.model_ids[task.target_index], _tcp(task)
     moved = tcp @ np.linalg.inv(outcome.tcp_in_object)  # the grasp's frame, moved with the cup
@@ -245,7 +243,7 @@ def _contest_in_view(task, candidates: list[np.ndarray], target_id: int, asset_s
     now), with ``own_fit`` also the view's own fit and its rivals, all refined on it (:func:`choose_among`);
     None when the view shows too little of the target or nothing fits. The first view seen brings its own
     fit because every hypothesis of a cluttered top view can be wrong: a pitcher's four were 87-179 deg off
-    on validation pile 300602, where the turned view's own fit was 0.05 deg off. Later views only decide
+    where the turned view's own fit was 0.05 deg off. Later views only decide
     among the tied, whom the earlier ones left in the running."""
     if own_fit:
         own, (points, colours, camera) = _lifted_fit(task, target_id, asset_set, pose_config)
@@ -331,8 +329,8 @@ def estimate_in_cup(
 ) -> tuple[GraspOutcome, str]:
     """For a grasp made without a pose estimate (the one before it failed): estimate the target in the cup,
     from a new top view (the pile no longer around it), and give the outcome the grasp in that estimate's
-    frame; an estimate in doubt is settled by the turned look, as a grasp-time one would be (validation pile
-    300562: the pitcher's in-cup fit, 27.9 deg off with a rival, was taken and placed 28 deg off). Returns
+    frame; an estimate in doubt is settled by the turned look, as a grasp-time one would be (taken as it was,
+    a pitcher's in-cup fit 27.9 deg off with a rival was placed 28 deg off). Returns
     the outcome and the verdict (the estimate's appearance or :func:`look_again`'s), or the outcome unchanged
     and 'failed_in_cup' when this estimate fails too."""
     task = planner.base_env

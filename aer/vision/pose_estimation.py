@@ -76,7 +76,7 @@ class PoseEstimationConfig:
     candidates: int = 24
     """Best-ranked hypotheses refined on ``max_points``; the one with the lowest RMSE is the estimate. 24
     refines them all: the coarse ranking (3 ICP steps on 100 points) drops the right fit of a pitcher
-    lying on its side (ranked 19th on pile 300211), which 12 then turned end over end and 24 found
+    lying on its side (ranked 19th), which 12 then turned end over end and 24 found
     (``studies/pose_flips/report.md``); with 3, a sugar box on a narrow side came out 45-80 deg off."""
     refine_iterations: int = 25
     """ICP iterations per refined candidate (stops earlier once the step is below ``tolerance_m``)."""
