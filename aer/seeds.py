@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "SeedRange", "ALL", "TABLE1", "CHALLENGING", "TRAINING", "VALIDATION", "SOAK", "PUSH_DATA", "CEILING", "OCCLUDED", "BENCHMARK",
+    "SeedRange", "ALL", "TABLE1", "CHALLENGING", "TRAINING", "VALIDATION", "SOAK", "PUSH_DATA", "CEILING", "OCCLUDED", "BENCHMARK", "DECISIVE",
     "decision_seed", "range_of",
 ]
 
@@ -73,13 +73,20 @@ VALIDATION = SeedRange(
     "validation", 300_000, 100_000, "validation",
     "Model and preset selection: training's validation rounds (300000-300005), the validation scene sets "
     "(occluded_val from 310000, challenging30_val from 320000) and the validation push data (from 330000: the "
-    "learner's model selection, never trained on). Studies draw their piles from this range too, each named in "
-    "its studies/<name>/manifest.json (the place chain's 300200-300799, the teleport check's from 340000).",
+    "learner's model selection, never trained on), the probes that choose the split where pushes decide (from "
+    "350000) and that split's validation twin (from 360000). Studies draw their piles from this range too, each "
+    "named in its studies/<name>/manifest.json (the place chain's 300200-300799, the teleport check's from 340000).",
 )
 OCCLUDED_VALIDATION_FIRST = VALIDATION.first + 10_000
 """First seed searched for the occluded validation scenes (``SCENE_SETS['occluded_val']``)."""
 CHALLENGING_30_VALIDATION_FIRST = VALIDATION.first + 20_000
 """First seed searched for the challenging validation scenes (``SCENE_SETS['challenging30_val']``)."""
+DECISIVE_PROBE_FIRST = VALIDATION.first + 50_000
+"""First pile of the probes that choose the preset of the split where pushes decide (denser piles, less visible
+targets, a smaller push budget: issue 37), each probe on its own block of piles from here."""
+DECISIVE_VALIDATION_FIRST = VALIDATION.first + 60_000
+"""First seed searched for the validation twin of the split where pushes decide (100 piles), which also
+chooses the learner there; registered before any run on it."""
 PUSH_VALIDATION_FIRST = VALIDATION.first + 30_000
 """First pile of the validation push data (``configs/collect_val.yaml``): occluded start states, many pushes
 each, that choose the push learner's model and never train it."""
@@ -103,8 +110,14 @@ BENCHMARK = SeedRange(
     "benchmark", 900_000, 100_000, "measurement",
     "Stage benchmarks (scripts/benchmark.py): transition timing from 900000, collection workers from 910000.",
 )
+DECISIVE = SeedRange(
+    "decisive", 1_000_000, 100_000, "test",
+    "The test split where pushes decide (issue 37: none below 20 % success, random at most 70 %, the lookahead "
+    "20 points above random): its 100 piles are searched from 1000000 with the preset chosen on validation "
+    "(DECISIVE_PROBE_FIRST, DECISIVE_VALIDATION_FIRST); registered before any run on it.",
+)
 
-ALL: tuple[SeedRange, ...] = (TABLE1, CHALLENGING, TRAINING, VALIDATION, SOAK, PUSH_DATA, CEILING, OCCLUDED, BENCHMARK)
+ALL: tuple[SeedRange, ...] = (TABLE1, CHALLENGING, TRAINING, VALIDATION, SOAK, PUSH_DATA, CEILING, OCCLUDED, BENCHMARK, DECISIVE)
 """Every registered range, in seed order."""
 
 

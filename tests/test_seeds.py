@@ -18,9 +18,9 @@ def test_every_seed_belongs_to_exactly_its_range():
     assert seeds.range_of(200_000) is seeds.TRAINING
     assert seeds.range_of(300_159) is seeds.VALIDATION
     assert seeds.range_of(600_000) is seeds.PUSH_DATA and seeds.range_of(700_000) is seeds.CEILING
-    assert seeds.range_of(800_000) is seeds.OCCLUDED
+    assert seeds.range_of(800_000) is seeds.OCCLUDED and seeds.range_of(1_000_000) is seeds.DECISIVE
     with pytest.raises(ValueError, match="no registered range"):
-        seeds.range_of(1_000_000)
+        seeds.range_of(1_100_000)
 
 
 def test_decision_seeds_differ_by_pile_and_decision_and_repeat():

@@ -35,10 +35,10 @@ class EpisodeConfig:
     """Replace scenes that need no exploration (or cannot have any: target out of sight) by the next seed
     (training) instead of ending at reset."""
     unplannable_radius_m: float = 0.02
-    """An unplannable push takes the pushes starting within this distance of its start out of the action
-    mask (those of its direction if its push segment had no plan; of every direction if its approach or
-    descent had none), until a push sweeps again: the scene is unchanged, so a greedy policy would
-    otherwise pick the same push again (0 turns this off)."""
+    """A push that left the scene as it was (unplannable, or executed and moved nothing, or executed and
+    failed) takes the pushes starting within this distance of its start out of the action mask (those of its
+    direction; of every direction if its approach or descent had no plan), until a push changes the scene:
+    a greedy policy would otherwise pick the same push again (0 turns this off)."""
     max_unplannable_pushes: int = 20
     """Unplannable pushes allowed per episode. An unplannable push is not executed and does not count
     against ``max_pushes``; once this many were unplannable the episode ends ('unplannable_budget_spent')."""

@@ -6,7 +6,8 @@ This is the one place that adapts the ManiSkill task to TorchRL. The policy sees
 - ``height``: (1, 224, 224) float32, metres above the table, the ROI of the workspace heightmap;
 - ``target_mask``: (1, 224, 224) float32, 1 where the top-most point is the target;
 - ``action_mask``: (16 * 224 * 224,) bool, the valid pushes (``aer.episode.action_mask``), less those near
-  the unplannable ones (see ``EpisodeConfig.unplannable_radius_m``);
+  the pushes that left the scene as it was: unplannable, moved nothing, or failed (:func:`masked_after`,
+  ``EpisodeConfig.unplannable_radius_m``), so that no policy is stuck on one;
 - ``visibility``: (1,) float32, the target's visibility in [0, 1].
 
 The action is one flat index over 16 directions x ROI cells (``aer.geometry.encode_action``). The reward
@@ -49,6 +50,7 @@ from aer.skills.grasp import GraspOutcome
 from aer.skills.motion import SuctionArm
 from aer.skills.place import PlaceConfig, PlaceOutcome, place
 from aer.skills.place_motions import goal_reachable
+from aer.skills.push import PushOutcome
 from aer.skills.settle import settle_table
 from aer.vision.heightmap import obstacle_points
 from aer_tasks.physx_state import restore_state
@@ -168,6 +170,7 @@ class AEReorientEnv(EnvBase):
         changed = self.perceiver.height_change(before, after[0]) >= self.config.change_cells
         state.perception, state.visibility = after
         state.pushes += 1
+        state.push_gains.append(dv)
         if self.on_pushed is not None:
             self.on_pushed()
         reward = push_reward(dv, changed)
@@ -195,7 +198,7 @@ class AEReorientEnv(EnvBase):
         ``max_unplannable_pushes`` were unplannable, or when no valid push is left."""
         state = self.state
         state.unplannable_pushes += 1
-        state.perception = self._without_unplannable(state.perception)
+        state.perception = self._without_masked(state.perception)
         truncated = state.unplannable_pushes >= self.config.max_unplannable_pushes
         terminated = not truncated and not state.perception.any_valid_push
         state.end_reason = "unplannable_budget_spent" if truncated else ("no_valid_push" if terminated else "")
@@ -231,7 +234,7 @@ class AEReorientEnv(EnvBase):
     def _perceive(self, obs: dict) -> tuple[Perception, float]:
         with self._timed("perceive"):
             self._view = view_of(obs, self.perceiver)
-            perception = self._without_unplannable(self._view.perception)
+            perception = self._without_masked(self._view.perception)
         with self._timed("visibility"):
             visibility = float(self.task.target_visibility().visibility)
         return perception, visibility
@@ -263,18 +266,16 @@ class AEReorientEnv(EnvBase):
             )
         state.last_push = outcome
         state.push_failures += outcome.swept and outcome.status != "ok"
-        if outcome.swept:
-            state.unplannable.clear()
-        else:  # the approach and descent are the same for every direction: only the push segment's failure is direction's own
-            state.unplannable.append((outcome.direction if outcome.status == "no_plan_push" else None, outcome.start_xy))
+        state.ineffective_pushes += outcome.swept and not outcome.moved
+        state.masked_pushes = masked_after(state.masked_pushes, outcome)
         state.sim_time_s += outcome.sim_time_s
         state.planning_time_s += outcome.planning_time_s
 
-    def _without_unplannable(self, perception: Perception) -> Perception:
-        """``perception`` with the pushes near the unplannable ones (``state.unplannable``) masked out."""
-        if not self.state.unplannable or not perception.target_seen or self.config.unplannable_radius_m == 0:
+    def _without_masked(self, perception: Perception) -> Perception:
+        """``perception`` with the pushes near those that left the scene as it was (``state.masked_pushes``) masked out."""
+        if not self.state.masked_pushes or not perception.target_seen or self.config.unplannable_radius_m == 0:
             return perception
-        mask = without_pushes_near(perception.action_mask, perception.window, self.state.unplannable, self.config.unplannable_radius_m)
+        mask = without_pushes_near(perception.action_mask, perception.window, self.state.masked_pushes, self.config.unplannable_radius_m)
         return replace(perception, action_mask=mask)
 
     def grasp_now(self) -> GraspOutcome:
@@ -368,6 +369,17 @@ class AEReorientEnv(EnvBase):
     def close(self, *, raise_if_closed: bool = True):
         self.gym_env.close()
         super().close(raise_if_closed=raise_if_closed)
+
+
+def masked_after(masked: list[tuple[int | None, tuple[float, float]]], outcome: PushOutcome) -> list[tuple[int | None, tuple[float, float]]]:
+    """The pushes to keep out of the action mask after ``outcome`` (``EpisodeState.masked_pushes``): none once a
+    push executed and moved an object (the scene changed); else those before plus this one, which left the
+    scene as it was (unplannable, moved nothing, or failed: a policy stuck on it pushed 10 times, 8 failed).
+    Only a failed approach or descent masks every direction at its start (the same for every direction)."""
+    if outcome.swept and outcome.status == "ok" and outcome.moved:
+        return []
+    every_direction = outcome.status in ("no_plan_approach", "no_plan_descend")
+    return [*masked, (None if every_direction else outcome.direction, outcome.start_xy)]
 
 
 def _nothing_to_explore(perception: Perception) -> str:

@@ -35,9 +35,15 @@ class EpisodeState:
     """Executed pushes whose lift or way back to observe had no plan."""
     unplannable_pushes: int = 0
     """Unplannable pushes: the planner found no plan before the arm moved (not executed, not in ``pushes``)."""
-    unplannable: list[tuple[int | None, tuple[float, float]]] = field(default_factory=list)
-    """(direction, start xy in world metres) of the unplannable pushes since the last swept push; direction
-    None when the approach or descent had no plan (then no push may start there, whatever its direction)."""
+    ineffective_pushes: int = 0
+    """Executed pushes that moved no object (by more than ``PushConfig.moved_threshold_m``)."""
+    push_gains: list[float] = field(default_factory=list)
+    """The target's visibility gain of each executed push, in order, fraction in [-1, 1]."""
+    masked_pushes: list[tuple[int | None, tuple[float, float]]] = field(default_factory=list)
+    """(direction, start xy in world metres) of the pushes that left the scene as it was, since the last push
+    that changed it (:func:`aer.episode.env.masked_after`): they and their neighbours are out of the action
+    mask, so that no policy tries them again from the same state. Direction None when the approach or descent
+    had no plan (then no push may start there, whatever its direction)."""
     wall_s: dict[str, float] = field(default_factory=dict)
     """Wall time spent per stage so far in this episode, seconds: 'scene' (reset: rebuild, pile, target
     draw, first render), 'render' (top camera read-outs), 'visibility', 'perceive' (heightmaps, ROI, action

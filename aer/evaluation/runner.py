@@ -301,6 +301,8 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "visibility_final_grasp": round(state.visibility, 4),
         "pushes": state.pushes,
         "push_failures": state.push_failures,
+        "ineffective_pushes": state.ineffective_pushes,
+        "push_gains": [round(g, 4) for g in state.push_gains],
         "unplannable_pushes": state.unplannable_pushes,
         "max_unplannable_pushes": env.config.max_unplannable_pushes,
         "unplannable_radius_m": env.config.unplannable_radius_m,

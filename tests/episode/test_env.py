@@ -107,3 +107,21 @@ def test_an_unplannable_push_is_not_executed_not_counted_and_leaves_the_action_m
         assert env.state.pushes == 0 and env.state.unplannable_pushes == 2
     finally:
         env.close()
+
+
+def _outcome(status: str, moved: tuple[int, ...], direction: int = 3, start_xy=(0.5, 0.1)):
+    from aer.skills.push import PushOutcome
+
+    return PushOutcome(status, "", direction, start_xy, 0.19 if status not in ("no_plan_approach", "no_plan_descend", "no_plan_push") else 0.0,
+                       0.0, moved, 9.0, 0.1)
+
+
+def test_a_push_that_left_the_scene_as_it_was_stays_out_of_the_mask_until_one_changes_it():
+    from aer.episode.env import masked_after
+
+    earlier = [(None, (0.4, 0.0))]
+    assert masked_after(earlier, _outcome("ok", moved=(2,))) == []  # the scene changed: every push may be tried again
+    assert masked_after(earlier, _outcome("ok", moved=())) == [*earlier, (3, (0.5, 0.1))]  # swept, moved nothing
+    assert masked_after(earlier, _outcome("no_plan_lift", moved=(2,))) == [*earlier, (3, (0.5, 0.1))]  # failed
+    assert masked_after([], _outcome("no_plan_push", moved=())) == [(3, (0.5, 0.1))]  # its direction only
+    assert masked_after([], _outcome("no_plan_approach", moved=())) == [(None, (0.5, 0.1))]  # every direction there

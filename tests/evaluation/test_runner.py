@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 FIELDS = {
     "episode", "seed", "scenes", "num_objects", "target_model", "method", "success", "grasp_success", "visibility_start", "visibility_final_grasp", "pushes",
-    "push_failures", "unplannable_pushes", "max_unplannable_pushes", "unplannable_radius_m", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "pose_appearance", "goal_distance_m", "goal_angle_deg", "failure_reason", "commit", "cpu",
+    "push_failures", "ineffective_pushes", "push_gains", "unplannable_pushes", "max_unplannable_pushes", "unplannable_radius_m", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "pose_appearance", "goal_distance_m", "goal_angle_deg", "failure_reason", "commit", "cpu",
 }
 
 
@@ -128,5 +128,7 @@ def test_a_record_of_the_behaviour_check_replays_field_for_field(tmp_path):
     path = evaluate(EvalConfig(method="random", scenes=str(scenes), out_dir=tmp_path), progress=False)
     (record,) = map(json.loads, path.read_text().splitlines())
     assert Path(record.pop("scene_file")).name == Path(expected.pop("scene_file")).name
-    assert {k: v for k, v in record.items() if k not in WALL_CLOCK} == {k: v for k, v in expected.items() if k not in WALL_CLOCK}
+    # fields added to the records since (the pushes' gains, the ineffective pushes) aside
+    assert {k: record[k] for k in expected if k not in WALL_CLOCK} == {k: v for k, v in expected.items() if k not in WALL_CLOCK}
     assert record["pushes"] == 1 and record["success"]  # a push, a grasp and a place: the whole chain is under test
+    assert record["ineffective_pushes"] == 0 and len(record["push_gains"]) == 1
