@@ -19,8 +19,10 @@ highest-Q push against the state's mean and best; the run keeps the model of the
 
 A run folder (``runs/<name>__<seed>__<time>/``) holds ``config.yaml``, ``checkpoint.pt`` (weights,
 optimiser, update count, the best score; written at each validation), ``curve.jsonl`` (one line per
-validation; also sent to TorchRL's CSV logger, ``metrics/``, and an offline wandb run) and the models. Each update's batch comes from ``numpy.random.default_rng([seed, update])``,
-so a resumed run makes the same updates as an uninterrupted one. Entry point: ``scripts/pretrain.py``.
+validation; also sent to TorchRL's CSV logger, ``metrics/``, and an offline wandb run) and the models. Each update's augmentation draws from ``numpy.random.default_rng([seed, update])``
+and its groups from TorchRL's replay buffer (``aer.learning.push_groups.group_replay``: each group
+once per epoch), whose sampler and generator the checkpoint carries, so a resumed run makes the same
+updates as an uninterrupted one. Entry point: ``scripts/pretrain.py``.
 """
 
 from __future__ import annotations
@@ -33,13 +35,14 @@ from typing import Literal
 
 import numpy as np
 import torch
+from tensordict import TensorDict
 from torch.nn import functional as F
 
 from aer.config import ConfigError, check, dump_config
 from aer.geometry import ROI
 from aer.learning.fcn import FCNConfig, PushFCN
 from aer.learning.model_io import save_model
-from aer.learning.push_groups import StateGroups, group_inputs, state_groups, turn_batch
+from aer.learning.push_groups import group_inputs, group_replay, state_groups, turn_batch
 from aer.learning.trainer import make_loggers
 from aer.pushdata.dataset import ObservationCache, PushDataset
 from aer.pushdata.labels import GraspTerm
@@ -142,18 +145,19 @@ def choose_directions(action: torch.Tensor, limit: int, rng: np.random.Generator
     return out
 
 
-def rank_metrics(net: PushFCN, dataset: PushDataset, cache: ObservationCache, groups: StateGroups, batch: int = 8) -> dict[str, float]:
-    """:func:`ranking_summary` of ``net``'s Q over the executed pushes of each of ``groups``."""
+def rank_metrics(net: PushFCN, dataset: PushDataset, cache: ObservationCache, groups: TensorDict, batch: int = 8) -> dict[str, float]:
+    """:func:`ranking_summary` of ``net``'s Q over the executed pushes of each of ``groups`` (state groups,
+    ``aer.learning.push_groups``)."""
     values, gains = [], []
     with torch.no_grad():
         for start in range(0, len(groups), batch):
-            index = np.arange(start, min(start + batch, len(groups)))
-            height, mask = group_inputs(dataset, cache, groups, index)
-            action = torch.as_tensor(np.where(groups.executed[index], groups.action[index], -1))
-            q = net.q_at(height, mask, action).numpy()
-            for row, i in enumerate(index):
-                values.append(q[row][groups.executed[i]])
-                gains.append(groups.gain[i][groups.executed[i]])
+            part = groups[start:start + batch]
+            height, mask = group_inputs(dataset, cache, part)
+            q = net.q_at(height, mask, torch.where(part["executed"], part["action"], -1)).numpy()
+            for row in range(len(part)):
+                executed = part["executed"][row].numpy()
+                values.append(q[row][executed])
+                gains.append(part["gain"][row].numpy()[executed])
     return ranking_summary(values, gains)
 
 
@@ -175,7 +179,7 @@ def _spearman(x: np.ndarray, y: np.ndarray) -> float:
     return float(spearmanr(x, y).statistic) if len(np.unique(x)) > 1 and len(np.unique(y)) > 1 else float("nan")
 
 
-def load_groups(folder: Path, grasp_term: GraspTerm = "curve") -> tuple[PushDataset, StateGroups]:
+def load_groups(folder: Path, grasp_term: GraspTerm = "curve") -> tuple[PushDataset, TensorDict]:
     """A push dataset and all its state groups; ``grasp_term`` as ``PushDataset.examples`` (validation needs
     none: it ranks by the visibility gain)."""
     dataset = PushDataset(folder)
@@ -198,23 +202,25 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
 
     run_dir = _open_run(config)
     train, groups = load_groups(config.dataset, config.grasp_term)
-    keep = (groups.visibility < config.max_visibility) & (groups.own | (config.targets == "all"))
+    keep = (groups["visibility"] < config.max_visibility) & (groups["own"] | (config.targets == "all"))
     if config.max_piles:
-        keep &= np.isin(groups.pile, sorted(train.piles)[: config.max_piles])
-    groups = groups.subset(np.flatnonzero(keep))
+        keep &= torch.isin(groups["pile"], torch.as_tensor(sorted(train.piles)[: config.max_piles]))
+    groups = groups[keep]
     validation, val_groups = load_groups(config.validation, grasp_term="none")
-    val_groups = val_groups.subset(np.flatnonzero(val_groups.own))
+    val_groups = val_groups[val_groups["own"]]
     check_splits(train, validation)
     cache = ObservationCache(config.cache_dir, train.episode)
     val_cache = ObservationCache(config.cache_dir, validation.episode)
     torch.manual_seed(config.seed)
     net = PushFCN(config.network)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
+    replay = group_replay(groups, run_dir / "groups", config.states_per_update, config.seed)
     update, best = 0, -np.inf
     if (run_dir / "checkpoint.pt").is_file():
         state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
         net.load_state_dict(state["net"])
         optimizer.load_state_dict(state["optimizer"])
+        replay.load_state_dict(state["replay"])
         update, best = state["update"], state["best"]
     loggers = make_loggers(config.wandb, run_dir)
     parts = {"huber": float("nan"), "rank": float("nan"), "pairs": 0, "loss": float("nan")}  # the last fitted batch's
@@ -222,20 +228,19 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
     bar = tqdm(total=config.updates, initial=update, desc="pretrain", unit="update", disable=not progress)
     while update < config.updates:
         net.train()
-        rng = np.random.default_rng([config.seed, update])
-        index = rng.choice(len(groups), config.states_per_update, replace=False)
-        height, mask = group_inputs(train, cache, groups, index)
-        action = torch.as_tensor(groups.action[index])
+        rng = np.random.default_rng([config.seed, update])  # the augmentation's draws
+        batch = replay.sample()
+        height, mask = group_inputs(train, cache, batch)
+        action = batch["action"]
         if config.augment_rotations:
-            height, mask, action = turn_batch(height, mask, action, torch.as_tensor(rng.integers(0, 16, len(index))))
+            height, mask, action = turn_batch(height, mask, action, torch.as_tensor(rng.integers(0, 16, len(batch))))
         if config.network.directions == "rotate":
             action = choose_directions(action, config.directions_per_state, rng)
         update += 1
         bar.update(1)
         if (action >= 0).any():  # else every push of the batch turned out of its ROI: nothing to fit
             q = net.q_at(height, mask, action)
-            loss, parts = group_loss(q, torch.as_tensor(groups.reward[index]), torch.as_tensor(groups.gain[index]), action >= 0,
-                                     torch.as_tensor(groups.executed[index]), config)
+            loss, parts = group_loss(q, batch["reward"], batch["gain"], action >= 0, batch["executed"], config)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -255,14 +260,15 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
             if metrics["spearman"] > best:
                 best = metrics["spearman"]
                 save_model(net, config.network, run_dir / "model.pt")
-            _save_checkpoint(run_dir, net, optimizer, update, best)
+            _save_checkpoint(run_dir, net, optimizer, replay, update, best)
     bar.close()
     return run_dir
 
 
-def _save_checkpoint(run_dir: Path, net: PushFCN, optimizer: torch.optim.Optimizer, update: int, best: float) -> None:
+def _save_checkpoint(run_dir: Path, net: PushFCN, optimizer: torch.optim.Optimizer, replay, update: int, best: float) -> None:
+    """The whole run's state: weights, optimiser, the group replay's sampler and generator, counters."""
     tmp = run_dir / "checkpoint.pt.tmp"
-    torch.save({"net": net.state_dict(), "optimizer": optimizer.state_dict(), "update": update, "best": best}, tmp)
+    torch.save({"net": net.state_dict(), "optimizer": optimizer.state_dict(), "replay": replay.state_dict(), "update": update, "best": best}, tmp)
     tmp.replace(run_dir / "checkpoint.pt")
 
 

@@ -1,59 +1,48 @@
-"""The push dataset grouped by state: each (pile, decision point, target) with every push tried from it.
+"""The push dataset grouped by state, in a TorchRL replay buffer: each (pile, decision point, target) with
+every push tried from it.
 
 One group is one forward pass of the FCN and many labels: the pushes tried from the same saved state
 (``aer.pushdata``: 10 per decision point in the training data, 16 in the validation data), relabelled
-for one object as the target. :func:`state_groups` builds them from ``PushDataset.examples()``;
-:func:`group_inputs` stacks groups' inputs (the cached heightmaps cropped to each target's ROI);
-:func:`turn_batch` is the rotation augmentation (the maps turned by k x 22.5 deg, each action's cell
-turned with them and its direction shifted by k).
+for one object as the target. :func:`state_groups` builds them from ``PushDataset.examples()`` as a
+TensorDict; :func:`group_replay` puts them in a TorchRL replay buffer (memory-mapped storage in the run
+folder, a sampler that draws each group once per epoch, its own generator: the buffer's ``state_dict`` is
+checkpointed with the run, so a resumed run draws the same batches); :func:`group_inputs` stacks groups'
+inputs (the cached heightmaps cropped to each target's ROI); :func:`turn_batch` is the rotation
+augmentation (the maps turned by k x 22.5 deg, each action's cell turned with them and its direction
+shifted by k).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from pathlib import Path
 
 import numpy as np
 import torch
+from tensordict import TensorDict
+from torchrl.data import LazyMemmapStorage, SamplerWithoutReplacement, TensorDictReplayBuffer
 
 from aer.geometry import NUM_DIRECTIONS, RoiWindow
 from aer.learning.fcn import rotate_maps, turn_actions
 from aer.pushdata.dataset import ObservationCache, PushDataset
 
-
-@dataclass(frozen=True)
-class StateGroups:
-    """G groups, K = the most pushes in one group; padded entries have ``action`` -1."""
-
-    pile: np.ndarray
-    """(G,) int64 pile seeds."""
-    decision: np.ndarray
-    """(G,) int32 decision points within the pile."""
-    target: np.ndarray
-    """(G,) int16 object index taken as the target."""
-    own: np.ndarray
-    """(G,) bool: the target is the episode's own target (the one the pile was drawn for)."""
-    visibility: np.ndarray
-    """(G,) float32 the target's visibility at the decision point, fraction in [0, 1]."""
-    action: np.ndarray
-    """(G, K) int64 flat actions in the target's ROI (``aer.geometry.encode_action``), -1 padding."""
-    reward: np.ndarray
-    """(G, K) float32 the env's reward of each push for this target (``aer.pushdata.labels``)."""
-    gain: np.ndarray
-    """(G, K) float32 the target's visibility gain of each push, fraction in [-1, 1] (0 when refused)."""
-    executed: np.ndarray
-    """(G, K) bool: the push was executed (the planner found a plan); False for padding."""
-
-    def __len__(self) -> int:
-        return len(self.pile)
-
-    def subset(self, index: np.ndarray) -> StateGroups:
-        """The groups ``index`` (an index array or a boolean mask over the G groups)."""
-        return StateGroups(*(getattr(self, f.name)[index] for f in fields(self)))
+GROUP_KEYS = {
+    "pile": "(G,) int64 pile seeds",
+    "decision": "(G,) int64 decision points within the pile",
+    "target": "(G,) int64 object index taken as the target",
+    "own": "(G,) bool: the target is the episode's own target (the one the pile was drawn for)",
+    "visibility": "(G,) float32 the target's visibility at the decision point, fraction in [0, 1]",
+    "action": "(G, K) int64 flat actions in the target's ROI (aer.geometry.encode_action), -1 padding; K: the most pushes of a group",
+    "reward": "(G, K) float32 the env's reward of each push for this target (aer.pushdata.labels)",
+    "gain": "(G, K) float32 the target's visibility gain of each push, fraction in [-1, 1] (0 when refused)",
+    "executed": "(G, K) bool: the push was executed (the planner found a plan); False for padding",
+}
+"""The keys of a state-group TensorDict (batch size G) and what each holds."""
 
 
-def state_groups(examples: dict[str, np.ndarray]) -> StateGroups:
-    """Group ``PushDataset.examples()`` (arrays of length E) by (pile, decision, target), sorted so."""
+def state_groups(examples: dict[str, np.ndarray]) -> TensorDict:
+    """Group ``PushDataset.examples()`` (arrays of length E) by (pile, decision, target), sorted so: a
+    TensorDict of batch size G with :data:`GROUP_KEYS`."""
     key = np.stack([examples["pile"], examples["decision"], examples["target"]], 1).astype(np.int64)
     order = np.lexsort(key.T[::-1])
     key = key[order]
@@ -67,20 +56,33 @@ def state_groups(examples: dict[str, np.ndarray]) -> StateGroups:
         out[row, slot] = values[order]
         return out
 
-    return StateGroups(
-        pile=key[starts, 0], decision=key[starts, 1].astype(np.int32), target=key[starts, 2].astype(np.int16),
-        own=examples["own"][order][starts], visibility=examples["visibility_before"][order][starts].astype(np.float32), action=padded(examples["action"], -1, np.int64),
-        reward=padded(examples["reward"], 0.0, np.float32), gain=padded(gain, 0.0, np.float32),
-        executed=padded(examples["executed"], False, bool),
+    columns = {
+        "pile": key[starts, 0], "decision": key[starts, 1], "target": key[starts, 2], "own": examples["own"][order][starts].astype(bool),
+        "visibility": examples["visibility_before"][order][starts].astype(np.float32), "action": padded(examples["action"], -1, np.int64),
+        "reward": padded(examples["reward"], 0.0, np.float32), "gain": padded(gain, 0.0, np.float32),
+        "executed": padded(examples["executed"], False, bool),
+    }
+    return TensorDict({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in columns.items()}, batch_size=[len(starts)])
+
+
+def group_replay(groups: TensorDict, folder: Path, batch_size: int, seed: int) -> TensorDictReplayBuffer:
+    """TorchRL's replay buffer holding ``groups`` in a ``LazyMemmapStorage`` under ``folder``, drawing
+    ``batch_size`` groups a sample, each group once per epoch, from its own generator seeded with ``seed``
+    (its ``state_dict()`` carries the sampler's epoch and the generator: checkpoint it to resume exactly).
+    A resumed run writes the same groups over the folder's files (they are remade from the dataset)."""
+    buffer = TensorDictReplayBuffer(
+        storage=LazyMemmapStorage(len(groups), scratch_dir=folder, existsok=True), sampler=SamplerWithoutReplacement(), batch_size=batch_size,
+        generator=torch.Generator().manual_seed(seed),
     )
+    buffer.extend(groups)
+    return buffer
 
 
-def group_inputs(dataset: PushDataset, cache: ObservationCache, groups: StateGroups, index: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, 1, 224, 224) float32 heights, metres, and (B, 1, 224, 224) 0/1 target masks of groups ``index``
+def group_inputs(dataset: PushDataset, cache: ObservationCache, groups: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, 1, 224, 224) float32 heights, metres, and (B, 1, 224, 224) 0/1 target masks of the B ``groups``
     (the env's ``height`` and ``target_mask`` at that decision point with that object as the target)."""
     heights, masks = [], []
-    for i in np.asarray(index).reshape(-1):
-        seed, d, t = int(groups.pile[i]), int(groups.decision[i]), int(groups.target[i])
+    for seed, d, t in zip(groups["pile"].tolist(), groups["decision"].tolist(), groups["target"].tolist()):
         record = dataset.piles[seed]
         maps = cache.maps(record, seed)
         window = RoiWindow(*(int(v) for v in record.arrays["decision_windows"][d, t]))

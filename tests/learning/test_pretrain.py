@@ -46,11 +46,30 @@ def test_examples_group_by_state_and_target_with_refused_pushes_marked():
         "visibility_before": np.full(5, 0.2, np.float32), "visibility_after": np.array([0.4, 0.25, 0.6, 0.3, 0.1], np.float32),
     }
     groups = state_groups(examples)
-    assert len(groups) == 3 and groups.action.shape == (3, 3)
-    assert groups.decision.tolist() == [0, 0, 1] and groups.target.tolist() == [1, 2, 1] and groups.own.tolist() == [True, False, True]
-    assert groups.action[0].tolist() == [10, 13, 14] and groups.action[1].tolist() == [12, -1, -1]
-    assert np.allclose(groups.gain[0], [0.2, 0.0, -0.1]) and groups.executed[0].tolist() == [True, False, True]
-    assert groups.subset(groups.own).target.tolist() == [1, 1] and np.allclose(groups.visibility, 0.2)
+    assert len(groups) == 3 and groups["action"].shape == (3, 3)
+    assert groups["decision"].tolist() == [0, 0, 1] and groups["target"].tolist() == [1, 2, 1] and groups["own"].tolist() == [True, False, True]
+    assert groups["action"][0].tolist() == [10, 13, 14] and groups["action"][1].tolist() == [12, -1, -1]
+    assert np.allclose(groups["gain"][0], [0.2, 0.0, -0.1]) and groups["executed"][0].tolist() == [True, False, True]
+    assert groups[groups["own"]]["target"].tolist() == [1, 1] and np.allclose(groups["visibility"], 0.2)
+
+
+def test_the_group_replay_draws_every_group_once_an_epoch_and_resumes_its_draws(tmp_path):
+    from aer.learning.push_groups import group_replay
+
+    examples = {  # 5 groups of one push each
+        "pile": np.arange(5), "decision": np.zeros(5, int), "target": np.ones(5, int), "action": np.arange(5) + 100,
+        "reward": np.zeros(5, np.float32), "own": np.ones(5, bool), "executed": np.ones(5, bool),
+        "visibility_before": np.full(5, 0.2, np.float32), "visibility_after": np.full(5, 0.3, np.float32),
+    }
+    groups = state_groups(examples)
+    replay = group_replay(groups, tmp_path / "a", batch_size=2, seed=0)
+    first = [replay.sample()["pile"].tolist() for _ in range(2)]
+    state = replay.state_dict()
+    rest = [replay.sample()["pile"].tolist() for _ in range(3)]
+    assert len(set(sum(first, []))) == 4 and set(sum(first, [])) < set(range(5))  # no group twice within an epoch
+    resumed = group_replay(groups, tmp_path / "b", batch_size=2, seed=0)
+    resumed.load_state_dict(state)
+    assert [resumed.sample()["pile"].tolist() for _ in range(3)] == rest  # the same draws after a resume
 
 
 def test_the_ranking_loss_counts_the_pairs_and_prefers_the_gains_order():
