@@ -119,8 +119,9 @@ class AEReorientEnv(EnvBase):
             self._next_seed = int(seed)
 
     def scene_cursor(self) -> dict:
-        """Where the next unfinished episode starts: its first scene seed (or scene file index). After an episode ended that is the next reset; during one (or just after a collector's
-        automatic reset) it is that episode's own start. :meth:`set_scene_cursor` on a fresh env replays it."""
+        """Where the next unfinished episode starts: its first scene seed (or scene file index). After an
+        episode ended that is the next reset; during one (or just after a collector's automatic reset) it is
+        that episode's own start. :meth:`set_scene_cursor` on a fresh env replays it."""
         return dict(self._cursor() if self._episode_done else self._cursor_at_reset)
 
     def set_scene_cursor(self, cursor: dict) -> None:
