@@ -81,7 +81,9 @@ class ClutterEnv(BaseEnv):
         kwargs.setdefault("sim_backend", "physx_cpu")
         kwargs.setdefault("render_backend", "cpu")
         self.scene_spec: SceneSpec | None = None
+        self._constructed = False  # ManiSkill's constructor resets once (seed 2022): no episode is drawn from that pile
         super().__init__(*args, robot_uids=robot_uids, reconfiguration_freq=1, **kwargs)
+        self._constructed = True
 
     # ---------------------------------------------------------------- cameras
     @property
@@ -182,10 +184,14 @@ class ClutterEnv(BaseEnv):
                 self.target_index = int(candidates[rng.randint(len(candidates))])
                 break
         else:
-            raise SceneGenerationError(
-                f"no pile in {self.config.max_scene_attempts} attempts had a target with visibility in "
-                f"[{low}, {high}]: widen target_visibility_range or raise max_scene_attempts"
-            )
+            if self._constructed:
+                raise SceneGenerationError(
+                    f"no pile in {self.config.max_scene_attempts} attempts had a target with visibility in "
+                    f"[{low}, {high}]: widen target_visibility_range or raise max_scene_attempts"
+                )
+            # the constructor's own reset: any target will do, so that a narrow band fails at the reset asked
+            # for (make_scenes skips such seeds), not at gym.make whatever the seed
+            self.target_index = next(i for i, m in enumerate(self.model_ids) if m not in NON_TARGET_MODEL_IDS)
         yaw = self.config.goal_yaw if self.config.goal_yaw is not None else float(rng.uniform(0, 2 * np.pi))
         self.goal_xy, self.goal_yaw = tuple(self.config.goal_xy), yaw
         self._place_goal_pad()

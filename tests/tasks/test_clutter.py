@@ -217,6 +217,20 @@ def test_bad_task_config_names_the_key():
 
 
 @pytest.mark.slow
+@pytest.mark.render
+def test_a_band_no_pile_meets_fails_at_the_reset_with_the_fix_not_at_gym_make():
+    from aer_tasks.clutter import SceneGenerationError
+
+    # ManiSkill's constructor resets once (seed 2022): a band no pile meets used to fail there, whatever the seed
+    env = gym.make(TASK_ID, num_objects=4, asset_set="proxy", target_visibility_range=(0.011, 0.0111), max_scene_attempts=2)
+    try:
+        with pytest.raises(SceneGenerationError, match="no pile in 2 attempts.*widen target_visibility_range"):
+            env.reset(seed=0)
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
 def test_proxy_object_set_builds_primitives_of_the_catalogue_sizes():
     from aer_tasks.objects import CATALOGUE
 
