@@ -1,0 +1,49 @@
+"""Which preset makes the push policy decide? Success within a push budget, from one evaluation per method.
+
+An episode run with the paper's budget (10 pushes) is, up to its k-th push, the episode a budget of k would
+run (the same scene, the same draws, the grasp tried after every push): it succeeds under budget k exactly
+when it succeeded within k pushes. So one run per method gives success at every smaller budget. The split
+is wanted where no pushes place under 20 %, random pushes at most 70 % and the lookahead at least 20 points
+more than random (issue 37, item 5).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from aer.evaluation.stats import mcnemar_p, paired_success_interval, wilson_interval
+
+BUDGETS = (0, 1, 2, 3, 5, 10)
+"""Push budgets reported (0: the grasp before any push)."""
+
+
+def load(path: Path) -> dict[str, dict]:
+    """Records of one JSONL file by scene file name (errors count as failures)."""
+    return {Path(r["scene_file"]).name: r for r in map(json.loads, path.read_text().splitlines())}
+
+
+def placed_within(record: dict, budget: int) -> bool:
+    """Whether the episode placed its target with at most ``budget`` executed pushes."""
+    return bool(record.get("success")) and record.get("pushes", 0) <= budget
+
+
+def report(eval_dir: Path, scenes_label: str, command: str) -> str:
+    """Markdown: success within each budget per method (Wilson 95 %), and the lookahead and random paired."""
+    runs = {m: load(p) for m in ("none", "random", "lookahead") if (p := eval_dir / f"{m}__{scenes_label}.jsonl").is_file()}
+    scenes = sorted(set.intersection(*(set(r) for r in runs.values())))
+    lines = [f"Made by `{command}` from `{eval_dir}` ({len(scenes)} scenes every method ran).", "",
+             "| method | " + " | ".join(f"within {b}" for b in BUDGETS) + " |", "|---|" + "---|" * len(BUDGETS)]
+    for method, records in runs.items():
+        cells = [wilson_interval(sum(placed_within(records[s], b) for s in scenes), len(scenes)).text(100, " %") for b in BUDGETS]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    if {"random", "lookahead"} <= set(runs):
+        lines += ["", "Lookahead minus random, paired over the same scenes (Newcombe 95 %, McNemar p):", ""]
+        for b in BUDGETS[1:]:
+            a = [placed_within(runs["lookahead"][s], b) for s in scenes]
+            r = [placed_within(runs["random"][s], b) for s in scenes]
+            both, only_a = sum(x and y for x, y in zip(a, r)), sum(x and not y for x, y in zip(a, r))
+            only_r, neither = sum(y and not x for x, y in zip(a, r)), sum(not x and not y for x, y in zip(a, r))
+            diff = paired_success_interval(both, only_a, only_r, neither)
+            lines.append(f"- within {b}: {diff.text(100, ' pts')} (only lookahead {only_a}, only random {only_r}; p = {mcnemar_p(only_a, only_r):.3f})")
+    return "\n".join(lines) + "\n"
