@@ -70,7 +70,6 @@ def perception_stages(scene_path: Path, repeats: int) -> list[StageTiming]:
     """Time the perception stages on one shipped 12-object scene."""
     import gymnasium as gym
 
-    from aer.episode.action_mask import push_action_mask
     from aer.episode.perception import Perceiver
     from aer.geometry import roi_window
     from aer.vision.heightmap import CameraFrame, make_heightmaps
@@ -87,14 +86,13 @@ def perception_stages(scene_path: Path, repeats: int) -> list[StageTiming]:
     maps = make_heightmaps(frame)
     target_mask = maps.mask_of(target_id)
     window = roi_window(target_mask)
-    config = perceiver.config.action_mask
     stages = [
         time_stage("render + read out: top camera RGB-D + segmentation (640x480)", lambda: task.get_obs(info={}), repeats),
         time_stage("visibility of the target (window pictures, everything / target alone)", lambda: task._measure([task.target_index]), repeats),
         time_stage("visibility of every object (reset's target draw)", lambda: task._measure(list(range(len(task.objects)))), max(3, repeats // 3)),
         time_stage("depth -> heightmaps (height, colour, id)", lambda: make_heightmaps(CameraFrame.from_observation(obs)), repeats),
         time_stage("ROI window", lambda: roi_window(maps.mask_of(target_id)), repeats),
-        time_stage("action mask (16 x 224 x 224)", lambda: push_action_mask(maps.height, target_mask, window, perceiver.reach, config, perceiver.push), repeats),
+        time_stage("action mask (16 x 224 x 224)", lambda: perceiver.action_mask(maps.height, target_mask, window), repeats),
         time_stage("depth -> heightmaps + ROI", lambda: roi_window(make_heightmaps(CameraFrame.from_observation(obs)).mask_of(target_id)), repeats, goal_ms=20.0),
         time_stage("perceive: heightmaps + ROI + action mask", lambda: perceiver.perceive(CameraFrame.from_observation(obs), target_id), repeats, goal_ms=20.0),
         time_stage("target pose estimate (PCA + ICP)", lambda: target_pose(PoseEstimationConfig(), frame, target_id, model_id, "ycb"), max(3, repeats // 3)),

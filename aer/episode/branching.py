@@ -235,21 +235,22 @@ class Brancher:
         start = time.perf_counter()
         outcome = push_at_decision(self.planner, action, point.perception.window, episode=self.episode, obstacles=point.obstacles,
                                    planner_seed=point.planner_seed, free_motion=self.config.free_motion)
-        after, changed, seen, frame = point.objects, np.zeros(len(point.object_masks), np.int64), point.perception.target_seen, None
+        after, changed, seen, view = point.objects, np.zeros(len(point.object_masks), np.int64), point.perception.target_seen, None
         looked = time.perf_counter()
         if outcome.swept:  # an unplannable push never moved the arm: the view is the decision point's
             view = look(self.task, self.perceiver)
-            frame, perception = view.frame, view.perception
-            after = self._views(frame, reusable_alone(point.objects, object_poses(self.task), point.target_index, self.config))
+            after = self._views(view.frame, reusable_alone(point.objects, object_poses(self.task), point.target_index, self.config))
             changed = np.array([
-                self.perceiver.height_change_around(point.perception.maps, mask, window, perception.maps)
+                self.perceiver.height_change_around(point.perception.maps, mask, window, view.perception.maps)
                 for mask, window in zip(point.object_masks, point.windows)
             ], np.int64)
-            seen = perception.target_seen
+            seen = view.perception.target_seen
         look_s = time.perf_counter() - looked
         state_after, fault = copy.deepcopy(self.task.get_state_dict()), self.task.physics_fault()
         grasp_start = time.perf_counter()
-        grasped = pick(self.planner, view, episode=self.episode, planner_seed=point.planner_seed).grasp if then_grasp and frame is not None and seen and not fault else None
+        grasped = None
+        if then_grasp and view is not None and seen and not fault:  # the pick as the env's after its push
+            grasped = pick(self.planner, view, episode=self.episode, planner_seed=point.planner_seed).grasp
         grasp_s = time.perf_counter() - grasp_start
         return BranchOutcome(
             action=int(action), push=outcome, target_index=point.target_index, before=point.objects, after=after,

@@ -83,10 +83,13 @@ class Perceiver:
         maps = make_heightmaps(frame)
         target_mask = maps.mask_of(target_id)
         window = roi_window(target_mask)
-        action_mask = (
-            None if window is None else push_action_mask(maps.height, target_mask, window, self.reach, self.config.action_mask, self.push)
-        )
+        action_mask = None if window is None else self.action_mask(maps.height, target_mask, window)
         return Perception(maps, target_mask, window, action_mask)
+
+    def action_mask(self, height: np.ndarray, target_mask: np.ndarray, window: RoiWindow) -> np.ndarray:
+        """(16, 224, 224) bool valid pushes in ``window`` of the (448, 448) ``height`` (metres) and
+        ``target_mask`` (bool), under this perceiver's reach map, mask rules and push geometry."""
+        return push_action_mask(height, target_mask, window, self.reach, self.config.action_mask, self.push)
 
     def height_change(self, before: Perception, after: Perception) -> int:
         """Cells changed by more than the threshold between two frames, in ``before``'s ROI or near its target."""

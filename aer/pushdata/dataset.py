@@ -21,7 +21,6 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from aer.episode.action_mask import push_action_mask
 from aer.episode.branching import visibilities
 from aer.episode.config import EpisodeConfig
 from aer.episode.perception import Perceiver
@@ -116,7 +115,7 @@ class ObservationCache:
         if row0 < 0:
             raise ValueError(f"object {target} is out of sight at decision {decision} of pile {seed}: it labels nothing")
         window = RoiWindow(int(row0), int(col0))
-        actions = push_action_mask(height, mask, window, self.perceiver.reach, self.episode.perception.action_mask, self.episode.push)
+        actions = self.perceiver.action_mask(height, mask, window)
         visibility = visibilities(record.arrays["decision_visible"][decision], record.arrays["decision_alone"][decision])[target]
         return {
             "height": torch.from_numpy(np.ascontiguousarray(window.crop(height)))[None],

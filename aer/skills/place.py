@@ -97,7 +97,8 @@ def place(
 
     ``settle`` is the target class's table (:func:`aer.skills.settle.settle_table`); without it the
     intermediate step is not tried; ``regrasp`` is what the regrasp after it reuses of the episode's pick
-    (``EpisodeConfig.regrasp``: its grasp, pose estimate and second look; None: their defaults). Obstacles are taken from a fresh top-camera frame (robot and target
+    (``EpisodeConfig.regrasp``: its grasp, pose estimate and second look; None: their defaults). Obstacles
+    are taken from a fresh top-camera frame (robot and target
     excluded).
     """
     task, tally = planner.base_env, PlaceTally(tcp_in_object=np.asarray(tcp_in_object, np.float64))
