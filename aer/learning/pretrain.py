@@ -2,14 +2,14 @@
 
 Each update draws ``states_per_update`` (state, target) groups of the training dataset
 (:mod:`aer.learning.push_groups`: every push tried from one saved state, relabelled for one object),
-computes the FCN's Q of each group's pushes in one pass, and fits
+computes the FCN's Q of each group's pushes in one pass, and fits (:class:`aer.learning.push_loss.GroupLoss`)
 
-- the env's reward of each push (Huber, as DQN's TD(0) target with gamma = 0: each push's own reward is
-  its Q target, since every push is followed by a fresh look and choice), plus
-- ``rank_weight`` x a RankNet loss within the group: for two executed pushes whose visibility gains differ
-  by more than ``rank_margin``, -log sigmoid(``rank_sharpness`` (Q_better - Q_worse)), weighted by the gap
-  (at most 1 at 0.3): the paper's reward is a step function of the gain, and this keeps its order
-  inside a step.
+- the env's reward of each push with TorchRL's ``DQNLoss`` (Huber to the TD(0) target at gamma 0: a branch
+  label is a terminal transition, its reward its target, since every push is followed by a fresh look and
+  choice), plus
+- ``rank_weight`` x a ranking loss within the group (``rank_loss``: RankNet on the pairs whose visibility
+  gains differ by more than ``rank_margin``, or ListNet over the group's pushes): the paper's reward is a
+  step function of the gain, and this keeps its order inside a step.
 
 Model selection uses only the validation push data (``configs/collect_val.yaml``: validation seeds, 16
 pushes per occluded start state; the episode's own target), never trained on: every ``validate_every``
@@ -36,13 +36,13 @@ from typing import Literal
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torch.nn import functional as F
 
 from aer.config import ConfigError, check, dump_config
 from aer.geometry import ROI
 from aer.learning.fcn import FCNConfig, PushFCN
 from aer.learning.model_io import save_model
 from aer.learning.push_groups import group_inputs, group_replay, state_groups, turn_batch
+from aer.learning.push_loss import GroupLoss, RankLoss, group_transitions
 from aer.learning.trainer import make_loggers
 from aer.pushdata.dataset import ObservationCache, PushDataset
 from aer.pushdata.labels import GraspTerm
@@ -88,10 +88,14 @@ class PretrainConfig:
     """Adam learning rate."""
     rank_weight: float = 1.0
     """Weight of the within-state ranking loss (0: the reward regression alone)."""
+    rank_loss: RankLoss = "pairwise"
+    """'pairwise' (RankNet over pairs of a group's pushes) or 'listwise' (ListNet: a softmax over them)."""
     rank_margin: float = 0.02
-    """Pairs whose visibility gains differ by at most this (fraction) are not ranked."""
+    """Pairwise: pairs whose visibility gains differ by at most this (fraction) are not ranked."""
     rank_sharpness: float = 10.0
-    """RankNet's scale: a Q gap of 0.1 gives odds of e to 1."""
+    """The Q scale of both ranking losses: in RankNet a Q gap of 0.1 gives odds of e to 1."""
+    listwise_temperature: float = 0.05
+    """Listwise: the gains' softmax temperature (fraction: 5 points of visibility gain is a factor e)."""
     augment_rotations: bool = True
     """Turn each group by a random k x 22.5 deg (maps and actions) before the update."""
     validate_every: int = 500
@@ -108,28 +112,13 @@ class PretrainConfig:
         check(self.directions_per_state >= 0, "directions_per_state", f"must be >= 0, got {self.directions_per_state}")
         check(self.lr > 0 and self.rank_weight >= 0, "lr", "lr must be > 0 and rank_weight >= 0")
         check(self.rank_margin >= 0 and self.rank_sharpness > 0, "rank_margin", "rank_margin >= 0 and rank_sharpness > 0")
+        check(self.rank_loss in ("pairwise", "listwise"), "rank_loss", f"must be 'pairwise' or 'listwise', got {self.rank_loss!r}")
+        check(self.listwise_temperature > 0, "listwise_temperature", f"must be > 0, got {self.listwise_temperature}")
         check(self.max_piles >= 0, "max_piles", f"must be >= 0, got {self.max_piles}")
         check(0 < self.max_visibility <= 1.01, "max_visibility", f"must be in (0, 1.01] (above 1: every group), got {self.max_visibility}")
         check(self.validate_every >= 1, "validate_every", f"must be >= 1, got {self.validate_every}")
         check(self.targets in ("all", "own"), "targets", f"must be 'all' or 'own', got {self.targets!r}")
         check(self.grasp_term in ("curve", "none"), "grasp_term", f"must be 'curve' or 'none', got {self.grasp_term!r}")
-
-
-def group_loss(q: torch.Tensor, reward: torch.Tensor, gain: torch.Tensor, fitted: torch.Tensor, executed: torch.Tensor,
-               config: PretrainConfig) -> tuple[torch.Tensor, dict[str, float]]:
-    """The loss of (B, K) Q values: Huber to ``reward`` over ``fitted`` entries, plus the weighted
-    RankNet loss over pairs of ``fitted & executed`` entries of one group whose ``gain`` differs by more
-    than ``rank_margin``. Returns the loss and its parts."""
-    huber = F.smooth_l1_loss(q[fitted], reward[fitted])
-    both = (fitted & executed)[:, :, None] & (fitted & executed)[:, None, :]
-    gap = gain[:, :, None] - gain[:, None, :]
-    pairs = both & (gap > config.rank_margin)
-    if pairs.any():
-        weight = (gap[pairs] / 0.3).clamp(max=1.0)
-        rank = (weight * F.softplus(-config.rank_sharpness * (q[:, :, None] - q[:, None, :])[pairs])).sum() / weight.sum()
-    else:
-        rank = q.sum() * 0.0
-    return huber + config.rank_weight * rank, {"huber": huber.item(), "rank": rank.item(), "pairs": int(pairs.sum())}
 
 
 def choose_directions(action: torch.Tensor, limit: int, rng: np.random.Generator) -> torch.Tensor:
@@ -213,6 +202,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
     val_cache = ObservationCache(config.cache_dir, validation.episode)
     torch.manual_seed(config.seed)
     net = PushFCN(config.network)
+    loss_module = GroupLoss(net, config.rank_weight, config.rank_loss, config.rank_margin, config.rank_sharpness, config.listwise_temperature)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     replay = group_replay(groups, run_dir / "groups", config.states_per_update, config.seed)
     update, best = 0, -np.inf
@@ -239,12 +229,11 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         update += 1
         bar.update(1)
         if (action >= 0).any():  # else every push of the batch turned out of its ROI: nothing to fit
-            q = net.q_at(height, mask, action)
-            loss, parts = group_loss(q, batch["reward"], batch["gain"], action >= 0, batch["executed"], config)
+            losses = loss_module(group_transitions(height, mask, action, batch["reward"]), batch["gain"], batch["executed"])
             optimizer.zero_grad()
-            loss.backward()
+            losses["loss"].backward()
             optimizer.step()
-            parts["loss"] = loss.item()
+            parts = {"huber": losses["loss_td"].item(), "rank": losses["loss_rank"].item(), "pairs": int(losses["pairs"]), "loss": losses["loss"].item()}
             bar.set_postfix(loss=f"{parts['loss']:.3f}")
         if update % config.validate_every == 0 or update == config.updates:
             net.eval()

@@ -1,5 +1,5 @@
 """Pre-training on the push dataset: state groups, the Q of a group's pushes in both network modes, the
-rotation augmentation, the ranking loss, and a resumed run making the same updates as an uninterrupted one."""
+rotation augmentation, and a resumed run making the same updates as an uninterrupted one."""
 
 import numpy as np
 import pytest
@@ -7,7 +7,7 @@ import torch
 
 from aer.geometry import ROI, decode_action, encode_action
 from aer.learning.fcn import FCNConfig, PushFCN
-from aer.learning.pretrain import PretrainConfig, _spearman, group_loss
+from aer.learning.pretrain import PretrainConfig, _spearman
 from aer.learning.push_groups import state_groups, turn_batch
 
 
@@ -70,19 +70,6 @@ def test_the_group_replay_draws_every_group_once_an_epoch_and_resumes_its_draws(
     resumed = group_replay(groups, tmp_path / "b", batch_size=2, seed=0)
     resumed.load_state_dict(state)
     assert [resumed.sample()["pile"].tolist() for _ in range(3)] == rest  # the same draws after a resume
-
-
-def test_the_ranking_loss_counts_the_pairs_and_prefers_the_gains_order():
-    gain = torch.tensor([[0.3, 0.1, 0.1, -0.05]])
-    fitted, executed = torch.ones(1, 4, dtype=torch.bool), torch.ones(1, 4, dtype=torch.bool)
-    config = PretrainConfig(rank_weight=1.0)
-    reward = torch.zeros(1, 4)
-    _, right = group_loss(torch.tensor([[0.6, 0.3, 0.3, 0.0]]), reward, gain, fitted, executed, config)
-    _, wrong = group_loss(torch.tensor([[0.0, 0.3, 0.3, 0.6]]), reward, gain, fitted, executed, config)
-    assert right["pairs"] == wrong["pairs"] == 5  # (0,1) (0,2) (0,3) (1,3) (2,3); the tie 1-2 is not ranked
-    assert right["rank"] < 0.1 < 2.0 < wrong["rank"]
-    executed[0, 0] = False  # a refused push is fitted to its reward but never ranked
-    assert group_loss(torch.zeros(1, 4), reward, gain, fitted, executed, config)[1]["pairs"] == 2
 
 
 def test_spearman_averages_tied_ranks():

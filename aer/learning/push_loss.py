@@ -1,0 +1,121 @@
+"""The pre-training loss of the push FCN: TorchRL's ``DQNLoss`` on a state group's pushes, and a ranking
+term beside it.
+
+A branch label (``aer.pushdata``) is a terminal transition: one push executed from a saved state, the
+env's reward for it, and no value after it (each push is followed by a fresh look and a new choice, so
+pre-training uses gamma 0: ``results/learned/README.md``). A state group's K pushes
+(:mod:`aer.learning.push_groups`) are K such transitions out of one state, and ``DQNLoss`` fits each with
+its TD(0) estimate, ``reward + gamma (1 - terminated) V(next) = reward``, under its Huber loss:
+
+- :func:`group_transitions` lays a batch of B groups out as DQNLoss reads it: the observation (B,), the K
+  pushes, and under ``next`` the (B, K, 1) rewards, ``done = terminated = True`` and the next state's value
+  (0: there is none; the value estimator reads it from the batch instead of running a network on it).
+- :func:`group_q_network` is the value network DQNLoss runs: ``PushFCN.q_at``, the Q of each of the
+  group's pushes as a (B, K, 1) ``action_value`` (each push a transition whose one action is that push, so
+  DQNLoss's ``action`` is 0). In rotate mode only the directions pushed are computed.
+- :class:`GroupLoss` is DQNLoss so configured (unreduced, so padding and pushes turned out of the ROI are
+  left out of the mean) plus ``rank_weight`` x :func:`ranking_loss` over the group's executed pushes: the
+  paper's reward is a step function of the visibility gain, and the ranking keeps the gains' order
+  inside a step.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torch.nn import functional as F
+
+from aer.learning.fcn import PushFCN
+
+RankLoss = Literal["pairwise", "listwise"]
+
+
+class _GroupQ(nn.Module):
+    """(B, 1, 224, 224) heights and target masks and (B, K) flat pushes (-1: none) -> (B, K, 1) their Q (0 at -1)."""
+
+    def __init__(self, net: PushFCN):
+        super().__init__()
+        self.net = net
+
+    def forward(self, height: torch.Tensor, target_mask: torch.Tensor, push: torch.Tensor) -> torch.Tensor:
+        return self.net.q_at(height, target_mask, push)[..., None]
+
+
+def group_q_network(net: PushFCN) -> TensorDictModule:
+    """The value network of :class:`GroupLoss`: reads ``height``, ``target_mask`` and ``push`` (B, K),
+    writes ``action_value`` (B, K, 1), the Q of each push (sharing ``net``'s parameters)."""
+    return TensorDictModule(_GroupQ(net), in_keys=["height", "target_mask", "push"], out_keys=["action_value"])
+
+
+def group_transitions(height: torch.Tensor, target_mask: torch.Tensor, push: torch.Tensor, reward: torch.Tensor) -> TensorDict:
+    """B groups as K terminal transitions each: ``height``, ``target_mask`` (B, 1, 224, 224), ``push`` (B, K)
+    flat actions (-1: not fitted), ``action`` (B, K) zeros (each push is its transition's one action) and
+    under ``next``: ``reward`` (B, K, 1), ``done`` and ``terminated`` (B, K, 1) True, ``state_value`` (B, K, 1) 0."""
+    b, k = push.shape
+    ones = torch.ones(b, k, 1, dtype=torch.bool)
+    return TensorDict({
+        "height": height, "target_mask": target_mask, "push": push, "action": torch.zeros(b, k, dtype=torch.long),
+        "next": {"reward": reward[..., None].to(torch.float32), "done": ones, "terminated": ones.clone(), "state_value": torch.zeros(b, k, 1)},
+    }, batch_size=[b])
+
+
+def ranking_loss(q: torch.Tensor, gain: torch.Tensor, ranked: torch.Tensor, kind: RankLoss = "pairwise", margin: float = 0.02,
+                 sharpness: float = 10.0, temperature: float = 0.05) -> tuple[torch.Tensor, int]:
+    """The ranking term over (B, K) Q values of the ``ranked`` (B, K) entries of each group, against their
+    (B, K) visibility ``gain`` (fractions). Returns the loss and the pairs (pairwise) or groups (listwise) it counts.
+
+    - ``pairwise`` (RankNet): for two ranked pushes of a group whose gains differ by more than ``margin``,
+      -log sigmoid(``sharpness`` (Q_better - Q_worse)), weighted by the gain gap (at most 1 at 0.3).
+    - ``listwise`` (ListNet): per group with at least two ranked pushes, the cross-entropy from
+      softmax(gain / ``temperature``) to softmax(``sharpness`` Q) over them.
+    """
+    if kind == "listwise":
+        lists = ranked.sum(1) >= 2
+        if not lists.any():
+            return q.sum() * 0.0, 0
+        hidden = torch.finfo(q.dtype).min
+        target = torch.softmax(torch.where(ranked, gain / temperature, hidden)[lists], 1)
+        log_p = torch.log_softmax(torch.where(ranked, sharpness * q, hidden)[lists], 1)
+        return -(target * torch.where(ranked[lists], log_p, 0.0)).sum(1).mean(), int(lists.sum())
+    both = ranked[:, :, None] & ranked[:, None, :]
+    gap = gain[:, :, None] - gain[:, None, :]
+    pairs = both & (gap > margin)
+    if not pairs.any():
+        return q.sum() * 0.0, 0
+    weight = (gap[pairs] / 0.3).clamp(max=1.0)
+    return (weight * F.softplus(-sharpness * (q[:, :, None] - q[:, None, :])[pairs])).sum() / weight.sum(), int(pairs.sum())
+
+
+class GroupLoss(nn.Module):
+    """DQNLoss at gamma 0 on the pushes of state groups, plus the weighted ranking term.
+
+    ``forward(transitions, gain, executed)``: ``transitions`` from :func:`group_transitions`, ``gain`` and
+    ``executed`` (B, K) as in ``aer.learning.push_groups.GROUP_KEYS``. Returns a TensorDict: ``loss`` (the
+    sum to minimise), ``loss_td`` (DQNLoss's Huber, mean over fitted pushes), ``loss_rank`` and ``pairs``;
+    DQNLoss also writes each push's squared TD error into ``transitions['td_error']`` (B, K, 1).
+    """
+
+    def __init__(self, net: PushFCN, rank_weight: float = 1.0, rank_loss: RankLoss = "pairwise", rank_margin: float = 0.02,
+                 rank_sharpness: float = 10.0, listwise_temperature: float = 0.05):
+        super().__init__()
+        from torchrl.objectives import DQNLoss
+        from torchrl.objectives.value import TD0Estimator
+
+        self.dqn = DQNLoss(group_q_network(net), loss_function="smooth_l1", delay_value=False, action_space="categorical", reduction="none")
+        self.dqn.make_value_estimator(TD0Estimator(gamma=0.0, value_network=None))
+        self.rank_weight, self.rank_loss, self.rank_margin = rank_weight, rank_loss, rank_margin
+        self.rank_sharpness, self.listwise_temperature = rank_sharpness, listwise_temperature
+        self._q: torch.Tensor | None = None
+        # DQNLoss runs the value network on a copy of the batch: keep the (B, K, 1) Q it computes for the ranking
+        self.dqn.value_network.module.register_forward_hook(lambda module, inputs, output: setattr(self, "_q", output))
+
+    def forward(self, transitions: TensorDict, gain: torch.Tensor, executed: torch.Tensor) -> TensorDict:
+        fitted = transitions["push"] >= 0
+        td = self.dqn(transitions)["loss"][fitted].mean()
+        q = self._q[..., 0]
+        rank, pairs = ranking_loss(q, gain, fitted & executed, self.rank_loss, self.rank_margin, self.rank_sharpness, self.listwise_temperature)
+        return TensorDict(loss=td + self.rank_weight * rank, loss_td=td.detach(), loss_rank=rank.detach(), pairs=torch.tensor(pairs))
