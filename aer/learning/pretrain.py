@@ -41,7 +41,7 @@ from aer.config import ConfigError, check, dump_config
 from aer.geometry import ROI
 from aer.learning.fcn import FCNConfig, PushFCN
 from aer.learning.model_io import save_model
-from aer.learning.push_groups import group_inputs, group_replay, state_groups, turn_batch
+from aer.learning.push_groups import group_inputs, group_replay, mirror_batch, state_groups, turn_batch
 from aer.learning.push_loss import GroupLoss, RankLoss, group_transitions
 from aer.learning.trainer import make_loggers
 from aer.pushdata.dataset import ObservationCache, PushDataset
@@ -65,8 +65,9 @@ class PretrainConfig:
     """The validation push data (validation seeds only): chooses the model, never trains it."""
     cache_dir: Path = Path("runs/push_obs_cache")
     """Where the regenerated heightmaps of both datasets are cached (``<seed>.npz``; made once)."""
-    max_piles: int = 0
-    """Train on the first this many piles of ``dataset`` by seed (0: all): the data-size curve."""
+    max_piles: int = 500
+    """Train on the first this many piles of ``dataset`` by seed (0: all): the data-size curve. The shipped
+    model's 500 piles are the push data the issue's data-and-training budget affords."""
     targets: Literal["all", "own"] = "all"
     """Train on every object relabelled as the target ('all') or the episode's own target only ('own')."""
     max_visibility: float = 0.9
@@ -77,11 +78,11 @@ class PretrainConfig:
     grasp_term: GraspTerm = "curve"
     """The reward's grasp term (``aer.pushdata.labels``): 'curve' (real grasps for the episode's target,
     the fitted visibility-to-grasp curve for the others) or 'none'."""
-    updates: int = 6000
+    updates: int = 3000
     """Gradient updates in all (a resumed run may raise it)."""
-    states_per_update: int = 8
+    states_per_update: int = 2
     """(state, target) groups per update."""
-    directions_per_state: int = 0
+    directions_per_state: int = 4
     """With ``network.directions='rotate'``: the pushes of at most this many directions of each group are
     fitted per update (each direction is one rotated pass); 0: all of them."""
     lr: float = 3.0e-4
@@ -98,6 +99,11 @@ class PretrainConfig:
     """Listwise: the gains' softmax temperature (fraction: 5 points of visibility gain is a factor e)."""
     augment_rotations: bool = True
     """Turn each group by a random k x 22.5 deg (maps and actions) before the update."""
+    rotation_multiple: int = 1
+    """The augmentation's k is drawn among the multiples of this: 1 (every 22.5 deg, interpolated), 4
+    (quarter turns only, exact on the grid: with ``augment_mirrors``, the grid's D4)."""
+    augment_mirrors: bool = False
+    """Also mirror half the groups (``aer.learning.push_groups.mirror_batch``) before they are turned."""
     validate_every: int = 500
     """Updates between validations and checkpoints."""
     runs_root: Path = Path("runs")
@@ -116,6 +122,7 @@ class PretrainConfig:
         check(self.listwise_temperature > 0, "listwise_temperature", f"must be > 0, got {self.listwise_temperature}")
         check(self.max_piles >= 0, "max_piles", f"must be >= 0, got {self.max_piles}")
         check(0 < self.max_visibility <= 1.01, "max_visibility", f"must be in (0, 1.01] (above 1: every group), got {self.max_visibility}")
+        check(self.rotation_multiple in (1, 2, 4, 8), "rotation_multiple", f"must be 1, 2, 4 or 8, got {self.rotation_multiple}")
         check(self.validate_every >= 1, "validate_every", f"must be >= 1, got {self.validate_every}")
         check(self.targets in ("all", "own"), "targets", f"must be 'all' or 'own', got {self.targets!r}")
         check(self.grasp_term in ("curve", "none"), "grasp_term", f"must be 'curve' or 'none', got {self.grasp_term!r}")
@@ -202,7 +209,8 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
     val_cache = ObservationCache(config.cache_dir, validation.episode)
     torch.manual_seed(config.seed)
     net = PushFCN(config.network)
-    loss_module = GroupLoss(net, config.rank_weight, config.rank_loss, config.rank_margin, config.rank_sharpness, config.listwise_temperature)
+    loss_module = GroupLoss(net, gamma=0.0, rank_weight=config.rank_weight, rank_loss=config.rank_loss, rank_margin=config.rank_margin,
+                            rank_sharpness=config.rank_sharpness, listwise_temperature=config.listwise_temperature)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     replay = group_replay(groups, run_dir / "groups", config.states_per_update, config.seed)
     update, best = 0, -np.inf
@@ -223,7 +231,10 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         height, mask = group_inputs(train, cache, batch)
         action = batch["action"]
         if config.augment_rotations:
-            height, mask, action = turn_batch(height, mask, action, torch.as_tensor(rng.integers(0, 16, len(batch))))
+            turns = rng.integers(0, 16 // config.rotation_multiple, len(batch)) * config.rotation_multiple
+            if config.augment_mirrors:
+                height, mask, action = mirror_batch(height, mask, action, torch.as_tensor(rng.random(len(batch)) < 0.5))
+            height, mask, action = turn_batch(height, mask, action, torch.as_tensor(turns))
         if config.network.directions == "rotate":
             action = choose_directions(action, config.directions_per_state, rng)
         update += 1

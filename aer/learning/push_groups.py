@@ -9,7 +9,8 @@ folder, a sampler that draws each group once per epoch, its own generator: the b
 checkpointed with the run, so a resumed run draws the same batches); :func:`group_inputs` stacks groups'
 inputs (the cached heightmaps cropped to each target's ROI); :func:`turn_batch` is the rotation
 augmentation (the maps turned by k x 22.5 deg, each action's cell turned with them and its direction
-shifted by k).
+shifted by k) and :func:`mirror_batch` the mirror one (the maps flipped across the row axis, each
+direction k mirrored to 16 - k): with quarter turns, the exact symmetries of the grid (D4).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyMemmapStorage, SamplerWithoutReplacement, TensorDictReplayBuffer
 
-from aer.geometry import NUM_DIRECTIONS, RoiWindow
+from aer.geometry import NUM_DIRECTIONS, ROI, RoiWindow
 from aer.learning.fcn import rotate_maps, turn_actions
 from aer.pushdata.dataset import ObservationCache, PushDataset
 
@@ -97,3 +98,16 @@ def turn_batch(height: torch.Tensor, mask: torch.Tensor, action: torch.Tensor, k
     (B, K) actions turned with them (:func:`aer.learning.fcn.turn_actions`: -1 where a cell leaves the ROI)."""
     angles = k.to(torch.float32) * (2 * math.pi / NUM_DIRECTIONS)
     return rotate_maps(height, angles), rotate_maps(mask, angles), turn_actions(action, k)
+
+
+def mirror_batch(height: torch.Tensor, mask: torch.Tensor, action: torch.Tensor, flip: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Mirror augmentation: the (B, 1, 224, 224) maps of the rows where ``flip`` (B,) bool is set flipped
+    across the row axis (column c -> 223 - c, exact on the grid), and their (B, K) actions with them: the
+    start cell's column flipped, direction k (angle k x 22.5 deg from +row towards +col) -> (16 - k) % 16."""
+    from aer.geometry import decode_action, encode_action
+
+    rows = flip[:, None, None, None]
+    height, mask = torch.where(rows, height.flip(-1), height), torch.where(rows, mask.flip(-1), mask)
+    direction, row, col = (torch.as_tensor(v) for v in decode_action(action.clamp(min=0).numpy()))
+    mirrored = torch.as_tensor(encode_action(((NUM_DIRECTIONS - direction) % NUM_DIRECTIONS).numpy(), row.numpy(), (ROI - 1 - col).numpy()))
+    return height, mask, torch.where(flip[:, None] & (action >= 0), mirrored, action)

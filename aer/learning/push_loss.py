@@ -1,20 +1,24 @@
-"""The pre-training loss of the push FCN: TorchRL's ``DQNLoss`` on a state group's pushes, and a ranking
-term beside it.
+"""The push FCN's loss, one for pre-training and online DQN: TorchRL's ``DQNLoss`` on the pushes out of
+a state, and a ranking term beside it.
 
-A branch label (``aer.pushdata``) is a terminal transition: one push executed from a saved state, the
-env's reward for it, and no value after it (each push is followed by a fresh look and a new choice, so
-pre-training uses gamma 0: ``results/learned/README.md``). A state group's K pushes
-(:mod:`aer.learning.push_groups`) are K such transitions out of one state, and ``DQNLoss`` fits each with
-its TD(0) estimate, ``reward + gamma (1 - terminated) V(next) = reward``, under its Huber loss:
+A batch holds B states and K pushes out of each: a state group of the push dataset
+(:mod:`aer.learning.push_groups`, K up to 16) or, online, one collected transition (K = 1). ``DQNLoss``
+fits each push's Q to its TD(0) target ``reward + gamma (1 - terminated) max_a' Q_target(next, a')``
+under its Huber loss.
 
-- :func:`group_transitions` lays a batch of B groups out as DQNLoss reads it: the observation (B,), the K
-  pushes, and under ``next`` the (B, K, 1) rewards, ``done = terminated = True`` and the next state's value
-  (0: there is none; the value estimator reads it from the batch instead of running a network on it).
+- Pre-training (gamma 0): a branch label (``aer.pushdata``) is a terminal transition, one push executed
+  from a saved state with the env's reward for it and nothing after it (each push is followed by a fresh
+  look and a new choice: ``results/learned/README.md``), so its target is its reward. The value estimator
+  runs no network: it reads the next state's value, 0, from the batch (:func:`group_transitions`).
+- Online (gamma > 0, :mod:`aer.learning.trainer`): the estimator runs :func:`next_value_network` (the
+  masked max of the target network's Q over the next state's pushes) with DQNLoss's target parameters,
+  which TorchRL's ``HardUpdate`` refreshes (:func:`online_transitions` lays transitions out).
+
 - :func:`group_q_network` is the value network DQNLoss runs: ``PushFCN.q_at``, the Q of each of the
-  group's pushes as a (B, K, 1) ``action_value`` (each push a transition whose one action is that push, so
-  DQNLoss's ``action`` is 0). In rotate mode only the directions pushed are computed.
+  state's K pushes as a (B, K, 1) ``action_value`` (each push a transition whose one action is that push,
+  so DQNLoss's ``action`` is 0). In rotate mode only the directions pushed are computed.
 - :class:`GroupLoss` is DQNLoss so configured (unreduced, so padding and pushes turned out of the ROI are
-  left out of the mean) plus ``rank_weight`` x :func:`ranking_loss` over the group's executed pushes: the
+  left out of the mean) plus ``rank_weight`` x :func:`ranking_loss` over a group's executed pushes: the
   paper's reward is a step function of the visibility gain, and the ranking keeps the gains' order
   inside a step.
 """
@@ -45,6 +49,26 @@ class _GroupQ(nn.Module):
         return self.net.q_at(height, target_mask, push)[..., None]
 
 
+class _NextMaxQ(nn.Module):
+    """(B, 1, 224, 224) next heights and target masks and (B, 16 * 224 * 224) action masks -> (B, 1, 1) the
+    largest Q of an allowed push (0 where none is allowed)."""
+
+    def __init__(self, net: PushFCN):
+        super().__init__()
+        self.net = net
+
+    def forward(self, height: torch.Tensor, target_mask: torch.Tensor, action_mask: torch.Tensor) -> torch.Tensor:
+        q = torch.where(action_mask, self.net(height, target_mask), torch.finfo(height.dtype).min).amax(1)
+        return torch.where(action_mask.any(1), q, 0.0)[:, None, None]
+
+
+def next_value_network(net: PushFCN) -> TensorDictModule:
+    """The value estimator's network online: reads the next state's ``height``, ``target_mask`` and
+    ``action_mask``, writes ``state_value`` (B, 1, 1). Its parameters are laid out as
+    :func:`group_q_network`'s, so DQNLoss's target parameters load into it."""
+    return TensorDictModule(_NextMaxQ(net), in_keys=["height", "target_mask", "action_mask"], out_keys=["state_value"])
+
+
 def group_q_network(net: PushFCN) -> TensorDictModule:
     """The value network of :class:`GroupLoss`: reads ``height``, ``target_mask`` and ``push`` (B, K),
     writes ``action_value`` (B, K, 1), the Q of each push (sharing ``net``'s parameters)."""
@@ -60,6 +84,20 @@ def group_transitions(height: torch.Tensor, target_mask: torch.Tensor, push: tor
     return TensorDict({
         "height": height, "target_mask": target_mask, "push": push, "action": torch.zeros(b, k, dtype=torch.long),
         "next": {"reward": reward[..., None].to(torch.float32), "done": ones, "terminated": ones.clone(), "state_value": torch.zeros(b, k, 1)},
+    }, batch_size=[b])
+
+
+def online_transitions(batch: TensorDict) -> TensorDict:
+    """(B,) collected transitions (``aer.learning.replay.expand``d) as B states of one push each (K = 1):
+    ``height``, ``target_mask``, ``push`` (B, 1) the action, ``action`` (B, 1) zeros, and under ``next`` the
+    next ``height``, ``target_mask``, ``action_mask`` and the (B, 1, 1) ``reward``, ``done``, ``terminated``."""
+    b = batch.shape[0]
+    nxt = batch["next"]
+    return TensorDict({
+        "height": batch["height"], "target_mask": batch["target_mask"], "push": batch["action"].reshape(b, 1),
+        "action": torch.zeros(b, 1, dtype=torch.long),
+        "next": {"height": nxt["height"], "target_mask": nxt["target_mask"], "action_mask": nxt["action_mask"],
+                 **{key: nxt[key].reshape(b, 1, 1) for key in ("reward", "done", "terminated")}},
     }, batch_size=[b])
 
 
@@ -91,31 +129,38 @@ def ranking_loss(q: torch.Tensor, gain: torch.Tensor, ranked: torch.Tensor, kind
 
 
 class GroupLoss(nn.Module):
-    """DQNLoss at gamma 0 on the pushes of state groups, plus the weighted ranking term.
+    """DQNLoss on the pushes out of B states, plus the weighted ranking term.
 
-    ``forward(transitions, gain, executed)``: ``transitions`` from :func:`group_transitions`, ``gain`` and
-    ``executed`` (B, K) as in ``aer.learning.push_groups.GROUP_KEYS``. Returns a TensorDict: ``loss`` (the
-    sum to minimise), ``loss_td`` (DQNLoss's Huber, mean over fitted pushes), ``loss_rank`` and ``pairs``;
-    DQNLoss also writes each push's squared TD error into ``transitions['td_error']`` (B, K, 1).
+    ``forward(transitions, gain=None, executed=None)``: ``transitions`` from :func:`group_transitions`
+    (gamma 0) or :func:`online_transitions` (gamma > 0); ``gain`` and ``executed`` (B, K) as in
+    ``aer.learning.push_groups.GROUP_KEYS`` (None: no ranking). Returns a TensorDict: ``loss`` (the sum to
+    minimise), ``loss_td`` (DQNLoss's Huber, mean over fitted pushes), ``loss_rank`` and ``pairs``; DQNLoss
+    also writes each push's squared TD error into ``transitions['td_error']`` (B, K, 1).
+
+    With gamma > 0, ``self.dqn`` holds a target network (``delay_value``): step a TorchRL target updater
+    (``HardUpdate(loss.dqn, ...)``) after each update.
     """
 
-    def __init__(self, net: PushFCN, rank_weight: float = 1.0, rank_loss: RankLoss = "pairwise", rank_margin: float = 0.02,
+    def __init__(self, net: PushFCN, *, gamma: float = 0.0, rank_weight: float = 1.0, rank_loss: RankLoss = "pairwise", rank_margin: float = 0.02,
                  rank_sharpness: float = 10.0, listwise_temperature: float = 0.05):
         super().__init__()
         from torchrl.objectives import DQNLoss
         from torchrl.objectives.value import TD0Estimator
 
-        self.dqn = DQNLoss(group_q_network(net), loss_function="smooth_l1", delay_value=False, action_space="categorical", reduction="none")
-        self.dqn.make_value_estimator(TD0Estimator(gamma=0.0, value_network=None))
+        self.dqn = DQNLoss(group_q_network(net), loss_function="smooth_l1", delay_value=gamma > 0, action_space="categorical", reduction="none")
+        self.dqn.make_value_estimator(TD0Estimator(gamma=gamma, value_network=next_value_network(net) if gamma > 0 else None))
         self.rank_weight, self.rank_loss, self.rank_margin = rank_weight, rank_loss, rank_margin
         self.rank_sharpness, self.listwise_temperature = rank_sharpness, listwise_temperature
         self._q: torch.Tensor | None = None
         # DQNLoss runs the value network on a copy of the batch: keep the (B, K, 1) Q it computes for the ranking
         self.dqn.value_network.module.register_forward_hook(lambda module, inputs, output: setattr(self, "_q", output))
 
-    def forward(self, transitions: TensorDict, gain: torch.Tensor, executed: torch.Tensor) -> TensorDict:
+    def forward(self, transitions: TensorDict, gain: torch.Tensor | None = None, executed: torch.Tensor | None = None) -> TensorDict:
         fitted = transitions["push"] >= 0
         td = self.dqn(transitions)["loss"][fitted].mean()
-        q = self._q[..., 0]
-        rank, pairs = ranking_loss(q, gain, fitted & executed, self.rank_loss, self.rank_margin, self.rank_sharpness, self.listwise_temperature)
+        if gain is None or self.rank_weight == 0:
+            rank, pairs = td * 0.0, 0
+        else:
+            q = self._q[..., 0]
+            rank, pairs = ranking_loss(q, gain, fitted & executed, self.rank_loss, self.rank_margin, self.rank_sharpness, self.listwise_temperature)
         return TensorDict(loss=td + self.rank_weight * rank, loss_td=td.detach(), loss_rank=rank.detach(), pairs=torch.tensor(pairs))

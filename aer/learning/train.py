@@ -37,6 +37,7 @@ from aer.geometry import NUM_DIRECTIONS
 from aer.learning.checkpoint import CHECKPOINT, load_checkpoint, rng_state, save_checkpoint, set_rngs, stored_transitions
 from aer.learning.fcn import rotate_transition
 from aer.learning.model_io import load_model
+from aer.learning.push_loss import online_transitions
 from aer.learning.replay import compact, expand
 from aer.learning.train_config import TrainConfig
 from aer.learning.trainer import Trainer, build
@@ -212,12 +213,13 @@ def _update(trainer: Trainer) -> None:
     batch = expand(sample)
     if config.augment_rotations and config.network.directions == "channels":
         batch = rotate_transition(batch, torch.randint(NUM_DIRECTIONS, (batch.shape[0],), generator=trainer.augment_generator))
-    loss = trainer.loss(batch)["loss"]
+    transitions = online_transitions(batch)
+    loss = trainer.loss(transitions)["loss"]
     trainer.optimizer.zero_grad()
     loss.backward()
     trainer.optimizer.step()
     trainer.target_updater.step()
-    sample["td_error"] = batch["td_error"]
+    sample["td_error"] = transitions["td_error"].reshape(-1, 1)
     trainer.buffer.update_tensordict_priority(sample)
     trainer.updates += 1
     indices = sample["index"].tolist()

@@ -10,7 +10,8 @@ it resets the env, which draws the first scene).
 - exploration: :class:`aer.learning.exploration.MixedExploration` after the actor.
 - buffer: ``TensorDictPrioritizedReplayBuffer`` over ``LazyMemmapStorage`` in the run folder, transitions
   in :func:`aer.learning.replay.compact` form, checkpointed in place.
-- loss: TorchRL's ``DQNLoss`` (Huber, TD(0) with ``gamma``, target network); priorities from its td_error.
+- loss: :class:`aer.learning.push_loss.GroupLoss`, pre-training's loss (TorchRL's ``DQNLoss``: Huber,
+  TD(0) with ``gamma``, target network) on transitions as states of one push; priorities from its td_error.
 - target updater: ``HardUpdate`` every ``target_update_interval`` updates.
 - optimizer: Adam.
 - logger: TorchRL's ``CSVLogger`` and ``WandbLogger(offline=True)`` into ``wandb_offline/``.
@@ -31,6 +32,7 @@ from tensordict.nn import TensorDictModule
 from aer.episode.env import AEReorientEnv
 from aer.learning.exploration import MixedExploration
 from aer.learning.fcn import PushFCN
+from aer.learning.push_loss import GroupLoss
 from aer.learning.replay import in_place_checkpointer
 from aer.learning.train_config import TrainConfig
 
@@ -46,10 +48,10 @@ class Trainer:
     exploration: MixedExploration
     buffer: object
     """TorchRL ``TensorDictPrioritizedReplayBuffer`` of :func:`aer.learning.replay.compact` transitions."""
-    loss: object
-    """TorchRL ``DQNLoss`` (holds the target network)."""
+    loss: GroupLoss
+    """DQNLoss on one push per state (``loss.dqn`` holds the target network)."""
     target_updater: object
-    """TorchRL ``HardUpdate``."""
+    """TorchRL ``HardUpdate`` of ``loss.dqn``."""
     optimizer: torch.optim.Optimizer
     loggers: list
     """TorchRL loggers (CSV, and wandb offline when ``config.wandb``)."""
@@ -84,7 +86,7 @@ def build(config: TrainConfig, run_dir: Path) -> Trainer:
     then loads a checkpoint or a run to start from)."""
     from torchrl.data import LazyMemmapStorage, TensorDictPrioritizedReplayBuffer
     from torchrl.modules import QValueActor
-    from torchrl.objectives import DQNLoss, HardUpdate
+    from torchrl.objectives import HardUpdate
 
     # Global RNGs first: the network's initial weights come from torch's.
     torch.manual_seed(config.seed)
@@ -115,15 +117,15 @@ def build(config: TrainConfig, run_dir: Path) -> Trainer:
     steps_per_episode = config.episode.max_pushes + config.episode.max_unplannable_pushes
     buffer.storage.checkpointer = in_place_checkpointer(config.checkpoint_every_episodes * steps_per_episode)
 
-    # loss: DQN with a delayed (target) value network.
-    loss = DQNLoss(actor, loss_function="smooth_l1", delay_value=True, action_space=env.action_spec)
-    loss.make_value_estimator(gamma=config.gamma)
+    # loss: pre-training's DQNLoss, here with gamma > 0 and a delayed (target) value network; no ranking
+    # (one push per state).
+    loss = GroupLoss(net, gamma=config.gamma, rank_weight=0.0)
 
     # target updater
-    target_updater = HardUpdate(loss, value_network_update_interval=config.target_update_interval)
+    target_updater = HardUpdate(loss.dqn, value_network_update_interval=config.target_update_interval)
 
     # optimizer
-    optimizer = torch.optim.Adam(loss.parameters(), lr=config.lr)
+    optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
 
     # logger
     loggers = make_loggers(config.wandb, run_dir)

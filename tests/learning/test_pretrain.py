@@ -38,6 +38,26 @@ def test_turning_a_batch_moves_each_push_with_the_maps():
     assert int(back[0, 0]) == int(action[0, 0])
 
 
+def test_mirroring_a_batch_moves_each_push_with_the_maps_and_conjugates_a_turn_to_its_inverse():
+    """A block at a push's start is under the mirrored push's start, whose direction is mirrored (2 -> 14);
+    mirroring twice is the identity, and mirror . turn(90 deg) . mirror = turn(-90 deg), as in D4."""
+    from aer.learning.push_groups import mirror_batch
+
+    height = torch.zeros(1, 1, ROI, ROI)
+    height[0, 0, 140:150, 60:70] = 0.1
+    action = torch.tensor([[encode_action(2, 145, 65), encode_action(0, 10, 200), -1]])
+    flip = torch.tensor([True])
+    flipped_height, _, flipped = mirror_batch(height, height > 0, action, flip)
+    direction, row, col = decode_action(int(flipped[0, 0]))
+    assert (int(direction), int(row), int(col)) == (14, 145, ROI - 1 - 65) and flipped[0, 2] == -1
+    assert flipped_height[0, 0, int(row), int(col)] == pytest.approx(0.1)
+    assert torch.equal(mirror_batch(flipped_height, flipped_height > 0, flipped, flip)[2], action)
+    assert torch.equal(mirror_batch(height, height > 0, action, torch.tensor([False]))[2], action)
+    _, _, turned = turn_batch(flipped_height, (flipped_height > 0).float(), flipped, torch.tensor([4]))
+    _, _, conjugate = mirror_batch(height, height > 0, turned, flip)
+    assert torch.equal(conjugate, turn_batch(height, (height > 0).float(), action, torch.tensor([12]))[2])
+
+
 def test_examples_group_by_state_and_target_with_refused_pushes_marked():
     examples = {  # pile 7: decision 0 has 3 pushes for target 1 (one refused) and 1 for target 2; decision 1 one push
         "pile": np.array([7, 7, 7, 7, 7]), "decision": np.array([0, 1, 0, 0, 0]), "target": np.array([1, 1, 2, 1, 1]),

@@ -1,5 +1,6 @@
-"""The pre-training loss: TorchRL's DQNLoss on a state group's pushes (each a terminal transition, its
-reward its target) and the ranking term beside it, on the real FCN in both modes."""
+"""The push FCN's loss: TorchRL's DQNLoss on a state group's pushes (each a terminal transition, its
+reward its target) and the ranking term beside it, on the real FCN in both modes; online, the same loss
+bootstraps from the target network as TorchRL's DQN over a QValueActor does."""
 
 import pytest
 import torch
@@ -48,3 +49,42 @@ def test_the_listwise_ranking_is_smallest_when_q_orders_the_pushes_as_their_gain
     assert lists == 1 and right < 0.2 < 4.0 < wrong
     assert hidden_moved.item() == pytest.approx(right.item())
     assert ranking_loss(torch.zeros(1, 4), gain, torch.tensor([[True, False, False, False]]), "listwise")[1] == 0  # one push: no list
+
+
+def test_online_transitions_bootstrap_from_the_target_networks_best_allowed_push_as_torchrls_qvalue_dqn_does():
+    """One push per state, gamma 0.5: the loss equals TorchRL's DQNLoss over a QValueActor on the full Q map
+    (what the trainer used before), and the target network moves only when HardUpdate copies it."""
+    from tensordict import TensorDict
+    from tensordict.nn import TensorDictModule
+    from torchrl.data import Categorical
+    from torchrl.modules import QValueActor
+    from torchrl.objectives import DQNLoss, HardUpdate
+
+    from aer.geometry import NUM_DIRECTIONS
+    from aer.learning.push_loss import online_transitions
+
+    torch.manual_seed(0)
+    n, b = NUM_DIRECTIONS * ROI * ROI, 3
+    net = PushFCN(FCNConfig())
+    obs = lambda: {"height": torch.rand(b, 1, ROI, ROI) * 0.1, "target_mask": (torch.rand(b, 1, ROI, ROI) > 0.9).float(),  # noqa: E731
+                   "action_mask": torch.rand(b, n) > 0.5}
+    batch = TensorDict({**obs(), "action": torch.randint(n, (b,)), "next": {**obs(), "reward": torch.tensor([[0.5], [-0.1], [1.0]]),
+                        "done": torch.tensor([[False], [False], [True]]), "terminated": torch.tensor([[False], [False], [True]])}}, [b])
+    ours = GroupLoss(net, gamma=0.5, rank_weight=0.0)
+    spec = Categorical(n=n, shape=(), dtype=torch.int64)
+    actor = QValueActor(TensorDictModule(net, in_keys=["height", "target_mask"], out_keys=["action_value"]), in_keys=["height", "target_mask"],
+                        spec=spec, action_mask_key="action_mask")
+    theirs = DQNLoss(actor, loss_function="smooth_l1", delay_value=True, action_space=spec)
+    theirs.make_value_estimator(gamma=0.5)
+    first = ours(online_transitions(batch))["loss_td"].item()
+    assert first == pytest.approx(theirs(batch.clone())["loss"].item(), rel=1e-5)
+    updater = HardUpdate(ours.dqn, value_network_update_interval=2)
+    with torch.no_grad():
+        net.net.head.bias += 1.0  # the online network moves; the target network has not yet
+    moved = ours(online_transitions(batch))["loss_td"].item()
+    assert moved != pytest.approx(first)
+    updater.step()
+    assert ours(online_transitions(batch))["loss_td"].item() == pytest.approx(moved)  # one step of 2: no copy yet
+    updater.step()
+    copied = ours(online_transitions(batch))["loss_td"].item()
+    assert copied != pytest.approx(moved)
