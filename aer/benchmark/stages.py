@@ -116,8 +116,8 @@ def policy_stages(repeats: int) -> list[StageTiming]:
     target = (torch.rand(1, 1, ROI, ROI, generator=generator) > 0.9).float()
     mask = torch.rand(NUM_DIRECTIONS * ROI * ROI, generator=generator) > 0.5
     nets = {
-        "our FCN, 16 output channels (default)": PushFCN(FCNConfig(directions="channels")).eval(),
-        "our FCN, 16 rotated passes": PushFCN(FCNConfig(directions="rotate")).eval(),
+        "our FCN, 16 rotated passes (default)": PushFCN(FCNConfig(directions="rotate")).eval(),
+        "our FCN, 16 output channels": PushFCN(FCNConfig(directions="channels")).eval(),
     }
     if torchvision_available():
         nets["VPG-style DenseNet-121 FCN, 16 rotated passes"] = VPGDenseNetFCN()
@@ -125,37 +125,34 @@ def policy_stages(repeats: int) -> list[StageTiming]:
     with torch.no_grad():
         for name, net in nets.items():
             runs = repeats if "DenseNet" not in name else max(3, repeats // 10)
-            goal = 50.0 if "default" in name else None
-            stages.append(time_stage(f"decision: {name}", lambda net=net: learned_push(net, height, target, mask), runs, goal_ms=goal))
+            stages.append(time_stage(f"decision: {name}", lambda net=net: learned_push(net, height, target, mask), runs))
     if len(stages) == 3:
         ratio = stages[2].median_ms / stages[0].median_ms
-        stages.append(StageTiming("ratio DenseNet / ours (x, goal >= 20x)", ratio, ratio, ratio, 1, 20.0, higher_is_better=True))
+        stages.append(StageTiming("ratio DenseNet / ours, default (x, goal >= 10x)", ratio, ratio, ratio, 1, 10.0, higher_is_better=True))
     return stages
 
 
 def learning_stages(repeats: int, batch_size: int = 8) -> list[StageTiming]:
-    """A prioritized-replay sample (and unpacking) plus one DQN update of the default FCN, batch ``batch_size``,
-    on stored transitions of the real layout (:func:`aer.learning.replay.compact`)."""
+    """A prioritized-replay sample (and unpacking) plus one online DQN update of the default FCN (the
+    trainer's loss, :class:`aer.learning.push_loss.GroupLoss` at gamma 0.5), batch ``batch_size``, on stored
+    transitions of the real layout (:func:`aer.learning.replay.compact`)."""
     import tempfile
 
     import torch
     from tensordict import TensorDict
-    from tensordict.nn import TensorDictModule
-    from torchrl.data import Categorical, LazyMemmapStorage, TensorDictPrioritizedReplayBuffer
-    from torchrl.modules import QValueActor
-    from torchrl.objectives import DQNLoss
+    from torchrl.data import LazyMemmapStorage, TensorDictPrioritizedReplayBuffer
+    from torchrl.objectives import HardUpdate
 
     from aer.geometry import NUM_DIRECTIONS, ROI
     from aer.learning.fcn import PushFCN
+    from aer.learning.push_loss import GroupLoss, online_transitions
     from aer.learning.replay import compact, expand
 
     n = NUM_DIRECTIONS * ROI * ROI
-    spec = Categorical(n=n, shape=(), dtype=torch.int64)
-    actor = QValueActor(TensorDictModule(PushFCN(), in_keys=["height", "target_mask"], out_keys=["action_value"]),
-                        in_keys=["height", "target_mask"], spec=spec, action_mask_key="action_mask")
-    loss = DQNLoss(actor, loss_function="smooth_l1", delay_value=True, action_space=spec)
-    loss.make_value_estimator(gamma=0.5)
-    optimizer = torch.optim.Adam(loss.parameters(), lr=1e-4)
+    net = PushFCN()
+    loss = GroupLoss(net, gamma=0.5, rank_weight=0.0)
+    HardUpdate(loss.dqn, value_network_update_interval=100)  # as the trainer's (not stepped: one update is timed)
+    optimizer = torch.optim.Adam(net.parameters(), lr=1e-4)
     obs = lambda: {"height": torch.rand(64, 1, ROI, ROI) * 0.2, "target_mask": (torch.rand(64, 1, ROI, ROI) > 0.9).float(),  # noqa: E731
                    "action_mask": torch.rand(64, n) > 0.5, "visibility": torch.rand(64, 1)}
     batch = TensorDict({**obs(), "action": torch.randint(n, (64,)), "next": {**obs(), "reward": torch.rand(64, 1),
@@ -168,12 +165,12 @@ def learning_stages(repeats: int, batch_size: int = 8) -> list[StageTiming]:
 
         def update():
             sample = buffer.sample()
-            data = expand(sample)
+            data = online_transitions(expand(sample))
             value = loss(data)["loss"]
             optimizer.zero_grad()
             value.backward()
             optimizer.step()
-            sample["td_error"] = data["td_error"]
+            sample["td_error"] = data["td_error"].reshape(-1, 1)
             buffer.update_tensordict_priority(sample)
 
         stages = [time_stage(f"replay sample + unpack (batch {batch_size})", lambda: expand(buffer.sample()), repeats),

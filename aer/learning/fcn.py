@@ -40,8 +40,10 @@ HEIGHT_SCALE_M = 0.2
 class FCNConfig:
     """Architecture of the push Q-network."""
 
-    directions: Literal["rotate", "channels"] = "channels"
-    """'rotate' (VPG: 16 rotated passes) or 'channels' (16 output channels + rotation augmentation)."""
+    directions: Literal["rotate", "channels"] = "rotate"
+    """'rotate' (the paper's and VPG's: 16 rotated passes; the shipped model) or 'channels' (16 output
+    channels + rotation augmentation: about 7x faster a decision, not a better ranking on validation:
+    ``results/learned/README.md``)."""
     width: int = 16
     """Channels of the first stage; stages have width, 2 x width, 4 x width."""
     groups: int = 8

@@ -48,7 +48,7 @@ def test_without_torchvision_the_decision_rows_leave_the_densenet_out(monkeypatc
     monkeypatch.setattr(stages, "VPGDenseNetFCN", no_densenet)
     monkeypatch.setattr(stages, "time_stage", lambda name, fn, runs, goal_ms=None: StageTiming(name, 1.0, 1.0, 1.0, runs, goal_ms))  # not timed here
     rows = stages.policy_stages(repeats=3)
-    assert [row.name for row in rows] == ["decision: our FCN, 16 output channels (default)", "decision: our FCN, 16 rotated passes"]
+    assert [row.name for row in rows] == ["decision: our FCN, 16 rotated passes (default)", "decision: our FCN, 16 output channels"]
 
 
 def test_without_torchvision_the_report_says_how_to_install_it(tmp_path, monkeypatch):
