@@ -34,6 +34,8 @@ SCENE_SETS: dict[str, SceneSet] = {s.name: s for s in (
     SceneSet("occluded", seeds.OCCLUDED.first, 100, 0.5, "test", "The occluded split: 100 piles where the push policy matters."),
     SceneSet("occluded_val", seeds.OCCLUDED_VALIDATION_FIRST, 100, 0.5, "validation", "The occluded split's validation twin (model selection)."),
     SceneSet("challenging30_val", seeds.CHALLENGING_30_VALIDATION_FIRST, 30, 0.2, "validation", "The challenging set's validation twin."),
+    SceneSet("decisive_val", seeds.DECISIVE_VALIDATION_FIRST, 100, 0.05, "validation",
+             "Validation twin of the split where pushes decide (target 1-5 % visible): chooses its push budget and its learner."),
 )}
 """The shipped scene sets by name."""
 
