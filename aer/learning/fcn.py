@@ -10,7 +10,9 @@ Two ways to handle the 16 push directions (``FCNConfig.directions``):
   augmentation (:func:`rotate_transition`: rotate the observation by k x 22.5 deg, shift the direction by k).
 
 Inputs are the env's keys ``height`` and ``target_mask``, (B, 1, 224, 224) float32 or unbatched (1, 224, 224)
-(the collector may call the policy without a batch dimension). Output: (B, 16 * 224 * 224) float32 Q values
+(the collector may call the policy without a batch dimension); with ``FCNConfig.object_edges``, a third,
+``object_edges`` (0/1: the outlines of the objects in the top view, ``aer.vision.heightmap.boundaries``),
+which only pre-training provides so far (a lever of issue 37 under test on validation). Output: (B, 16 * 224 * 224) float32 Q values
 flattened as ``aer.geometry.encode_action`` (direction-major). GroupNorm only: BatchNorm breaks on
 unbatched calls and on batch size 1.
 
@@ -48,6 +50,8 @@ class FCNConfig:
     """Channels of the first stage; stages have width, 2 x width, 4 x width."""
     groups: int = 8
     """GroupNorm groups per normalisation layer."""
+    object_edges: bool = False
+    """Also see the objects' outlines in the top view (a third input channel; pre-training only so far)."""
 
     def __post_init__(self):
         check(self.directions in ("rotate", "channels"), "directions", f"must be 'rotate' or 'channels', got {self.directions!r}")
@@ -72,15 +76,15 @@ class _Residual(nn.Module):
 
 
 class _UNet(nn.Module):
-    """(B, 2, H, W) -> (B, out, H, W): three stride-2 stages, a dilated residual bottleneck at 1/8, a
+    """(B, in_channels, H, W) -> (B, out, H, W): three stride-2 stages, a dilated residual bottleneck at 1/8, a
     skip-connected decoder to 1/4 resolution, and a bilinear upsampling of the Q maps to full resolution
     (as VPG predicts coarse and upsamples; a push's effect varies little over 4 cells = 8 mm). The
     receptive field covers the whole 224-cell ROI."""
 
-    def __init__(self, out_channels: int, width: int, groups: int):
+    def __init__(self, out_channels: int, width: int, groups: int, in_channels: int = 2):
         super().__init__()
         w1, w2, w3 = width, 2 * width, 4 * width
-        self.down1, self.down2, self.down3 = _conv(2, w1, groups, 2), _conv(w1, w2, groups, 2), _conv(w2, w3, groups, 2)
+        self.down1, self.down2, self.down3 = _conv(in_channels, w1, groups, 2), _conv(w1, w2, groups, 2), _conv(w2, w3, groups, 2)
         self.bottleneck = nn.Sequential(_Residual(w3, groups, 2), _Residual(w3, groups, 4))
         self.up = _conv(w3 + w2, w2, groups)
         self.head = nn.Conv2d(w2, out_channels, 1)
@@ -102,22 +106,25 @@ class PushFCN(nn.Module):
     def __init__(self, config: FCNConfig = FCNConfig()):
         super().__init__()
         self.config = config
-        self.net = _UNet(1 if config.directions == "rotate" else NUM_DIRECTIONS, config.width, config.groups)
+        self.net = _UNet(1 if config.directions == "rotate" else NUM_DIRECTIONS, config.width, config.groups, 3 if config.object_edges else 2)
 
-    def forward(self, height: torch.Tensor, target_mask: torch.Tensor) -> torch.Tensor:
+    @property
+    def input_keys(self) -> list[str]:
+        """The observation keys the network reads, in ``forward``'s order."""
+        return ["height", "target_mask"] + (["object_edges"] if self.config.object_edges else [])
+
+    def forward(self, height: torch.Tensor, target_mask: torch.Tensor, object_edges: torch.Tensor | None = None) -> torch.Tensor:
         unbatched = height.dim() == 3
-        if unbatched:
-            height, target_mask = height[None], target_mask[None]
-        x = torch.cat([height / HEIGHT_SCALE_M, target_mask], 1)
+        x = self._input(height, target_mask, object_edges)
         q = self._rotated(x) if self.config.directions == "rotate" else self.net(x)
         q = q.reshape(q.shape[0], -1)
         return q[0] if unbatched else q
 
-    def q_maps(self, height: torch.Tensor, target_mask: torch.Tensor) -> torch.Tensor:
+    def q_maps(self, height: torch.Tensor, target_mask: torch.Tensor, object_edges: torch.Tensor | None = None) -> torch.Tensor:
         """(B, 16, 224, 224) Q values (for images and analysis)."""
-        return self(height, target_mask).reshape(-1, NUM_DIRECTIONS, ROI, ROI)
+        return self(height, target_mask, object_edges).reshape(-1, NUM_DIRECTIONS, ROI, ROI)
 
-    def q_at(self, height: torch.Tensor, target_mask: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def q_at(self, height: torch.Tensor, target_mask: torch.Tensor, action: torch.Tensor, object_edges: torch.Tensor | None = None) -> torch.Tensor:
         """(B, K) Q values of (B, K) flat actions (-1: padding, Q 0) on (B, 1, 224, 224) inputs.
 
         The same values as ``forward(...).gather``; in ``rotate`` mode only the rotations that some valid
@@ -125,10 +132,10 @@ class PushFCN(nn.Module):
         valid = action >= 0
         safe = action.clamp(min=0)
         if self.config.directions == "channels":
-            return torch.where(valid, self(height, target_mask).gather(1, safe), 0.0)
+            return torch.where(valid, self(height, target_mask, object_edges).gather(1, safe), 0.0)
         if not valid.any():
             return torch.zeros(action.shape, dtype=height.dtype)
-        x = torch.cat([height / HEIGHT_SCALE_M, target_mask], 1)
+        x = self._input(height, target_mask, object_edges)
         direction, cell = safe // (ROI * ROI), safe % (ROI * ROI)
         pairs = torch.unique(torch.stack([torch.arange(len(action))[:, None].expand_as(action)[valid], direction[valid]], 1), dim=0)
         angles = -pairs[:, 1].to(x.dtype) * (2 * math.pi / NUM_DIRECTIONS)
@@ -137,6 +144,15 @@ class PushFCN(nn.Module):
         slot[pairs[:, 0], pairs[:, 1]] = torch.arange(len(pairs))
         rows = slot.gather(1, direction).clamp(min=0)
         return torch.where(valid, maps[rows, cell], 0.0)
+
+    def _input(self, height: torch.Tensor, target_mask: torch.Tensor, object_edges: torch.Tensor | None) -> torch.Tensor:
+        """(B, 2 or 3, 224, 224): heights scaled, the target mask, and the object edges when the config has them."""
+        if self.config.object_edges and object_edges is None:
+            raise ValueError("this FCN sees object_edges (FCNConfig.object_edges), which only pre-training provides so far: pass them")
+        maps = [height, target_mask] + ([object_edges] if self.config.object_edges else [])
+        if height.dim() == 3:
+            maps = [m[None] for m in maps]
+        return torch.cat([maps[0] / HEIGHT_SCALE_M, *maps[1:]], 1)
 
     def _rotated(self, x: torch.Tensor) -> torch.Tensor:
         b = x.shape[0]

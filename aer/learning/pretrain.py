@@ -41,7 +41,7 @@ from aer.config import ConfigError, check, dump_config
 from aer.geometry import ROI
 from aer.learning.fcn import FCNConfig, PushFCN
 from aer.learning.model_io import save_model
-from aer.learning.push_groups import group_inputs, group_replay, mirror_batch, state_groups, turn_batch
+from aer.learning.push_groups import group_inputs, group_replay, input_tensors, mirror_batch, state_groups, turn_batch
 from aer.learning.push_loss import GroupLoss, RankLoss, group_transitions
 from aer.learning.trainer import make_loggers
 from aer.pushdata.dataset import ObservationCache, PushDataset
@@ -148,8 +148,8 @@ def rank_metrics(net: PushFCN, dataset: PushDataset, cache: ObservationCache, gr
     with torch.no_grad():
         for start in range(0, len(groups), batch):
             part = groups[start:start + batch]
-            height, mask = group_inputs(dataset, cache, part)
-            q = net.q_at(height, mask, torch.where(part["executed"], part["action"], -1)).numpy()
+            height, mask, *more = input_tensors(group_inputs(dataset, cache, part, net.config.object_edges))
+            q = net.q_at(height, mask, torch.where(part["executed"], part["action"], -1), *more).numpy()
             for row in range(len(part)):
                 executed = part["executed"][row].numpy()
                 values.append(q[row][executed])
@@ -228,19 +228,19 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         net.train()
         rng = np.random.default_rng([config.seed, update])  # the augmentation's draws
         batch = replay.sample()
-        height, mask = group_inputs(train, cache, batch)
+        maps = group_inputs(train, cache, batch, config.network.object_edges)
         action = batch["action"]
         if config.augment_rotations:
             turns = rng.integers(0, 16 // config.rotation_multiple, len(batch)) * config.rotation_multiple
             if config.augment_mirrors:
-                height, mask, action = mirror_batch(height, mask, action, torch.as_tensor(rng.random(len(batch)) < 0.5))
-            height, mask, action = turn_batch(height, mask, action, torch.as_tensor(turns))
+                maps, action = mirror_batch(maps, action, torch.as_tensor(rng.random(len(batch)) < 0.5))
+            maps, action = turn_batch(maps, action, torch.as_tensor(turns))
         if config.network.directions == "rotate":
             action = choose_directions(action, config.directions_per_state, rng)
         update += 1
         bar.update(1)
         if (action >= 0).any():  # else every push of the batch turned out of its ROI: nothing to fit
-            losses = loss_module(group_transitions(height, mask, action, batch["reward"]), batch["gain"], batch["executed"])
+            losses = loss_module(group_transitions(maps, action, batch["reward"], net.input_keys), batch["gain"], batch["executed"])
             optimizer.zero_grad()
             losses["loss"].backward()
             optimizer.step()

@@ -7,7 +7,7 @@ for one object as the target. :func:`state_groups` builds them from ``PushDatase
 TensorDict; :func:`group_replay` puts them in a TorchRL replay buffer (memory-mapped storage in the run
 folder, a sampler that draws each group once per epoch, its own generator: the buffer's ``state_dict`` is
 checkpointed with the run, so a resumed run draws the same batches); :func:`group_inputs` stacks groups'
-inputs (the cached heightmaps cropped to each target's ROI); :func:`turn_batch` is the rotation
+input maps (the cached heightmaps cropped to each target's ROI); :func:`turn_batch` is the rotation
 augmentation (the maps turned by k x 22.5 deg, each action's cell turned with them and its direction
 shifted by k) and :func:`mirror_batch` the mirror one (the maps flipped across the row axis, each
 direction k mirrored to 16 - k): with quarter turns, the exact symmetries of the grid (D4).
@@ -79,35 +79,42 @@ def group_replay(groups: TensorDict, folder: Path, batch_size: int, seed: int) -
     return buffer
 
 
-def group_inputs(dataset: PushDataset, cache: ObservationCache, groups: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, 1, 224, 224) float32 heights, metres, and (B, 1, 224, 224) 0/1 target masks of the B ``groups``
-    (the env's ``height`` and ``target_mask`` at that decision point with that object as the target)."""
-    heights, masks = [], []
+def group_inputs(dataset: PushDataset, cache: ObservationCache, groups: TensorDict, object_edges: bool = False) -> torch.Tensor:
+    """(B, C, 224, 224) float32 input maps of the B ``groups``, the FCN's inputs in order: the heights,
+    metres, and the 0/1 target mask (the env's ``height`` and ``target_mask`` at that decision point with that
+    object as the target), then with ``object_edges`` the 0/1 outlines of the objects in the top view
+    (``aer.vision.heightmap.boundaries`` of the cached top-object map)."""
+    from aer.vision.heightmap import boundaries
+
+    stacks = []
     for seed, d, t in zip(groups["pile"].tolist(), groups["decision"].tolist(), groups["target"].tolist()):
         record = dataset.piles[seed]
         maps = cache.maps(record, seed)
         window = RoiWindow(*(int(v) for v in record.arrays["decision_windows"][d, t]))
-        heights.append(window.crop(maps["height"][d]))
-        masks.append(window.crop(maps["top"][d]) == t)
-    height = torch.from_numpy(np.stack(heights).astype(np.float32))[:, None]
-    return height, torch.from_numpy(np.stack(masks).astype(np.float32))[:, None]
+        top = window.crop(maps["top"][d])
+        stacks.append([window.crop(maps["height"][d]), top == t] + ([boundaries(top)] if object_edges else []))
+    return torch.from_numpy(np.asarray(stacks, np.float32))
 
 
-def turn_batch(height: torch.Tensor, mask: torch.Tensor, action: torch.Tensor, k: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Rotation augmentation: (B, 1, 224, 224) maps turned by ``k`` (B,) x 22.5 deg about the ROI centre and
+def input_tensors(maps: torch.Tensor) -> list[torch.Tensor]:
+    """The (B, C, 224, 224) maps of :func:`group_inputs` as the FCN's C (B, 1, 224, 224) arguments."""
+    return list(maps.split(1, dim=1))
+
+
+def turn_batch(maps: torch.Tensor, action: torch.Tensor, k: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rotation augmentation: (B, C, 224, 224) maps turned by ``k`` (B,) x 22.5 deg about the ROI centre and
     (B, K) actions turned with them (:func:`aer.learning.fcn.turn_actions`: -1 where a cell leaves the ROI)."""
     angles = k.to(torch.float32) * (2 * math.pi / NUM_DIRECTIONS)
-    return rotate_maps(height, angles), rotate_maps(mask, angles), turn_actions(action, k)
+    return rotate_maps(maps, angles), turn_actions(action, k)
 
 
-def mirror_batch(height: torch.Tensor, mask: torch.Tensor, action: torch.Tensor, flip: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Mirror augmentation: the (B, 1, 224, 224) maps of the rows where ``flip`` (B,) bool is set flipped
+def mirror_batch(maps: torch.Tensor, action: torch.Tensor, flip: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mirror augmentation: the (B, C, 224, 224) maps of the rows where ``flip`` (B,) bool is set flipped
     across the row axis (column c -> 223 - c, exact on the grid), and their (B, K) actions with them: the
     start cell's column flipped, direction k (angle k x 22.5 deg from +row towards +col) -> (16 - k) % 16."""
     from aer.geometry import decode_action, encode_action
 
-    rows = flip[:, None, None, None]
-    height, mask = torch.where(rows, height.flip(-1), height), torch.where(rows, mask.flip(-1), mask)
+    maps = torch.where(flip[:, None, None, None], maps.flip(-1), maps)
     direction, row, col = (torch.as_tensor(v) for v in decode_action(action.clamp(min=0).numpy()))
     mirrored = torch.as_tensor(encode_action(((NUM_DIRECTIONS - direction) % NUM_DIRECTIONS).numpy(), row.numpy(), (ROI - 1 - col).numpy()))
-    return height, mask, torch.where(flip[:, None] & (action >= 0), mirrored, action)
+    return maps, torch.where(flip[:, None] & (action >= 0), mirrored, action)

@@ -39,14 +39,15 @@ RankLoss = Literal["pairwise", "listwise"]
 
 
 class _GroupQ(nn.Module):
-    """(B, 1, 224, 224) heights and target masks and (B, K) flat pushes (-1: none) -> (B, K, 1) their Q (0 at -1)."""
+    """(B, K) flat pushes (-1: none) and the (B, 1, 224, 224) input maps (heights, target masks, ...) ->
+    (B, K, 1) the pushes' Q (0 at -1)."""
 
     def __init__(self, net: PushFCN):
         super().__init__()
         self.net = net
 
-    def forward(self, height: torch.Tensor, target_mask: torch.Tensor, push: torch.Tensor) -> torch.Tensor:
-        return self.net.q_at(height, target_mask, push)[..., None]
+    def forward(self, push: torch.Tensor, height: torch.Tensor, target_mask: torch.Tensor, *more: torch.Tensor) -> torch.Tensor:
+        return self.net.q_at(height, target_mask, push, *more)[..., None]
 
 
 class _NextMaxQ(nn.Module):
@@ -70,19 +71,20 @@ def next_value_network(net: PushFCN) -> TensorDictModule:
 
 
 def group_q_network(net: PushFCN) -> TensorDictModule:
-    """The value network of :class:`GroupLoss`: reads ``height``, ``target_mask`` and ``push`` (B, K),
-    writes ``action_value`` (B, K, 1), the Q of each push (sharing ``net``'s parameters)."""
-    return TensorDictModule(_GroupQ(net), in_keys=["height", "target_mask", "push"], out_keys=["action_value"])
+    """The value network of :class:`GroupLoss`: reads ``push`` (B, K) and ``net.input_keys`` (``height``,
+    ``target_mask``, ...), writes ``action_value`` (B, K, 1), the Q of each push (sharing ``net``'s parameters)."""
+    return TensorDictModule(_GroupQ(net), in_keys=["push", *net.input_keys], out_keys=["action_value"])
 
 
-def group_transitions(height: torch.Tensor, target_mask: torch.Tensor, push: torch.Tensor, reward: torch.Tensor) -> TensorDict:
-    """B groups as K terminal transitions each: ``height``, ``target_mask`` (B, 1, 224, 224), ``push`` (B, K)
-    flat actions (-1: not fitted), ``action`` (B, K) zeros (each push is its transition's one action) and
-    under ``next``: ``reward`` (B, K, 1), ``done`` and ``terminated`` (B, K, 1) True, ``state_value`` (B, K, 1) 0."""
+def group_transitions(maps: torch.Tensor, push: torch.Tensor, reward: torch.Tensor, keys: list[str]) -> TensorDict:
+    """B groups as K terminal transitions each: the (B, C, 224, 224) input ``maps`` under their C ``keys``
+    (``PushFCN.input_keys``: ``height``, ``target_mask``, ...; each (B, 1, 224, 224)), ``push`` (B, K) flat
+    actions (-1: not fitted), ``action`` (B, K) zeros (each push is its transition's one action) and under
+    ``next``: ``reward`` (B, K, 1), ``done`` and ``terminated`` (B, K, 1) True, ``state_value`` (B, K, 1) 0."""
     b, k = push.shape
     ones = torch.ones(b, k, 1, dtype=torch.bool)
     return TensorDict({
-        "height": height, "target_mask": target_mask, "push": push, "action": torch.zeros(b, k, dtype=torch.long),
+        **dict(zip(keys, maps.split(1, dim=1), strict=True)), "push": push, "action": torch.zeros(b, k, dtype=torch.long),
         "next": {"reward": reward[..., None].to(torch.float32), "done": ones, "terminated": ones.clone(), "state_value": torch.zeros(b, k, 1)},
     }, batch_size=[b])
 

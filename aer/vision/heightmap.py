@@ -90,6 +90,18 @@ class HeightMaps:
         return (self.frame.segmentation.reshape(-1)[self.top_pixel] == actor_id) & self.observed
 
 
+def boundaries(ids: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the cells of an (H, W) id map (e.g. each cell's top-most object, -1 for none) whose id
+    differs from a 4-neighbour's: the outline of every object in the top view, on both sides of it."""
+    out = np.zeros(ids.shape, bool)
+    vertical, horizontal = ids[1:] != ids[:-1], ids[:, 1:] != ids[:, :-1]
+    out[1:] |= vertical
+    out[:-1] |= vertical
+    out[:, 1:] |= horizontal
+    out[:, :-1] |= horizontal
+    return out
+
+
 def depth_to_world(depth_m: np.ndarray, intrinsic: np.ndarray, world_to_cam: np.ndarray) -> np.ndarray:
     """(H, W) depth, metres -> (H, W, 3) float32 world points, metres (pixel centres at +0.5)."""
     x, y, z = _world_xyz(torch.from_numpy(depth_m), intrinsic, world_to_cam)

@@ -1,7 +1,9 @@
-"""The FCN's rotation conventions (aer.learning.fcn): maps, the rotated network, and rotated transitions."""
+"""The FCN (aer.learning.fcn): its rotation conventions (maps, the rotated network, rotated transitions) and its inputs."""
 
 import math
 
+import numpy as np
+import pytest
 import torch
 from tensordict import TensorDict
 
@@ -40,3 +42,20 @@ def test_rotate_transition_moves_action_and_mask_together():
     direction, row, col = decode_action(int(turned["action"][0]))
     assert (int(direction), int(row), int(col)) == (5, 112, 131)  # offset (19.5, -0.5) -> (0.5, 19.5)
     assert bool(turned["action_mask"][0, int(turned["action"][0])]) and int(turned["action_mask"].sum()) == 1
+
+
+def test_an_fcn_that_sees_object_edges_reads_a_third_map_and_refuses_to_run_without_it():
+    from aer.vision.heightmap import boundaries
+
+    top = -np.ones((6, 6), int)
+    top[1:4, 1:4] = 2  # one 3 x 3 object
+    edges = boundaries(top)
+    assert edges[2, 2] == 0 and edges[1, 1] == 1 and edges[0, 1] == 1 and edges[5, 5] == 0  # inside, its rim, outside next to it, far
+    assert edges.sum() == 9 - 1 + 12  # the object's 8 rim cells and the 12 cells just outside its sides
+    net = PushFCN(FCNConfig(width=8, groups=4, object_edges=True)).eval()
+    height, mask = torch.rand(1, 1, ROI, ROI), torch.zeros(1, 1, ROI, ROI)
+    assert net.input_keys == ["height", "target_mask", "object_edges"]
+    with torch.no_grad():
+        assert net(height, mask, torch.ones(1, 1, ROI, ROI)).shape == (1, NUM_DIRECTIONS * ROI * ROI)
+    with pytest.raises(ValueError, match="object_edges"):
+        net(height, mask)

@@ -27,14 +27,14 @@ def test_q_of_a_groups_pushes_is_the_full_q_map_read_at_them(directions):
 def test_turning_a_batch_moves_each_push_with_the_maps():
     """A block at the push's start cell is still under the turned push's start, which points 4 directions
     (90 deg) on; turning back by 12 more gives the push it was."""
-    height = torch.zeros(1, 1, ROI, ROI)
-    height[0, 0, 140:150, 60:70] = 0.1  # a 2 cm block off the centre
+    maps = torch.zeros(1, 2, ROI, ROI)
+    maps[0, :, 140:150, 60:70] = 0.1  # a 2 cm block off the centre
     action = torch.tensor([[encode_action(2, 145, 65), -1]])
-    turned_height, _, turned = turn_batch(height, (height > 0).float(), action, torch.tensor([4]))
+    turned_maps, turned = turn_batch(maps, action, torch.tensor([4]))
     direction, row, col = decode_action(int(turned[0, 0]))
     assert int(direction) == 6 and turned[0, 1] == -1
-    assert turned_height[0, 0, int(row), int(col)] == pytest.approx(0.1, abs=1e-3)
-    _, _, back = turn_batch(turned_height, (turned_height > 0).float(), turned, torch.tensor([12]))
+    assert turned_maps[0, :, int(row), int(col)].tolist() == pytest.approx([0.1, 0.1], abs=1e-3)
+    _, back = turn_batch(turned_maps, turned, torch.tensor([12]))
     assert int(back[0, 0]) == int(action[0, 0])
 
 
@@ -43,19 +43,19 @@ def test_mirroring_a_batch_moves_each_push_with_the_maps_and_conjugates_a_turn_t
     mirroring twice is the identity, and mirror . turn(90 deg) . mirror = turn(-90 deg), as in D4."""
     from aer.learning.push_groups import mirror_batch
 
-    height = torch.zeros(1, 1, ROI, ROI)
-    height[0, 0, 140:150, 60:70] = 0.1
+    maps = torch.zeros(1, 3, ROI, ROI)
+    maps[0, :, 140:150, 60:70] = 0.1
     action = torch.tensor([[encode_action(2, 145, 65), encode_action(0, 10, 200), -1]])
     flip = torch.tensor([True])
-    flipped_height, _, flipped = mirror_batch(height, height > 0, action, flip)
+    flipped_maps, flipped = mirror_batch(maps, action, flip)
     direction, row, col = decode_action(int(flipped[0, 0]))
     assert (int(direction), int(row), int(col)) == (14, 145, ROI - 1 - 65) and flipped[0, 2] == -1
-    assert flipped_height[0, 0, int(row), int(col)] == pytest.approx(0.1)
-    assert torch.equal(mirror_batch(flipped_height, flipped_height > 0, flipped, flip)[2], action)
-    assert torch.equal(mirror_batch(height, height > 0, action, torch.tensor([False]))[2], action)
-    _, _, turned = turn_batch(flipped_height, (flipped_height > 0).float(), flipped, torch.tensor([4]))
-    _, _, conjugate = mirror_batch(height, height > 0, turned, flip)
-    assert torch.equal(conjugate, turn_batch(height, (height > 0).float(), action, torch.tensor([12]))[2])
+    assert (flipped_maps[0, :, int(row), int(col)] == 0.1).all()
+    assert torch.equal(mirror_batch(flipped_maps, flipped, flip)[1], action)
+    assert torch.equal(mirror_batch(maps, action, torch.tensor([False]))[1], action)
+    _, turned = turn_batch(flipped_maps, flipped, torch.tensor([4]))
+    _, conjugate = mirror_batch(maps, turned, flip)
+    assert torch.equal(conjugate, turn_batch(maps, action, torch.tensor([12]))[1])
 
 
 def test_examples_group_by_state_and_target_with_refused_pushes_marked():
@@ -142,6 +142,27 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(collected, t
     curve = [json.loads(line) for line in (halted / "curve.jsonl").read_text().splitlines()]
     assert [row["update"] for row in curve] == [2, 4] and curve[0]["states"] == 1 and -1 <= curve[1]["spearman"] <= 1
     assert (halted / "model.pt").is_file()
+
+
+@pytest.mark.render
+def test_group_inputs_are_the_envs_maps_with_the_outlines_of_the_objects_as_a_third(collected, tmp_path):
+    from aer.learning.pretrain import load_groups
+    from aer.learning.push_groups import group_inputs
+    from aer.pushdata.dataset import ObservationCache
+    from aer.vision.heightmap import boundaries
+
+    data, groups = load_groups(collected / "train", "none")
+    cache = ObservationCache(tmp_path / "cache", data.episode)
+    part = groups[:2]
+    two, three = group_inputs(data, cache, part), group_inputs(data, cache, part, object_edges=True)
+    assert two.shape == (2, 2, ROI, ROI) and three.shape == (2, 3, ROI, ROI) and torch.equal(three[:, :2], two)
+    record = data.piles[int(part["pile"][0])]
+    from aer.geometry import RoiWindow
+
+    window = RoiWindow(*(int(v) for v in record.arrays["decision_windows"][int(part["decision"][0]), int(part["target"][0])]))
+    top = window.crop(cache.maps(record, int(part["pile"][0]))["top"][int(part["decision"][0])])
+    assert np.array_equal(three[0, 2].numpy() > 0, boundaries(top)) and np.array_equal(three[0, 1].numpy() > 0, top == int(part["target"][0]))
+    assert 0 < three[0, 2].mean() < 0.5  # some outlines, mostly not
 
 
 @pytest.mark.render

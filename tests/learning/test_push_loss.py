@@ -19,7 +19,7 @@ def test_the_dqn_part_is_huber_to_each_pushs_reward_and_trains_the_network(direc
     torch.manual_seed(0)
     net = PushFCN(FCNConfig(directions=directions))
     height, mask = torch.rand(2, 1, ROI, ROI) * 0.1, (torch.rand(2, 1, ROI, ROI) > 0.9).float()
-    transitions = group_transitions(height, mask, PUSHES, REWARD)
+    transitions = group_transitions(torch.cat([height, mask], 1), PUSHES, REWARD, net.input_keys)
     losses = GroupLoss(net, rank_weight=0.0)(transitions, REWARD, PUSHES >= 0)
     with torch.no_grad():
         q = net.q_at(height, mask, PUSHES)
