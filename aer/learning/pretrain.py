@@ -19,10 +19,12 @@ highest-Q push against the state's mean and best; the run keeps the model of the
 
 A run folder (``runs/<name>__<seed>__<time>/``) holds ``config.yaml``, ``checkpoint.pt`` (weights,
 optimiser, update count, the best score; written at each validation), ``curve.jsonl`` (one line per
-validation; also sent to TorchRL's CSV logger, ``metrics/``, and an offline wandb run) and the models. Each update's augmentation draws from ``numpy.random.default_rng([seed, update])``
-and its groups from TorchRL's replay buffer (``aer.learning.push_groups.group_replay``: each group
-once per epoch), whose sampler and generator the checkpoint carries, so a resumed run makes the same
-updates as an uninterrupted one. Entry point: ``scripts/pretrain.py``.
+validation, naming the commit of the code that made it; also sent to TorchRL's CSV logger, ``metrics/``,
+and an offline wandb run) and the models. Each update's augmentation draws from
+``numpy.random.default_rng([seed, update])`` and its groups from TorchRL's replay buffer
+(``aer.learning.push_groups.group_replay``: each group once per epoch), whose sampler and generator the
+checkpoint carries, so a resumed run makes the same updates as an uninterrupted one. Entry point:
+``scripts/pretrain.py``.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from aer.learning.push_loss import GroupLoss, RankLoss, group_transitions
 from aer.learning.trainer import make_loggers
 from aer.pushdata.dataset import ObservationCache, PushDataset
 from aer.pushdata.labels import GraspTerm
+from aer.rundir import code_version
 
 RESUMABLE_CHANGES = ("updates", "runs_root", "wandb")
 """Fields a resumed run may change (more updates); every other field must match the run's config."""
@@ -221,6 +224,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         replay.load_state_dict(state["replay"])
         update, best = state["update"], state["best"]
     loggers = make_loggers(config.wandb, run_dir)
+    commit = code_version()  # each validation row names the code that made it
     parts = {"huber": float("nan"), "rank": float("nan"), "pairs": 0, "loss": float("nan")}  # the last fitted batch's
     start = time.time()
     bar = tqdm(total=config.updates, initial=update, desc="pretrain", unit="update", disable=not progress)
@@ -248,7 +252,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
             bar.set_postfix(loss=f"{parts['loss']:.3f}")
         if update % config.validate_every == 0 or update == config.updates:
             net.eval()
-            metrics = {"update": update, "wall_s": time.time() - start, **parts, **rank_metrics(net, validation, val_cache, val_groups)}
+            metrics = {"update": update, "wall_s": time.time() - start, "commit": commit, **parts, **rank_metrics(net, validation, val_cache, val_groups)}
             with (run_dir / "curve.jsonl").open("a") as f:
                 f.write(json.dumps(metrics) + "\n")
             for logger in loggers:

@@ -1,0 +1,89 @@
+"""What lifts the push FCN's ranking? Pre-training runs that differ in one lever, compared on validation.
+
+Each run folder (``scripts/pretrain.py``) holds ``config.yaml`` and ``curve.jsonl`` (one line per validation on
+the validation push data: within-state Spearman(Q, gain) and the gain of each state's highest-Q push, of its
+mean push and of its best, in points). A run is summarised at its best validation by Spearman (the rule
+that picks ``model.pt``); the headroom it takes is (chosen - mean) / (best - mean) of the best-of-16 gap.
+The Spearman's standard error over 98 validation states is about 0.035 (``results/learned/README.md``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import yaml
+
+
+def best_validation(run_dir: Path) -> dict:
+    """The ``curve.jsonl`` row of ``run_dir`` with the highest Spearman, plus ``last_update`` (the run's
+    last validated update) and ``headroom`` (fraction of the best-of-16 gap its highest-Q push takes)."""
+    rows = [json.loads(line) for line in (Path(run_dir) / "curve.jsonl").read_text().splitlines()]
+    best = max(rows, key=lambda r: r["spearman"])
+    headroom = (best["chosen_gain_pts"] - best["mean_gain_pts"]) / (best["best_gain_pts"] - best["mean_gain_pts"])
+    return {**best, "last_update": rows[-1]["update"], "wall_min": rows[-1]["wall_s"] / 60, "headroom": headroom}
+
+
+def differences(run_dir: Path, baseline: dict) -> str:
+    """The fields of ``run_dir``'s config that differ from ``baseline`` (a parsed config.yaml), as ``key: value``;
+    a field one of them lacks (a run made before the field existed) counts at ``PretrainConfig``'s default."""
+    from aer.config import to_dict
+    from aer.learning.pretrain import PretrainConfig
+
+    defaults = to_dict(PretrainConfig())
+    config = _merged(defaults, yaml.safe_load((Path(run_dir) / "config.yaml").read_text()))
+    baseline = _merged(defaults, baseline)
+    ignored = {"name", "resume", "runs_root", "dataset", "validation", "cache_dir", "wandb", "updates"}
+
+    def flat(d: dict, prefix: str = "") -> dict:
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    mine, theirs = flat(config), flat(baseline)
+    changed = [f"{k}: {v}" for k, v in mine.items() if k not in ignored and theirs.get(k) != v]
+    return ", ".join(changed) or "(the baseline)"
+
+
+def _merged(defaults: dict, values: dict) -> dict:
+    """``values`` over ``defaults``, section by section."""
+    return {k: _merged(v, values.get(k, {})) if isinstance(v, dict) else values.get(k, v) for k, v in defaults.items()}
+
+
+def report(run_dirs: list[Path], command: str) -> str:
+    """Markdown: one row per run at its best validation Spearman; the first run is the baseline."""
+    baseline = yaml.safe_load((Path(run_dirs[0]) / "config.yaml").read_text())
+    lines = [f"Made by `{command}`.", "",
+             "| run | lever (config fields that differ from the first run's) | best at update | validated up to | Spearman | "
+             "highest-Q push | state's mean | state's best | headroom taken | wall min |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for run in run_dirs:
+        b = best_validation(run)
+        lines.append(f"| `{Path(run).name}` | {differences(run, baseline)} | {b['update']} | {b['last_update']} | {b['spearman']:.3f} | "
+                     f"{b['chosen_gain_pts']:.1f} | {b['mean_gain_pts']:.1f} | {b['best_gain_pts']:.1f} | {100 * b['headroom']:.0f} % | {b['wall_min']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def training_fit(model: Path, dataset: Path = Path("data/push_data"), trained_piles: int = 500, states: int = 150, seed: int = 0) -> dict:
+    """Does the model fit what it was trained on? ``pretrain.rank_metrics`` (own targets, below 90 % visible)
+    on ``states`` random groups of the first ``trained_piles`` piles of ``dataset`` (trained on) and on as
+    many of its later piles (the same distribution, never trained on). Renders only piles not yet in the
+    observation cache (``runs/push_obs_cache``)."""
+    import torch
+
+    from aer.learning.model_io import load_model
+    from aer.learning.pretrain import load_groups, rank_metrics
+    from aer.pushdata.dataset import ObservationCache
+
+    net = load_model(model).eval()
+    data, groups = load_groups(dataset, "none")
+    trained = torch.isin(groups["pile"], torch.as_tensor(sorted(data.piles)[:trained_piles]))
+    eligible = (groups["visibility"] < 0.9) & groups["own"]
+    cache = ObservationCache("runs/push_obs_cache", data.episode)
+    out = {}
+    for name, keep in (("trained_on", eligible & trained), ("not_trained_on", eligible & ~trained)):
+        part = groups[keep]
+        part = part[torch.randperm(len(part), generator=torch.Generator().manual_seed(seed))[:states]]
+        out[name] = rank_metrics(net, data, cache, part)
+    return out
