@@ -2,9 +2,8 @@
 
 Per pile (a seed of ``aer.seeds.PUSH_DATA``, or of the validation push data): reset the episode; then at up to ``decisions_per_pile``
 decision points, save the state, try ``pushes_per_decision`` valid pushes drawn uniformly, each from an
-exact restore, and continue the episode from the last of them (with ``continue_with='model'``, the last
-one is instead the push a model picks there, so the later decision points are the states that policy
-reaches: DAgger's on-policy states), after a real grasp of the target tried as the env does (a pile ends when that grasp holds, the target leaves sight, nothing is valid to push or the
+exact restore, and continue the episode from the last of them, after a real grasp of the target tried as
+the env does (a pile ends when that grasp holds, the target leaves sight, nothing is valid to push or the
 physics faults). Each pile is one record (``aer.pushdata.store``) written atomically, so a killed run
 resumes where it stopped: piles with a record are skipped. Workers are separate processes, each with its
 own env, taking every ``workers``-th pile. ``manifest.json`` (command, commits, seeds, counts, wall time)
@@ -20,7 +19,6 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
@@ -59,18 +57,11 @@ class CollectConfig:
     episode: EpisodeConfig = field(default_factory=_training_episode)
     """Scenes, perception, skills: training's (12 YCB objects, target visibility in (0.01, 0.9))."""
     branching: BranchingConfig = field(default_factory=BranchingConfig)
-    continue_with: Literal["random", "model"] = "random"
-    """The push the episode continues from: the last random one, or ``model``'s own pick (its highest-Q valid
-    push, tried after the ``pushes_per_decision - 1`` random ones: the states that policy reaches)."""
-    model: Path | None = None
-    """With ``continue_with='model'``: the FCN (``model.pt`` or a run folder) whose pick the episode continues from."""
 
     def __post_init__(self):
         check(self.piles >= 1 and self.decisions_per_pile >= 1, "piles", "piles and decisions_per_pile must be >= 1")
         check(self.pushes_per_decision >= 1, "pushes_per_decision", "must be >= 1")
         check(self.workers >= 1, "workers", "must be >= 1")
-        check(self.continue_with in ("random", "model"), "continue_with", f"must be 'random' or 'model', got {self.continue_with!r}")
-        check(self.continue_with == "random" or self.model is not None, "model", "continue_with: model needs --model PATH (a model.pt)")
         last = self.first_seed + self.piles - 1
         check(seeds.range_of(self.first_seed) is seeds.range_of(last) and seeds.range_of(last).role in ("training", "validation"),
               "first_seed", f"piles {self.first_seed}-{last} must lie in one registered training range (aer.seeds.PUSH_DATA) "
@@ -94,15 +85,11 @@ def collect_pile(env, config: CollectConfig, seed: int) -> PileRecord:
     else:
         brancher = Brancher(task, config.episode, BranchingConfig(**{**to_dict(config.branching), "restore_after": False}), env.perceiver)
         rng = np.random.default_rng(seed)
-        policy = _continuation_policy(config)
         for d in range(config.decisions_per_pile):
             point = brancher.save(seeds.decision_seed(seed, d))
             if not point.perception.any_valid_push:
                 break
             actions = valid_actions(point, config.pushes_per_decision, rng)
-            if policy is not None:
-                pick = policy(point)
-                actions = [a for a in actions if a != pick][: config.pushes_per_decision - 1] + [pick]
             outcomes = [brancher.try_push(point, a, then_grasp=(i == len(actions) - 1)) for i, a in enumerate(actions)]
             points.append(point)
             pushes += [(len(points) - 1, o) for o in outcomes]
@@ -113,27 +100,6 @@ def collect_pile(env, config: CollectConfig, seed: int) -> PileRecord:
         meta["skipped"] = "no_valid_push"
     meta.update(wall_s=time.perf_counter() - start, started=started, finished=time.time())
     return _record(points, pushes, meta)
-
-
-def _continuation_policy(config: CollectConfig):
-    """None (continue from the last random push), or a function of a decision point giving ``config.model``'s
-    pick there: its highest-Q valid push on the point's observation (``aer.learning.policies.learned_push``)."""
-    if config.continue_with == "random":
-        return None
-    import torch
-
-    from aer.learning.model_io import load_model
-    from aer.learning.policies import learned_push
-
-    net = load_model(config.model).eval()
-
-    def pick(point: DecisionPoint) -> int:
-        p = point.perception
-        height = torch.from_numpy(np.ascontiguousarray(p.roi(p.maps.height)))[None]
-        target = torch.from_numpy(np.ascontiguousarray(p.roi(p.target_mask)).astype(np.float32))[None]
-        return learned_push(net, height, target, torch.from_numpy(p.action_mask.reshape(-1)))
-
-    return pick
 
 
 def _record(points: list[DecisionPoint], pushes: list[tuple[int, BranchOutcome]], meta: dict) -> PileRecord:
@@ -178,7 +144,6 @@ def collect(config: CollectConfig, command: str = "", progress: bool = True) -> 
 
     from tqdm import tqdm
 
-    check(config.model is None or Path(config.model).exists(), "model", f"{config.model} does not exist: give a model.pt (or a run folder)")
     folder = Path(config.out_dir)
     folder.mkdir(parents=True, exist_ok=True)
     pending = [s for s in config.pile_seeds if not pile_path(folder, s).is_file()]
