@@ -12,7 +12,8 @@ Two ways to handle the 16 push directions (``FCNConfig.directions``):
 Inputs are the env's keys ``height`` and ``target_mask``, (B, 1, 224, 224) float32 or unbatched (1, 224, 224)
 (the collector may call the policy without a batch dimension); with ``FCNConfig.object_edges``, a third,
 ``object_edges`` (0/1: the outlines of the objects in the top view, ``aer.vision.heightmap.boundaries``),
-which only pre-training provides so far (a lever of issue 37 under test on validation). Output: (B, 16 * 224 * 224) float32 Q values
+which only pre-training provides so far (a lever of issue 37, tried on validation: no lift so far).
+Output: (B, 16 * 224 * 224) float32 Q values
 flattened as ``aer.geometry.encode_action`` (direction-major). GroupNorm only: BatchNorm breaks on
 unbatched calls and on batch size 1.
 
