@@ -34,6 +34,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from aer.learning.fcn import PushFCN
+from aer.learning.push_groups import input_tensors
 
 RankLoss = Literal["pairwise", "listwise"]
 
@@ -84,7 +85,7 @@ def group_transitions(maps: torch.Tensor, push: torch.Tensor, reward: torch.Tens
     b, k = push.shape
     ones = torch.ones(b, k, 1, dtype=torch.bool)
     return TensorDict({
-        **dict(zip(keys, maps.split(1, dim=1), strict=True)), "push": push, "action": torch.zeros(b, k, dtype=torch.long),
+        **dict(zip(keys, input_tensors(maps), strict=True)), "push": push, "action": torch.zeros(b, k, dtype=torch.long),
         "next": {"reward": reward[..., None].to(torch.float32), "done": ones, "terminated": ones.clone(), "state_value": torch.zeros(b, k, 1)},
     }, batch_size=[b])
 

@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import yaml
-
 
 def best_validation(run_dir: Path) -> dict:
     """The ``curve.jsonl`` row of ``run_dir`` with the highest Spearman, plus ``last_update`` (the run's
@@ -24,15 +22,13 @@ def best_validation(run_dir: Path) -> dict:
     return {**best, "last_update": rows[-1]["update"], "wall_min": rows[-1]["wall_s"] / 60, "headroom": headroom}
 
 
-def differences(run_dir: Path, baseline: dict) -> str:
-    """The fields of ``run_dir``'s config that differ from ``baseline`` (a parsed config.yaml), as ``key: value``;
-    a field one of them lacks (a run made before the field existed) counts at ``PretrainConfig``'s default."""
-    from aer.config import to_dict
+def differences(run_dir: Path, baseline_dir: Path) -> str:
+    """The fields of ``run_dir``'s config that differ from ``baseline_dir``'s, as ``key: value``; each is read
+    with ``aer.config.load_config`` (a field a run's file lacks, made before the field existed, is at its
+    ``PretrainConfig`` default)."""
+    from aer.config import load_config, to_dict
     from aer.learning.pretrain import PretrainConfig
 
-    defaults = to_dict(PretrainConfig())
-    config = _merged(defaults, yaml.safe_load((Path(run_dir) / "config.yaml").read_text()))
-    baseline = _merged(defaults, baseline)
     ignored = {"name", "resume", "runs_root", "dataset", "validation", "cache_dir", "wandb", "updates"}
 
     def flat(d: dict, prefix: str = "") -> dict:
@@ -41,26 +37,20 @@ def differences(run_dir: Path, baseline: dict) -> str:
             out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
         return out
 
-    mine, theirs = flat(config), flat(baseline)
+    mine, theirs = (flat(to_dict(load_config(PretrainConfig, Path(d) / "config.yaml"))) for d in (run_dir, baseline_dir))
     changed = [f"{k}: {v}" for k, v in mine.items() if k not in ignored and theirs.get(k) != v]
     return ", ".join(changed) or "(the baseline)"
 
 
-def _merged(defaults: dict, values: dict) -> dict:
-    """``values`` over ``defaults``, section by section."""
-    return {k: _merged(v, values.get(k, {})) if isinstance(v, dict) else values.get(k, v) for k, v in defaults.items()}
-
-
 def report(run_dirs: list[Path], command: str) -> str:
     """Markdown: one row per run at its best validation Spearman; the first run is the baseline."""
-    baseline = yaml.safe_load((Path(run_dirs[0]) / "config.yaml").read_text())
     lines = [f"Made by `{command}`.", "",
              "| run | lever (config fields that differ from the first run's) | best at update | validated up to | Spearman | "
              "highest-Q push | state's mean | state's best | headroom taken | wall min |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for run in run_dirs:
         b = best_validation(run)
-        lines.append(f"| `{Path(run).name}` | {differences(run, baseline)} | {b['update']} | {b['last_update']} | {b['spearman']:.3f} | "
+        lines.append(f"| `{Path(run).name}` | {differences(run, run_dirs[0])} | {b['update']} | {b['last_update']} | {b['spearman']:.3f} | "
                      f"{b['chosen_gain_pts']:.1f} | {b['mean_gain_pts']:.1f} | {b['best_gain_pts']:.1f} | {100 * b['headroom']:.0f} % | {b['wall_min']:.1f} |")
     return "\n".join(lines) + "\n"
 
