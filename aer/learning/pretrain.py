@@ -90,6 +90,9 @@ class PretrainConfig:
     fitted per update (each direction is one rotated pass); 0: all of them."""
     lr: float = 3.0e-4
     """Adam learning rate."""
+    lr_decay_updates: int = 0
+    """0: a constant ``lr``; else it falls along a half cosine to ``lr / 20`` over this many updates and
+    stays there (its own field, so a resumed run that raises ``updates`` keeps its schedule)."""
     rank_weight: float = 1.0
     """Weight of the within-state ranking loss (0: the reward regression alone)."""
     rank_loss: RankLoss = "pairwise"
@@ -120,6 +123,7 @@ class PretrainConfig:
         check(self.updates >= 1 and self.states_per_update >= 1, "updates", "updates and states_per_update must be >= 1")
         check(self.directions_per_state >= 0, "directions_per_state", f"must be >= 0, got {self.directions_per_state}")
         check(self.lr > 0 and self.rank_weight >= 0, "lr", "lr must be > 0 and rank_weight >= 0")
+        check(self.lr_decay_updates >= 0, "lr_decay_updates", f"must be >= 0 (0: constant), got {self.lr_decay_updates}")
         check(self.rank_margin >= 0 and self.rank_sharpness > 0, "rank_margin", "rank_margin >= 0 and rank_sharpness > 0")
         check(self.rank_loss in ("pairwise", "listwise"), "rank_loss", f"must be 'pairwise' or 'listwise', got {self.rank_loss!r}")
         check(self.listwise_temperature > 0, "listwise_temperature", f"must be > 0, got {self.listwise_temperature}")
@@ -215,12 +219,14 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
     loss_module = GroupLoss(net, gamma=0.0, rank_weight=config.rank_weight, rank_loss=config.rank_loss, rank_margin=config.rank_margin,
                             rank_sharpness=config.rank_sharpness, listwise_temperature=config.listwise_temperature)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: lr_factor(step, config.lr_decay_updates))
     replay = group_replay(groups, run_dir / "groups", config.states_per_update, config.seed)
     update, best = 0, -np.inf
     if (run_dir / "checkpoint.pt").is_file():
         state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
         net.load_state_dict(state["net"])
         optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
         replay.load_state_dict(state["replay"])
         update, best = state["update"], state["best"]
     loggers = make_loggers(config.wandb, run_dir)
@@ -250,6 +256,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
             optimizer.step()
             parts = {"huber": losses["loss_td"].item(), "rank": losses["loss_rank"].item(), "pairs": int(losses["pairs"]), "loss": losses["loss"].item()}
             bar.set_postfix(loss=f"{parts['loss']:.3f}")
+        scheduler.step()  # one step per update, fitted or not: the schedule is a function of the update count
         if update % config.validate_every == 0 or update == config.updates:
             net.eval()
             metrics = {"update": update, "wall_s": time.time() - start, "commit": commit, **parts, **rank_metrics(net, validation, val_cache, val_groups)}
@@ -264,15 +271,26 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
             if metrics["spearman"] > best:
                 best = metrics["spearman"]
                 save_model(net, config.network, run_dir / "model.pt")
-            _save_checkpoint(run_dir, net, optimizer, replay, update, best)
+            _save_checkpoint(run_dir, net, optimizer, scheduler, replay, update, best)
     bar.close()
     return run_dir
 
 
-def _save_checkpoint(run_dir: Path, net: PushFCN, optimizer: torch.optim.Optimizer, replay, update: int, best: float) -> None:
-    """The whole run's state: weights, optimiser, the group replay's sampler and generator, counters."""
+def lr_factor(update: int, decay_updates: int) -> float:
+    """The learning rate at ``update`` as a fraction of ``lr``: 1 throughout when ``decay_updates`` is 0, else
+    a half cosine from 1 down to 1/20 at ``decay_updates``, and 1/20 after."""
+    if decay_updates == 0:
+        return 1.0
+    floor = 0.05
+    return floor + (1 - floor) * 0.5 * (1 + np.cos(np.pi * min(update, decay_updates) / decay_updates))
+
+
+def _save_checkpoint(run_dir: Path, net: PushFCN, optimizer: torch.optim.Optimizer, scheduler, replay, update: int, best: float) -> None:
+    """The whole run's state: weights, optimiser and its learning-rate schedule, the group replay's sampler
+    and generator, counters."""
     tmp = run_dir / "checkpoint.pt.tmp"
-    torch.save({"net": net.state_dict(), "optimizer": optimizer.state_dict(), "replay": replay.state_dict(), "update": update, "best": best}, tmp)
+    torch.save({"net": net.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "replay": replay.state_dict(),
+                "update": update, "best": best}, tmp)
     tmp.replace(run_dir / "checkpoint.pt")
 
 

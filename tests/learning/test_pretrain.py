@@ -92,6 +92,13 @@ def test_the_group_replay_draws_every_group_once_an_epoch_and_resumes_its_draws(
     assert [resumed.sample()["pile"].tolist() for _ in range(3)] == rest  # the same draws after a resume
 
 
+def test_the_learning_rate_falls_along_a_half_cosine_to_a_twentieth_and_stays():
+    from aer.learning.pretrain import lr_factor
+
+    assert [lr_factor(u, 0) for u in (0, 10**6)] == [1.0, 1.0]
+    assert [round(lr_factor(u, 100), 4) for u in (0, 50, 100, 1000)] == [1.0, 0.525, 0.05, 0.05]
+
+
 def test_spearman_averages_tied_ranks():
     assert _spearman(np.array([1.0, 2.0, 3.0]), np.array([10.0, 20.0, 30.0])) == pytest.approx(1.0)
     assert _spearman(np.array([1.0, 1.0, 3.0, 4.0]), np.array([4.0, 3.0, 2.0, 1.0])) == pytest.approx(-0.9486833, abs=1e-6)
@@ -121,8 +128,8 @@ def collected(tmp_path_factory):
 
 @pytest.mark.render
 def test_pretraining_on_collected_piles_resumes_to_the_same_weights(collected, tmp_path):
-    """Four updates in one go and two then a resume to four give bit-identical weights; the validation
-    curve has a row per validation."""
+    """Four updates in one go and two then a resume to four give bit-identical weights (with a decaying
+    learning rate, so the schedule resumes too); the validation curve has a row per validation."""
     import json
 
     from aer.learning.model_io import load_model
@@ -130,7 +137,7 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(collected, t
 
     def run(updates: int, resume=None):
         config = PretrainConfig(dataset=collected / "train", validation=collected / "val", cache_dir=tmp_path / "cache", grasp_term="none",
-                                updates=updates, states_per_update=2, max_visibility=1.01, validate_every=2, runs_root=tmp_path / "runs",
+                                updates=updates, lr_decay_updates=3, states_per_update=2, max_visibility=1.01, validate_every=2, runs_root=tmp_path / "runs",
                                 resume=resume, network=FCNConfig(width=8), wandb=False)
         return pretrain(config, progress=False)
 
