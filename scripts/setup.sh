@@ -52,7 +52,21 @@ ensure_vulkan() {
   fi
 }
 
-# --- 2. Python environment --------------------------------------------------------------------------
+# --- 2. A Fortran compiler ---------------------------------------------------------------------------
+# escnn (the equivariant FCN, in the test extra) needs py3nj, which PyPI has only as source: it builds with gfortran.
+ensure_fortran() {
+  command -v gfortran >/dev/null 2>&1 && return
+  local cmd="apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq gfortran"
+  if [ "$(id -u)" = 0 ]; then
+    log "installing gfortran (escnn's py3nj builds from source)"
+    bash -c "$cmd"
+  else
+    log "escnn's py3nj builds from source and needs gfortran. Run as root:"
+    log "  sudo bash -c \"$cmd\""
+  fi
+}
+
+# --- 3. Python environment --------------------------------------------------------------------------
 ensure_venv() {
   local stamp="$VENV/.aer-installed" want
   want=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)
@@ -69,5 +83,6 @@ ensure_venv() {
 }
 
 ensure_vulkan
+ensure_fortran
 ensure_venv
 log "ready: $VENV ($("$VENV/bin/python" -c 'import torch, mani_skill, numpy; print(f"torch {torch.__version__}, mani_skill {mani_skill.__version__}, numpy {numpy.__version__}")'))"

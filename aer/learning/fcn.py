@@ -1,13 +1,15 @@
 """The push Q-network: a compact fully convolutional network over the ROI heightmaps, one Q value per
 (push direction, ROI cell), trained from scratch (no pretrained weights can be fetched here).
 
-Two ways to handle the 16 push directions (``FCNConfig.directions``):
+Three ways to handle the 16 push directions (``FCNConfig.directions``):
 
 - ``"rotate"`` (the paper's / VPG's): the input is rotated 16 times so that each push direction points
   along +row (direction 0), one batched pass predicts a single Q map per rotation, and each map is rotated
   back. Equivariant by construction; 16x the compute.
 - ``"channels"``: 16 output channels on the unrotated input; rotation equivariance is learned from
   augmentation (:func:`rotate_transition`: rotate the observation by k x 22.5 deg, shift the direction by k).
+- ``"equivariant"``: 16 output channels from a C16-steerable network (``aer.learning.equivariant``, needs
+  ``escnn``): one pass, and the rotation symmetry built in rather than learned.
 
 Inputs are the env's keys ``height`` and ``target_mask``, (B, 1, 224, 224) float32 or unbatched (1, 224, 224)
 (the collector may call the policy without a batch dimension); with ``FCNConfig.object_edges``, a third,
@@ -43,20 +45,25 @@ HEIGHT_SCALE_M = 0.2
 class FCNConfig:
     """Architecture of the push Q-network."""
 
-    directions: Literal["rotate", "channels"] = "rotate"
-    """'rotate' (the paper's and VPG's: 16 rotated passes; the shipped model) or 'channels' (16 output
+    directions: Literal["rotate", "channels", "equivariant"] = "rotate"
+    """'rotate' (the paper's and VPG's: 16 rotated passes; the shipped model), 'channels' (16 output
     channels + rotation augmentation: about 7x faster a decision, not a better ranking on validation:
-    ``results/learned/README.md``)."""
+    ``results/learned/README.md``) or 'equivariant' (16 output channels of a C16-steerable network; needs
+    ``escnn``)."""
     width: int = 16
-    """Channels of the first stage; stages have width, 2 x width, 4 x width."""
+    """Channels of the first stage; stages have width, 2 x width, 4 x width ('equivariant': a multiple of
+    16, each 16 channels one regular field)."""
     groups: int = 8
     """GroupNorm groups per normalisation layer."""
     object_edges: bool = False
     """Also see the objects' outlines in the top view (a third input channel; pre-training only so far)."""
 
     def __post_init__(self):
-        check(self.directions in ("rotate", "channels"), "directions", f"must be 'rotate' or 'channels', got {self.directions!r}")
+        check(self.directions in ("rotate", "channels", "equivariant"), "directions",
+              f"must be 'rotate', 'channels' or 'equivariant', got {self.directions!r}")
         check(self.width >= 8 and self.width % self.groups == 0, "width", f"must be >= 8 and divisible by groups ({self.groups})")
+        check(self.directions != "equivariant" or self.width % NUM_DIRECTIONS == 0, "width",
+              f"must be a multiple of {NUM_DIRECTIONS} with directions 'equivariant' (one regular field per 16 channels), got {self.width}")
 
 
 def _conv(cin: int, cout: int, groups: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
@@ -107,7 +114,13 @@ class PushFCN(nn.Module):
     def __init__(self, config: FCNConfig = FCNConfig()):
         super().__init__()
         self.config = config
-        self.net = _UNet(1 if config.directions == "rotate" else NUM_DIRECTIONS, config.width, config.groups, 3 if config.object_edges else 2)
+        in_channels = 3 if config.object_edges else 2
+        if config.directions == "equivariant":
+            from aer.learning.equivariant import EquivariantUNet
+
+            self.net = EquivariantUNet(config.width, in_channels)
+        else:
+            self.net = _UNet(1 if config.directions == "rotate" else NUM_DIRECTIONS, config.width, config.groups, in_channels)
 
     @property
     def input_keys(self) -> list[str]:
@@ -132,7 +145,7 @@ class PushFCN(nn.Module):
         action of a state points along are computed (a state with pushes in 6 directions costs 6 passes)."""
         valid = action >= 0
         safe = action.clamp(min=0)
-        if self.config.directions == "channels":
+        if self.config.directions != "rotate":
             return torch.where(valid, self(height, target_mask, object_edges).gather(1, safe), 0.0)
         if not valid.any():
             return torch.zeros(action.shape, dtype=height.dtype)
