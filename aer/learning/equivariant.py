@@ -53,24 +53,46 @@ class _FieldNorm(nn.Module):
         return x * per_channel(self.weight) + per_channel(self.bias)
 
 
-class _Stage(nn.Module):
-    """A steerable convolution, its field norm and a ReLU (equivariant: it acts on each channel alone)."""
+class _SteerableConv(nn.Module):
+    """escnn's C16-steerable filter basis and weights, convolved with ``F.conv2d`` on plain tensors, the
+    filter expanded at every call. (escnn's own ``R2Conv`` caches its filter as a buffer in eval mode and
+    deletes it in train mode; TorchRL's functional loss swaps a fixed set of parameters and buffers into
+    the module, so the changing set breaks it.)"""
 
-    def __init__(self, space, fields_in: int | None, fields_out: int, stride: int = 1, dilation: int = 1, scalars_in: int = 0):
+    def __init__(self, space, in_reprs: list, fields_out: int, kernel: int, bias: bool = False):
         super().__init__()
         enn = _escnn().nn
-        in_type = enn.FieldType(space, [space.trivial_repr] * scalars_in if fields_in is None else [space.regular_repr] * fields_in)
-        out_type = enn.FieldType(space, [space.regular_repr] * fields_out)
-        self.conv = enn.R2Conv(in_type, out_type, KERNEL, padding=dilation * (KERNEL // 2), dilation=dilation, bias=False)
-        self.pool = enn.PointwiseAvgPoolAntialiased2D(out_type, sigma=0.66, stride=stride) if stride > 1 else None
-        self.norm = _FieldNorm(fields_out)
-        self.in_type = in_type
+        conv = enn.R2Conv(enn.FieldType(space, in_reprs), enn.FieldType(space, [space.regular_repr] * fields_out), kernel, bias=False)
+        self.basis, self.weights = conv.basisexpansion, conv.weights
+        self.kernel = kernel
+        self.bias = nn.Parameter(torch.zeros(fields_out)) if bias else None  # one per field: no direction preferred
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = self.conv(self.in_type(x))
+        weight = self.basis(self.weights)
+        weight = weight.reshape(*weight.shape[:2], self.kernel, self.kernel)
+        bias = None if self.bias is None else self.bias.repeat_interleave(NUM_DIRECTIONS)
+        return F.conv2d(x, weight, bias, padding=self.kernel // 2)
+
+
+class _Stage(nn.Module):
+    """A steerable convolution (then, with ``stride`` 2, escnn's antialiased average pooling), its field norm
+    and a ReLU (equivariant: it acts on each channel alone). Input: ``scalars_in`` scalar maps, or
+    ``fields_in`` regular fields."""
+
+    def __init__(self, space, fields_in: int | None, fields_out: int, stride: int = 1, scalars_in: int = 0):
+        super().__init__()
+        enn = _escnn().nn
+        in_reprs = [space.trivial_repr] * scalars_in if fields_in is None else [space.regular_repr] * fields_in
+        self.conv = _SteerableConv(space, in_reprs, fields_out, KERNEL)
+        self.out_type = enn.FieldType(space, [space.regular_repr] * fields_out)
+        self.pool = enn.PointwiseAvgPoolAntialiased2D(self.out_type, sigma=0.66, stride=stride) if stride > 1 else None
+        self.norm = _FieldNorm(fields_out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = self.conv(x)
         if self.pool is not None:
-            y = self.pool(y)
-        return F.relu(self.norm(y.tensor))
+            y = self.pool(self.out_type(y)).tensor
+        return F.relu(self.norm(y))
 
 
 class EquivariantUNet(nn.Module):
@@ -86,9 +108,7 @@ class EquivariantUNet(nn.Module):
         self.down2, self.down3 = _Stage(space, f1, f2, stride=2), _Stage(space, f2, f3, stride=2)
         self.bottleneck = nn.ModuleList([_Stage(space, f3, f3) for _ in range(4)])  # two residual pairs; undilated: a dilated filter aliases off the quarter turns
         self.up = _Stage(space, f3 + f2, f2)
-        enn = _escnn().nn
-        self.head_type = enn.FieldType(space, [space.regular_repr] * f2)
-        self.head = enn.R2Conv(self.head_type, enn.FieldType(space, [space.regular_repr]), 1)
+        self.head = _SteerableConv(space, [space.regular_repr] * f2, 1, 1, bias=True)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         size = x.shape[-2:]
@@ -98,7 +118,7 @@ class EquivariantUNet(nn.Module):
         for first, second in zip(self.bottleneck[::2], self.bottleneck[1::2]):
             y = y + second(first(y))
         y = self.up(torch.cat([_upsample(y, d2), d2], 1))  # f3 + f2 regular fields, in that order
-        return _upsample(self.head(self.head_type(y)).tensor, x)[..., : size[0], : size[1]]
+        return _upsample(self.head(y), x)[..., : size[0], : size[1]]
 
 
 def _upsample(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:

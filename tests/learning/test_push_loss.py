@@ -1,5 +1,5 @@
 """The push FCN's loss: TorchRL's DQNLoss on a state group's pushes (each a terminal transition, its
-reward its target) and the ranking term beside it, on the real FCN in both modes; online, the same loss
+reward its target) and the ranking term beside it, on the real FCN in its three modes; online, the same loss
 bootstraps from the target network as TorchRL's DQN over a QValueActor does."""
 
 import pytest
@@ -14,7 +14,7 @@ PUSHES = torch.tensor([[encode_action(0, 100, 90), encode_action(3, 120, 130), -
 REWARD = torch.tensor([[0.5, 0.0, 0.0], [1.0, -0.2, 0.3]])
 
 
-@pytest.mark.parametrize("directions", ["channels", "rotate"])
+@pytest.mark.parametrize("directions", ["channels", "rotate", "equivariant"])
 def test_the_dqn_part_is_huber_to_each_pushs_reward_and_trains_the_network(directions):
     torch.manual_seed(0)
     net = PushFCN(FCNConfig(directions=directions))
