@@ -19,7 +19,8 @@ def torchvision_available() -> bool:
 
 class VPGDenseNetFCN:
     """The VPG-style baseline for the decision-time ratio: DenseNet-121 features (random init, torchvision)
-    over 16 rotated copies of the ROI (height replicated to 3 channels), a 1x1 head, upsampled back."""
+    over 16 rotated copies of the ROI (height replicated to 3 channels; padded to the diagonal, as VPG
+    pads, through the same :func:`aer.learning.fcn.turned_pass` as ours), a 1x1 head, upsampled back."""
 
     def __init__(self):
         import torch
@@ -33,10 +34,9 @@ class VPGDenseNetFCN:
         from torch.nn import functional as F
 
         from aer.geometry import NUM_DIRECTIONS
-        from aer.learning.fcn import rotate_maps
+        from aer.learning.fcn import turned_pass
 
         angles = -torch.arange(NUM_DIRECTIONS, dtype=torch.float32) * (2 * np.pi / NUM_DIRECTIONS)
         x = torch.cat([height, height, target_mask], 1).repeat(NUM_DIRECTIONS, 1, 1, 1)
-        q = self.head(self.trunk(rotate_maps(x, angles)))
-        q = F.interpolate(q, size=height.shape[-2:], mode="bilinear", align_corners=False)
-        return rotate_maps(q, -angles).reshape(1, -1)
+        scores = lambda z: F.interpolate(self.head(self.trunk(z)), size=z.shape[-2:], mode="bilinear", align_corners=False)  # noqa: E731
+        return turned_pass(scores, x, angles).reshape(1, -1)

@@ -153,7 +153,7 @@ class PushFCN(nn.Module):
         direction, cell = safe // (ROI * ROI), safe % (ROI * ROI)
         pairs = torch.unique(torch.stack([torch.arange(len(action))[:, None].expand_as(action)[valid], direction[valid]], 1), dim=0)
         angles = -pairs[:, 1].to(x.dtype) * (2 * math.pi / NUM_DIRECTIONS)
-        maps = rotate_maps(self.net(rotate_maps(x[pairs[:, 0]], angles)), -angles).reshape(len(pairs), -1)  # (P, 224 * 224)
+        maps = turned_pass(self.net, x[pairs[:, 0]], angles).reshape(len(pairs), -1)  # (P, 224 * 224)
         slot = torch.full((len(action), NUM_DIRECTIONS), -1, dtype=torch.long)
         slot[pairs[:, 0], pairs[:, 1]] = torch.arange(len(pairs))
         rows = slot.gather(1, direction).clamp(min=0)
@@ -172,9 +172,19 @@ class PushFCN(nn.Module):
         b = x.shape[0]
         angles = -torch.arange(NUM_DIRECTIONS, dtype=x.dtype) * (2 * math.pi / NUM_DIRECTIONS)
         # turn the scene by -k x 22.5 deg so that direction k points along direction 0, predict, turn back
-        turned = rotate_maps(x.repeat_interleave(NUM_DIRECTIONS, 0), angles.repeat(b))
-        q = self.net(turned)
-        return rotate_maps(q, -angles.repeat(b)).reshape(b, NUM_DIRECTIONS, *x.shape[-2:])
+        q = turned_pass(self.net, x.repeat_interleave(NUM_DIRECTIONS, 0), angles.repeat(b))
+        return q.reshape(b, NUM_DIRECTIONS, *x.shape[-2:])
+
+
+def turned_pass(net, x: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
+    """``net``'s (N, C, H, W) maps of the (N, C_in, H, W) square maps ``x`` seen turned by ``angles`` (N,) radians,
+    turned back. As VPG does, ``x`` is first zero-padded to its diagonal, so no cell leaves the map when it
+    turns and every cell gets a prediction (unpadded, the 12 % of a 224-cell ROI's pushes that start in
+    its corners came back as Q = 0 in the turned directions); the padding is cropped off after. The padded
+    side is a multiple of 8 (224 -> 320), so the network's three stride-2 stages see even sides."""
+    pad = 4 * math.ceil(x.shape[-1] * math.sqrt(2) / 8) - x.shape[-1] // 2  # (even sides)
+    padded = F.pad(x, (pad, pad, pad, pad))
+    return rotate_maps(net(rotate_maps(padded, angles)), -angles)[..., pad:-pad, pad:-pad]
 
 
 def rotate_maps(maps: torch.Tensor, angles: torch.Tensor, mode: str = "bilinear") -> torch.Tensor:

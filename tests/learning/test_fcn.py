@@ -32,6 +32,21 @@ def test_rotated_fcn_is_equivariant_to_quarter_turns():
     assert torch.allclose(q_turned[..., inner, inner], expected[..., inner, inner], atol=1e-4)
 
 
+def test_the_rotated_fcn_scores_the_roi_corners_in_every_direction_from_what_lies_there():
+    """A push starting in a corner of the ROI gets a Q value in each of the 16 directions (the input is padded
+    to its diagonal before it turns), and that value depends on the heights around it."""
+    torch.manual_seed(0)
+    net = PushFCN(FCNConfig(directions="rotate", width=8, groups=4)).eval()
+    height, target = torch.zeros(1, 1, ROI, ROI), torch.zeros(1, 1, ROI, ROI)
+    target[..., 100:120, 100:120] = 1.0
+    corner = torch.tensor([[int(encode_action(k, 3, 3)) for k in range(NUM_DIRECTIONS)]])
+    with torch.no_grad():
+        empty = net.q_at(height, target, corner)
+        height[..., :12, :12] = 0.08  # an object in that corner
+        occupied = net.q_at(height, target, corner)
+    assert (empty != 0).all() and ((occupied - empty).abs() > 1e-4).all()
+
+
 def test_rotate_transition_moves_action_and_mask_together():
     mask = torch.zeros(1, NUM_DIRECTIONS * ROI * ROI, dtype=torch.bool)
     action = int(encode_action(1, 111 + 20, 111))
