@@ -6,12 +6,13 @@ and its outputs (images, videos, checkpoints, metrics) together.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from pathlib import Path
 from typing import Any
 
-from aer.config import check, dump_config, load_config, to_dict
+from aer.config import ConfigError, check, dump_config, load_config, to_dict
 
 RUNS_ROOT = Path("runs")
 
@@ -99,3 +100,33 @@ def code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return commit + ("+" if dirty else "")
+
+
+@contextlib.contextmanager
+def sole_writer(output: Path):
+    """Hold ``output``'s writer lock (``<output>.lock``, an exclusive ``flock``) for the ``with`` block, or
+    raise :class:`ConfigError` naming the process that holds it: one driver per output file or dataset,
+    so two runs started on the same output cannot both run every job and write each record twice. The
+    kernel drops the lock when its process ends, however it ends: a killed driver leaves none held (the
+    lock file stays, naming the last holder)."""
+    import fcntl
+    import json
+    import os
+    import socket
+    import sys
+
+    lock_path = Path(f"{output}.lock")
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with lock_path.open("a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.seek(0)
+            holder = lock.read().strip() or "another process"
+            raise ConfigError(f"{output} is being written by {holder}: wait for it to end (or stop it), or pass another output folder") from None
+        lock.seek(0)
+        lock.truncate()
+        lock.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                               "command": " ".join(sys.argv)}))
+        lock.flush()
+        yield

@@ -20,7 +20,7 @@ from aer import seeds
 from aer.config import check
 from aer.episode.config import EpisodeConfig
 from aer.episode.lookahead import LookaheadConfig
-from aer.rundir import code_version, cpu_model
+from aer.rundir import code_version, cpu_model, sole_writer
 from aer.skills.place import PlaceConfig
 from aer_tasks.scene_sets import scene_set_paths, shipped_scene_sets
 
@@ -136,19 +136,26 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Path:
     """Run the pending episodes of ``config`` and append their records; returns the JSONL path.
 
     Raises :class:`ConfigError` before the first episode when a scene file or the model does not load,
-    or the scene folder is empty (:func:`aer.evaluation.errors.check_inputs`)."""
-    from concurrent.futures import ThreadPoolExecutor, as_completed
-
-    from tqdm import tqdm
-
+    or the scene folder is empty (:func:`aer.evaluation.errors.check_inputs`), and when another run is
+    writing the same JSONL (:func:`aer.rundir.sole_writer`)."""
     from aer.evaluation.errors import check_inputs
 
     check_inputs(episode_specs(config), config.scenes, config.model if config.method == "learned" else None)
     path = config.jsonl_path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _drop_torn_line(path)
-    done = finished_episodes(path)
-    pending = [spec for spec in episode_specs(config) if spec["episode"] not in done]
+    with sole_writer(path):
+        _drop_torn_line(path)
+        done = finished_episodes(path)
+        pending = [spec for spec in episode_specs(config) if spec["episode"] not in done]
+        _run_pending(config, pending, path, progress)
+    return path
+
+
+def _run_pending(config: EvalConfig, pending: list[dict], path: Path, progress: bool) -> None:
+    """Run ``pending`` episodes, ``config.workers`` at a time, appending each record to ``path`` as it ends."""
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
     commit, cpu = code_version(), cpu_model()
     with ThreadPoolExecutor(config.workers) as threads, path.open("a") as out:
         futures = [threads.submit(_run_episode_process, config, spec) for spec in pending]
@@ -156,7 +163,6 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Path:
             out.write(json.dumps({**future.result(), "commit": commit, "cpu": cpu}) + "\n")
             out.flush()
             os.fsync(out.fileno())
-    return path
 
 
 def _run_episode_process(config: EvalConfig, spec: dict) -> dict:

@@ -27,7 +27,7 @@ from aer.config import check, to_dict
 from aer.episode.branching import Brancher, BranchingConfig, BranchOutcome, DecisionPoint, valid_actions
 from aer.episode.config import EpisodeConfig
 from aer.pushdata.store import PileRecord, flatten_state, load_pile, pile_checksums, pile_path, save_pile
-from aer.rundir import code_version
+from aer.rundir import code_version, sole_writer
 from aer_tasks.clutter import ClutterConfig
 
 
@@ -139,13 +139,21 @@ def _record(points: list[DecisionPoint], pushes: list[tuple[int, BranchOutcome]]
 
 def collect(config: CollectConfig, command: str = "", progress: bool = True) -> Path:
     """Collect every pile of ``config`` without a record yet, in ``config.workers`` processes; then
-    rewrite the manifest. Returns the dataset folder."""
+    rewrite the manifest. Returns the dataset folder. Refused (:class:`ConfigError`) while another run
+    collects into the same folder (:func:`aer.rundir.sole_writer`)."""
+    folder = Path(config.out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    with sole_writer(folder / "piles"):
+        _collect_pending(config, folder, command, progress)
+    return folder
+
+
+def _collect_pending(config: CollectConfig, folder: Path, command: str, progress: bool) -> None:
+    """Collect the piles of ``config`` without a record in ``folder`` yet, then rewrite the manifest."""
     import subprocess
 
     from tqdm import tqdm
 
-    folder = Path(config.out_dir)
-    folder.mkdir(parents=True, exist_ok=True)
     pending = [s for s in config.pile_seeds if not pile_path(folder, s).is_file()]
     start = time.perf_counter()
     job = lambda i: json.dumps({"config": to_dict(config), "seeds": pending[i :: config.workers]})  # noqa: E731
@@ -163,7 +171,6 @@ def collect(config: CollectConfig, command: str = "", progress: bool = True) -> 
     write_manifest(config, command, time.perf_counter() - start)
     if failed:
         raise RuntimeError(f"{len(failed)} collector worker(s) failed (exit codes {failed}): see {folder / 'errors.log'}")
-    return folder
 
 
 def worker_environment(workers: int) -> dict[str, str]:
