@@ -1,0 +1,31 @@
+name: lever_fit_channels
+seed: 0
+dataset: data/push_data
+validation: data/push_data_val
+cache_dir: runs/push_obs_cache
+max_piles: 500
+targets: all
+max_visibility: 0.9
+grasp_term: curve
+updates: 6000
+states_per_update: 8
+directions_per_state: 0
+lr: 0.0003
+lr_decay_updates: 6000
+rank_weight: 1.0
+rank_loss: pairwise
+rank_margin: 0.02
+rank_sharpness: 10.0
+listwise_temperature: 0.05
+augment_rotations: true
+rotation_multiple: 1
+augment_mirrors: false
+validate_every: 500
+runs_root: runs
+wandb: true
+resume: null
+network:
+  directions: channels
+  width: 16
+  groups: 8
+  object_edges: false
