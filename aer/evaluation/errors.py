@@ -4,22 +4,17 @@
   parent before the first episode, so a broken one stops the run at once, naming the file, instead of
   killing every episode's worker after its start-up (about 25 s each), and an empty scene folder is
   refused instead of writing an empty record file.
-- :func:`worker_cause`: the line that says why an episode's worker process died (its exception), taken
-  from the worker's stderr for the episode's error record.
+
+(Why an episode's worker process died is :func:`aer.jobs.worker_cause`'s.)
 """
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from aer.config import ConfigError
 from aer.learning.model_io import load_model
 from aer_tasks.scene_file import SceneFileError, load_scene
-
-_EXCEPTION_LINE = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt|Fault)\b.*|^Fatal Python error:.*")
-"""A traceback's last line (``ValueError: ...``, ``aer_tasks.config_checks.ConfigError: ...``) or the
-interpreter's own fatal error line (a segfault in the simulator or planner)."""
 
 
 def check_inputs(specs: list[dict], scenes: str, model: Path | None) -> None:
@@ -47,14 +42,3 @@ def check_model(path: Path) -> None:
     except Exception as err:  # torch.load raises whatever its unpickler meets in a corrupt file
         raise ConfigError(f"model file {path} cannot be loaded ({type(err).__name__}: {err}): give a model.pt written by "
                           "scripts/train.py (no episode was run)") from None
-
-
-def worker_cause(stderr: str, limit: int = 300) -> str:
-    """The last exception (or fatal error) line of a dead worker's ``stderr``, else its last non-empty
-    line, cut to ``limit`` characters; '' when stderr is empty."""
-    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
-    if not lines:
-        return ""
-    unindented = [line for line in stderr.splitlines() if line.strip() and not line[0].isspace()]
-    cause = next((line for line in reversed(unindented) if _EXCEPTION_LINE.match(line)), lines[-1])
-    return cause.strip()[:limit]

@@ -1,9 +1,11 @@
 """Evaluation: run a method on a scene set, one episode per fresh worker process, one JSONL line each.
 
 Reproducibility and isolation: every episode runs in its own fresh Python process
-(``python -m aer.evaluation.runner``), ``workers`` of them at a time. A process that crashes (a segfault in the
-simulator or planner) or runs past ``episode_timeout_s`` is recorded as an errored episode and the run
-goes on; a multiprocessing pool would instead wait forever for a task whose worker died. Resumability: each finished episode is appended (and flushed) to
+(``python -m aer.evaluation.runner``), ``workers`` of them at a time on this machine or as Ray tasks on a
+cluster (``backend``; :mod:`aer.jobs`). A process that crashes (a segfault in the simulator or planner) or
+runs past ``episode_timeout_s`` is recorded as an errored episode and the run goes on; a multiprocessing
+pool would instead wait forever for a task whose worker died. Only this driver writes the records, and only
+one driver per JSONL (:func:`aer.rundir.sole_writer`). Resumability: each finished episode is appended (and flushed) to
 ``<out_dir>/<method>__<scenes>.jsonl`` (``random-<N>obj`` for random piles of N objects); a rerun skips the episodes already there, so an interrupted
 evaluation loses at most the episodes in flight and never repeats one.
 """
@@ -20,6 +22,7 @@ from aer import seeds
 from aer.config import check
 from aer.episode.config import EpisodeConfig
 from aer.episode.lookahead import LookaheadConfig
+from aer.jobs import BackendConfig
 from aer.rundir import code_version, cpu_model, sole_writer
 from aer.skills.place import PlaceConfig
 from aer_tasks.scene_sets import scene_set_paths, shipped_scene_sets
@@ -47,7 +50,9 @@ class EvalConfig:
     first_seed: int = seeds.TABLE1.first
     """First seed of the random scenes (Table 1's range, ``aer.seeds.TABLE1``; training and validation use others)."""
     workers: int = 1
-    """Worker processes (one fresh process per episode)."""
+    """Worker processes (one fresh process per episode) with the local backend."""
+    backend: BackendConfig = field(default_factory=BackendConfig)
+    """Where the episodes run: this machine ('local') or a Ray cluster ('ray'; ``aer.jobs``)."""
     episode: EpisodeConfig = field(default_factory=lambda: EpisodeConfig(estimate_grasp_pose=True))
     """The episode (the task's pile and asset set, the push budget, perception, skills); the grasp pose is
     estimated, since placing needs it."""
@@ -151,40 +156,30 @@ def evaluate(config: EvalConfig, progress: bool = True) -> Path:
 
 
 def _run_pending(config: EvalConfig, pending: list[dict], path: Path, progress: bool) -> None:
-    """Run ``pending`` episodes, ``config.workers`` at a time, appending each record to ``path`` as it ends."""
-    from concurrent.futures import ThreadPoolExecutor, as_completed
-
-    from tqdm import tqdm
-
-    commit, cpu = code_version(), cpu_model()
-    with ThreadPoolExecutor(config.workers) as threads, path.open("a") as out:
-        futures = [threads.submit(_run_episode_process, config, spec) for spec in pending]
-        for future in tqdm(as_completed(futures), total=len(pending), desc=f"{config.method} on {config.scenes}", unit="episode", disable=not progress):
-            out.write(json.dumps({**future.result(), "commit": commit, "cpu": cpu}) + "\n")
-            out.flush()
-            os.fsync(out.fileno())
-
-
-def _run_episode_process(config: EvalConfig, spec: dict) -> dict:
-    """One episode in a fresh ``python -m aer.evaluation.runner`` process; its record, or an error record when the
-    process fails, crashes or times out (its cause in the record, its stderr appended to ``errors.log``)."""
-    import subprocess
-    import sys
+    """Run ``pending`` episodes (``config.backend``: ``aer.jobs``), appending each record to ``path`` as it
+    ends; an episode whose process failed gets an error record, one lost with its Ray node gets none (a
+    rerun runs it)."""
+    import logging
 
     from aer.config import to_dict
-    from aer.evaluation.errors import worker_cause
+    from aer.jobs import run_jobs
 
-    job = json.dumps({"config": to_dict(config), "spec": spec})
-    try:
-        done = subprocess.run([sys.executable, "-m", "aer.evaluation.runner", job], capture_output=True, text=True, timeout=config.episode_timeout_s)
-    except subprocess.TimeoutExpired:
-        return _error_record(config, spec, f"timeout: the episode ran past {config.episode_timeout_s} s", "")
-    lines = done.stdout.strip().splitlines()
-    if done.returncode == 0 and lines and lines[-1].startswith(_RECORD_PREFIX):
-        return json.loads(lines[-1][len(_RECORD_PREFIX):])
-    how = f"signal {-done.returncode}" if done.returncode < 0 else f"exit code {done.returncode}"
-    cause = worker_cause(done.stderr)
-    return _error_record(config, spec, f"worker process failed ({how})" + (f": {cause}" if cause else ""), done.stderr[-4000:])
+    commit, cpu = code_version(), cpu_model()
+    jobs = [{"config": to_dict(config), "spec": spec} for spec in pending]
+    lost = 0
+    with path.open("a") as out:
+        for done in run_jobs("aer.evaluation.runner", jobs, workers=config.workers, backend=config.backend, timeout_s=config.episode_timeout_s,
+                             asset_set=config.episode.task.asset_set, progress=f"{config.method} on {config.scenes}" if progress else ""):
+            if done.lost:
+                lost += 1
+                continue
+            spec = done.job["spec"]
+            record = done.result if done.result is not None else _error_record(config, spec, done.error, done.stderr)
+            out.write(json.dumps({**record, "commit": commit, "cpu": cpu}) + "\n")
+            out.flush()
+            os.fsync(out.fileno())
+    if lost:
+        logging.getLogger("aer").warning("%d episode(s) lost with their Ray node: run the same command again to run them", lost)
 
 
 def _error_record(config: EvalConfig, spec: dict, error: str, detail: str) -> dict:
@@ -194,10 +189,6 @@ def _error_record(config: EvalConfig, spec: dict, error: str, detail: str) -> di
         log.write(f"episode {spec}: {error}\n{detail}\n")
     return {**spec, "scenes": config.scenes_label, "num_objects": config.episode.task.num_objects, "method": config.method,
             "success": False, "grasp_success": False, "error": error, "failure_reason": f"error: {error}"}
-
-
-_RECORD_PREFIX = "AER-RECORD "
-"""Marks the record line a worker process prints last (libraries may print to stdout before it)."""
 
 
 def _drop_torn_line(path: Path) -> None:
@@ -346,5 +337,6 @@ if __name__ == "__main__":  # one episode in this fresh process: python -m aer.e
     from aer.config import from_dict
 
     job = json.loads(sys.argv[1])
-    record = run_episode(from_dict(EvalConfig, job["config"], source="evaluation job"), job["spec"])
-    print(_RECORD_PREFIX + json.dumps(record), flush=True)
+    from aer.jobs import print_result
+
+    print_result(run_episode(from_dict(EvalConfig, job["config"], source="evaluation job"), job["spec"]))

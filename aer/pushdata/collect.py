@@ -4,10 +4,11 @@ Per pile (a seed of ``aer.seeds.PUSH_DATA``, or of the validation push data): re
 decision points, save the state, try ``pushes_per_decision`` valid pushes drawn uniformly, each from an
 exact restore, and continue the episode from the last of them, after a real grasp of the target tried as
 the env does (a pile ends when that grasp holds, the target leaves sight, nothing is valid to push or the
-physics faults). Each pile is one record (``aer.pushdata.store``) written atomically, so a killed run
-resumes where it stopped: piles with a record are skipped. Workers are separate processes, each with its
-own env, taking every ``workers``-th pile. ``manifest.json`` (command, commits, seeds, counts, wall time)
-is rewritten from the records after each run.
+physics faults). Each pile is one job in a fresh process (``aer.jobs``: on this machine, or a Ray
+cluster's), so a pile's record is the same whichever worker or node collects it; the driver alone writes
+each record (``aer.pushdata.store``), atomically, so a killed run resumes where it stopped: piles with a
+record are skipped. ``manifest.json`` (command, commits, seeds, counts, wall time) is rewritten from the
+records after each run.
 
 Entry point: ``scripts/collect_pushes.py`` (``--config configs/collect.yaml``).
 """
@@ -26,7 +27,8 @@ from aer import seeds
 from aer.config import check, to_dict
 from aer.episode.branching import Brancher, BranchingConfig, BranchOutcome, DecisionPoint, valid_actions
 from aer.episode.config import EpisodeConfig
-from aer.pushdata.store import PileRecord, flatten_state, load_pile, pile_checksums, pile_path, save_pile
+from aer.jobs import BackendConfig
+from aer.pushdata.store import PileRecord, flatten_state, load_pile, pile_bytes, pile_checksums, pile_path, write_pile_bytes
 from aer.rundir import code_version, sole_writer
 from aer_tasks.clutter import ClutterConfig
 
@@ -53,7 +55,11 @@ class CollectConfig:
     pushes_per_decision: int = 10
     """Valid pushes tried from each decision point (the last one is the one the episode continues from)."""
     workers: int = 2
-    """Worker processes (each ~1 GiB)."""
+    """Worker processes (each ~1 GiB) with the local backend."""
+    backend: BackendConfig = field(default_factory=BackendConfig)
+    """Where the piles run: this machine ('local') or a Ray cluster ('ray'; ``aer.jobs``)."""
+    pile_timeout_s: float = 1800.0
+    """A pile's process still running after this long is stopped and the pile left for the next run, seconds."""
     episode: EpisodeConfig = field(default_factory=_training_episode)
     """Scenes, perception, skills: training's (12 YCB objects, target visibility in (0.01, 0.9))."""
     branching: BranchingConfig = field(default_factory=BranchingConfig)
@@ -62,6 +68,7 @@ class CollectConfig:
         check(self.piles >= 1 and self.decisions_per_pile >= 1, "piles", "piles and decisions_per_pile must be >= 1")
         check(self.pushes_per_decision >= 1, "pushes_per_decision", "must be >= 1")
         check(self.workers >= 1, "workers", "must be >= 1")
+        check(self.pile_timeout_s > 0, "pile_timeout_s", f"must be > 0, got {self.pile_timeout_s}")
         last = self.first_seed + self.piles - 1
         check(seeds.range_of(self.first_seed) is seeds.range_of(last) and seeds.range_of(last).role in ("training", "validation"),
               "first_seed", f"piles {self.first_seed}-{last} must lie in one registered training range (aer.seeds.PUSH_DATA) "
@@ -149,28 +156,30 @@ def collect(config: CollectConfig, command: str = "", progress: bool = True) -> 
 
 
 def _collect_pending(config: CollectConfig, folder: Path, command: str, progress: bool) -> None:
-    """Collect the piles of ``config`` without a record in ``folder`` yet, then rewrite the manifest."""
-    import subprocess
+    """Collect the piles of ``config`` without a record in ``folder`` yet, one job each (``aer.jobs``), the
+    driver writing each record as it comes; then rewrite the manifest. A pile whose job failed is logged to
+    ``errors.log`` and left without a record, as one lost with its Ray node: the next run tries it again."""
+    import base64
 
-    from tqdm import tqdm
+    from aer.jobs import run_jobs
 
     pending = [s for s in config.pile_seeds if not pile_path(folder, s).is_file()]
     start = time.perf_counter()
-    job = lambda i: json.dumps({"config": to_dict(config), "seeds": pending[i :: config.workers]})  # noqa: E731
-    log = (folder / "errors.log").open("a")
-    count = min(config.workers, len(pending))
-    env = worker_environment(count)
-    workers = [subprocess.Popen([sys.executable, "-m", "aer.pushdata.collect", job(i)], stdout=subprocess.DEVNULL, stderr=log, env=env) for i in range(count)]
-    with tqdm(total=len(pending), desc="piles", unit="pile", disable=not progress) as bar:
-        while any(w.poll() is None for w in workers):
-            time.sleep(2.0)
-            bar.update(sum(pile_path(folder, s).is_file() for s in pending) - bar.n)
-        bar.update(sum(pile_path(folder, s).is_file() for s in pending) - bar.n)
-    log.close()
-    failed = [w.returncode for w in workers if w.returncode != 0]
+    jobs = [{"config": to_dict(config), "seed": seed} for seed in pending]
+    failed = 0
+    with (folder / "errors.log").open("a") as log:
+        for done in run_jobs("aer.pushdata.collect", jobs, workers=config.workers, backend=config.backend, timeout_s=config.pile_timeout_s,
+                             asset_set=config.episode.task.asset_set, env=worker_environment(min(config.workers, len(pending) or 1)),
+                             progress="piles" if progress else ""):
+            if done.result is not None:
+                write_pile_bytes(base64.b64decode(done.result["pile"]), pile_path(folder, done.job["seed"]))
+                continue
+            failed += 1
+            log.write(f"pile {done.job['seed']} ({done.node}): {done.error}\n{done.stderr}\n")
+            log.flush()
     write_manifest(config, command, time.perf_counter() - start)
     if failed:
-        raise RuntimeError(f"{len(failed)} collector worker(s) failed (exit codes {failed}): see {folder / 'errors.log'}")
+        raise RuntimeError(f"{failed} pile(s) failed or were lost: see {folder / 'errors.log'}; run the same command again to retry them")
 
 
 def worker_environment(workers: int) -> dict[str, str]:
@@ -215,24 +224,23 @@ def write_manifest(config: CollectConfig, command: str, run_wall_s: float) -> di
     return manifest
 
 
-def _worker(job: dict) -> None:
-    """Collect the piles ``job['seeds']`` one after another with one env (a failing pile is logged to
-    stderr and skipped: it has no record, so the next run tries it again)."""
-    import traceback
+def _job(job: dict) -> None:
+    """One pile in this fresh process (``python -m aer.pushdata.collect '{"config": ..., "seed": ...}'``): its
+    record's file bytes, base64, as the job's result."""
+    import base64
 
     from aer.config import from_dict
     from aer.episode.env import AEReorientEnv
+    from aer.jobs import print_result
 
-    config = from_dict(CollectConfig, job["config"])
-    env = None
-    for seed in job["seeds"]:
-        try:
-            env = env or AEReorientEnv(config.episode, seed=seed)
-            save_pile(collect_pile(env, config, seed), pile_path(Path(config.out_dir), seed))
-        except Exception:  # a bug, not a failure of the world: report it and go on with the next pile
-            print(f"pile {seed} failed:\n{traceback.format_exc()}", file=sys.stderr, flush=True)
-            env = None
+    config = from_dict(CollectConfig, job["config"], source="collection job")
+    env = AEReorientEnv(config.episode, seed=job["seed"])
+    try:
+        record = collect_pile(env, config, job["seed"])
+    finally:
+        env.close()
+    print_result({"pile": base64.b64encode(pile_bytes(record)).decode()})
 
 
 if __name__ == "__main__":
-    _worker(json.loads(sys.argv[1]))
+    _job(json.loads(sys.argv[1]))

@@ -109,10 +109,23 @@ def pile_path(folder: Path, seed: int) -> Path:
 
 def save_pile(record: PileRecord, path: Path) -> None:
     """Write ``record`` atomically (a killed run never leaves a torn file behind)."""
+    write_pile_bytes(pile_bytes(record), path)
+
+
+def pile_bytes(record: PileRecord) -> bytes:
+    """``record`` as the bytes of its ``.npz`` file (what a collector job sends its driver)."""
+    import io
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, meta=np.array(json.dumps({**record.meta, "format": FORMAT_VERSION})), **record.arrays)
+    return buffer.getvalue()
+
+
+def write_pile_bytes(data: bytes, path: Path) -> None:
+    """Write a pile file's bytes (:func:`pile_bytes`) to ``path`` through a renamed temporary file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("wb") as handle:
-        np.savez_compressed(handle, meta=np.array(json.dumps({**record.meta, "format": FORMAT_VERSION})), **record.arrays)
+    tmp.write_bytes(data)
     os.replace(tmp, path)
 
 

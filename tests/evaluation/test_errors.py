@@ -1,5 +1,5 @@
 """Bad input refused before the first episode, naming the file (aer.evaluation.errors.check_inputs, called
-by evaluate), and the cause a dead worker leaves in its episode's record (worker_cause)."""
+by evaluate), and the cause a dead worker leaves in its episode's record (aer.jobs.worker_cause)."""
 
 import json
 import shutil
@@ -9,10 +9,11 @@ from dataclasses import replace
 
 import pytest
 
+from aer import jobs
 from aer.config import ConfigError
 from aer.evaluation import runner
-from aer.evaluation.errors import worker_cause
 from aer.evaluation.runner import EvalConfig, evaluate
+from aer.jobs import worker_cause
 from aer.preflight import REPO_ROOT
 from aer_tasks.clutter import ClutterConfig
 from aer_tasks.scene_sets import challenging_scene_paths
@@ -21,10 +22,10 @@ from aer_tasks.scene_sets import challenging_scene_paths
 @pytest.fixture
 def no_episode(monkeypatch):
     """Fail the test if an episode's worker would start."""
-    def started(config, spec):
-        raise AssertionError(f"episode {spec} started")
+    def started(module, job, *args, **kwargs):
+        raise AssertionError(f"job {job} started")
 
-    monkeypatch.setattr(runner, "_run_episode_process", started)
+    monkeypatch.setattr(jobs, "run_process", started)
 
 
 def refused(config: EvalConfig, match: str) -> None:
@@ -118,7 +119,8 @@ def test_a_worker_that_dies_records_its_exception(tmp_path):
     model.write_bytes(b"")
     config = EvalConfig(method="learned", model=model, out_dir=tmp_path)
     model.unlink()  # the worker's own check of its config now fails
-    record = runner._run_episode_process(config, {"episode": 0, "seed": 0})
+    runner._run_pending(config, [{"episode": 0, "seed": 0}], tmp_path / "records.jsonl", progress=False)
+    (record,) = [json.loads(line) for line in (tmp_path / "records.jsonl").read_text().splitlines()]
     assert record["error"].startswith("worker process failed (exit code 1): aer_tasks.config_checks.ConfigError: evaluation job")
     assert f"no model file {model}" in record["error"] and record["failure_reason"] == "error: " + record["error"]
     assert "Traceback" in (tmp_path / "errors.log").read_text()
