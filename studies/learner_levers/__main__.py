@@ -1,7 +1,7 @@
 """What lifts the push FCN's ranking (studies/learner_levers/README.md)?
 
     python -m studies.learner_levers compare BASELINE_RUN OTHER_RUN ... [--out results/learned/levers.md]
-    python -m studies.learner_levers fit MODEL [TRAINED_PILES (500)] [--out studies/learner_levers/fit.json]
+    python -m studies.learner_levers fit MODEL [TRAINED_PILES (500)] [--out studies/learner_levers/fit.json]   (also ranks validation)
 """
 
 import json

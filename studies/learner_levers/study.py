@@ -55,11 +55,13 @@ def report(run_dirs: list[Path], command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def training_fit(model: Path, dataset: Path = Path("data/push_data"), trained_piles: int = 500, states: int = 150, seed: int = 0) -> dict:
+def training_fit(model: Path, dataset: Path = Path("data/push_data"), trained_piles: int = 500, states: int = 150, seed: int = 0,
+                 validation: Path = Path("data/push_data_val")) -> dict:
     """Does the model fit what it was trained on? ``pretrain.rank_metrics`` (own targets, below 90 % visible)
     on ``states`` random groups of the first ``trained_piles`` piles of ``dataset`` (trained on) and on as
-    many of its later piles (the same distribution, never trained on). Renders only piles not yet in the
-    observation cache (``runs/push_obs_cache``)."""
+    many of its later piles (the same distribution, never trained on), and on every validation state, as
+    pre-training validates (``validation``). Renders only piles not yet in the observation cache
+    (``runs/push_obs_cache``)."""
     import torch
 
     from aer.learning.model_io import load_model
@@ -76,4 +78,6 @@ def training_fit(model: Path, dataset: Path = Path("data/push_data"), trained_pi
         part = groups[keep]
         part = part[torch.randperm(len(part), generator=torch.Generator().manual_seed(seed))[:states]]
         out[name] = rank_metrics(net, data, cache, part)
+    val_data, val_groups = load_groups(validation, "none")
+    out["validation"] = rank_metrics(net, val_data, ObservationCache("runs/push_obs_cache", val_data.episode), val_groups[val_groups["own"]])
     return out
