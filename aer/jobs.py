@@ -216,10 +216,8 @@ def _connect(backend: BackendConfig) -> None:
         except (OSError, ValueError) as error:
             raise ConfigError(f"no Ray cluster at {backend.address!r} ({error}): {fix}") from None
     try:
-        if backend.address:
-            ray.init(address=backend.address, include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(include_dashboard=False, log_to_driver=False)
+        # 'local': a fresh instance even where `ray start` left one behind (plain ray.init() would join it)
+        ray.init(address=backend.address or "local", include_dashboard=False, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as error:
         raise ConfigError(f"no Ray cluster at {backend.address!r} ({error}): {fix}") from None
     free = ray.available_resources().get("CPU", 0)
