@@ -3,6 +3,7 @@ object's outcome recorded (states and outcomes, no images). Resumable: run it ag
 
     python scripts/collect_pushes.py                           # configs/collect.yaml: 750 piles, 2 workers
     python scripts/collect_pushes.py --piles 4 --out-dir /tmp/push_data
+    python scripts/collect_pushes.py --backend.kind ray --backend.address <head>:6379   # on a Ray cluster (README: Scaling out)
 
 Writes data/push_data/piles/<seed>.npz and data/push_data/manifest.json. What is collected:
 aer/pushdata/collect.py; the format: aer/pushdata/store.py; loading and relabelling: aer/pushdata/dataset.py.

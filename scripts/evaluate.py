@@ -3,6 +3,7 @@
     python scripts/evaluate.py --method none --scenes random --episodes 100 --workers 2
     python scripts/evaluate.py --method heuristic --scenes challenging
     python scripts/evaluate.py --method random --scenes path/to/scene_folder --out-dir runs/eval
+    python scripts/evaluate.py --method random --scenes occluded --backend.kind ray --backend.address <head>:6379
 
 Rerunning the same command after an interruption runs only the episodes not yet in the JSONL. Scene files
 and the model are checked before the first episode: a broken one stops the run, naming the file.
