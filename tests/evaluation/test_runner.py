@@ -58,11 +58,21 @@ def test_two_short_episodes_write_complete_records(tmp_path, method):
 
 
 def test_killed_evaluation_resumes_without_duplicates_or_gaps(tmp_path):
+    """A second driver on the running evaluation's output is refused, naming the first; the first, killed
+    after one episode, leaves no lock held, and its rerun completes the records, each episode once."""
+    from aer.config import ConfigError
+
     args = [sys.executable, "scripts/evaluate.py", "--method", "none", "--scenes", "random", "--episodes", "2",
             "--episode.task.num-objects", "4", "--episode.task.asset-set", "proxy", "--no-intermediate-release", "--workers", "1", "--out-dir", str(tmp_path)]
     path = tmp_path / "none__random-4obj.jsonl"
     run = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 240
+    lock = tmp_path / "none__random-4obj.jsonl.lock"
+    while time.time() < deadline and not (lock.is_file() and lock.read_text()):
+        time.sleep(0.2)
+    second = EvalConfig(method="none", out_dir=tmp_path, **{**SHORT, "workers": 1})
+    with pytest.raises(ConfigError, match=rf'is being written by .*"pid": {run.pid}'):  # one driver per output
+        evaluate(second, progress=False)
     while time.time() < deadline and len(finished_episodes(path)) < 1:
         time.sleep(0.5)
     os.killpg(run.pid, signal.SIGKILL)
@@ -72,24 +82,6 @@ def test_killed_evaluation_resumes_without_duplicates_or_gaps(tmp_path):
     # the killed driver's writer lock died with it: the rerun is not refused
     subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=400)
     episodes = [json.loads(line)["episode"] for line in path.read_text().splitlines()]
-    assert sorted(episodes) == [0, 1]
-
-
-def test_a_second_evaluation_on_a_busy_output_is_refused_naming_the_first_whose_records_stay_whole(tmp_path):
-    from aer.config import ConfigError
-
-    args = [sys.executable, "scripts/evaluate.py", "--method", "none", "--scenes", "random", "--episodes", "2",
-            "--episode.task.num-objects", "4", "--episode.task.asset-set", "proxy", "--no-intermediate-release", "--workers", "1", "--out-dir", str(tmp_path)]
-    first = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    lock = tmp_path / "none__random-4obj.jsonl.lock"
-    deadline = time.time() + 120
-    while time.time() < deadline and not (lock.is_file() and lock.read_text()):
-        time.sleep(0.2)
-    second = EvalConfig(method="none", out_dir=tmp_path, **{**SHORT, "workers": 1})
-    with pytest.raises(ConfigError, match=rf'is being written by .*"pid": {first.pid}'):
-        evaluate(second, progress=False)
-    assert first.wait(timeout=400) == 0
-    episodes = [json.loads(line)["episode"] for line in (tmp_path / "none__random-4obj.jsonl").read_text().splitlines()]
     assert sorted(episodes) == [0, 1]
 
 

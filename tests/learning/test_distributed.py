@@ -20,9 +20,10 @@ def test_ray_collector_on_a_local_cluster_returns_valid_push_transitions():
 
     task = ClutterConfig(num_objects=4, asset_set="proxy", target_visibility_range=(0.01, 0.9))
     episode = EpisodeConfig(task=task, max_pushes=2, skip_solved_scenes=True)
+    # address 'local': a Ray instance of its own, not a cluster another test has started on this machine
     collector = RayCollector(
         [functools.partial(AEReorientEnv, episode, seed=123)], RandomValidPush(seed=0), frames_per_batch=1, total_frames=3,
-        ray_init_config={"num_cpus": 2, "include_dashboard": False}, remote_configs={"num_cpus": 1},
+        ray_init_config={"address": "local", "num_cpus": 2, "include_dashboard": False}, remote_configs={"num_cpus": 1},
     )
     batches = []
     try:

@@ -111,7 +111,7 @@ def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     from aer.learning.model_io import load_model, save_model
 
     torch.manual_seed(0)
-    network = FCNConfig(width=8, groups=4)
+    network = FCNConfig(width=8, groups=4, directions="channels")  # the study's bookkeeping is under test, not the mode: the cheap one
     save_model(PushFCN(network), network, tmp_path / "model.pt")
     cmd = [sys.executable, "-m", "studies.push_ranking", "--model", str(tmp_path / "model.pt"), "--train-config", "configs/train_debug.yaml",
            "--first-seed", "300000", "--piles", "2", "--random-pushes", "2", "--out", str(tmp_path / "report")]
