@@ -80,9 +80,9 @@ def print_result(result: dict) -> None:
 
 def node_fingerprint(asset_set: str) -> dict[str, str]:
     """What must agree between the driver and every node: the commit of the code (``aer.rundir.code_version``)
-    and, for the YCB asset set, a hash of the names and sizes of the YCB files ManiSkill will load."""
+    and, for the YCB asset set, a hash of the names and sizes of the YCB files ManiSkill will load; and the
+    host, to name a node that differs."""
     import hashlib
-    from pathlib import Path
 
     from aer.rundir import code_version
 
@@ -98,7 +98,7 @@ def node_fingerprint(asset_set: str) -> dict[str, str]:
             files = sorted(p for m in DEFAULT_MODEL_IDS for p in (root / YCB_DIR / "models" / m).rglob("*") if p.is_file())
             listing = "\n".join(f"{p.relative_to(root)} {p.stat().st_size}" for p in files)
             assets = hashlib.sha256(listing.encode()).hexdigest()[:16]
-    return {"commit": code_version(), "assets": assets, "host": os.uname().nodename, "python": Path(sys.executable).name}
+    return {"commit": code_version(), "assets": assets, "host": os.uname().nodename}
 
 
 def run_jobs(module: str, jobs: list[dict], *, workers: int, backend: BackendConfig, timeout_s: float, asset_set: str,
