@@ -171,7 +171,8 @@ def _on_node(module: str, job: dict, timeout_s: float, expected: dict[str, str],
     if differ:
         raise NodeMismatch(f"node {mine['host']} has {', '.join(f'{k} {mine[k]}' for k in differ)} where the driver has "
                            f"{', '.join(expected[k] for k in differ)}: check out the driver's commit (and the same assets) on every node")
-    return run_process(module, job, timeout_s)
+    # one CPU a task: the CPU renderer (lavapipe) and the math libraries would otherwise start a thread per core of the node
+    return run_process(module, job, timeout_s, env={**os.environ, "LP_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
 
 
 def _ray_jobs(module: str, jobs: list[dict], backend: BackendConfig, timeout_s: float, asset_set: str) -> Iterator[JobResult]:

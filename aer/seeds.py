@@ -108,7 +108,8 @@ OCCLUDED = SeedRange(
 )
 BENCHMARK = SeedRange(
     "benchmark", 900_000, 100_000, "measurement",
-    "Stage benchmarks (scripts/benchmark.py): transition timing from 900000, collection workers from 910000.",
+    "Stage benchmarks (scripts/benchmark.py): transition timing from 900000, collection workers from 910000, the Ray "
+    "cluster's evaluation episodes from 920000.",
 )
 DECISIVE = SeedRange(
     "decisive", 1_000_000, 100_000, "test",

@@ -2,19 +2,14 @@
 127.0.0.1``: a head and a worker node, one CPU each, no dashboard) evaluates episodes and collects piles with the same records as the local
 backend, wall times aside; with the worker node stopped mid-run every record is still there, once."""
 
-import contextlib
 import json
-import os
-import signal
-import subprocess
-import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from aer.benchmark.loopback import LoopbackCluster
 from aer.evaluation.runner import EvalConfig, evaluate
 from aer.jobs import BackendConfig
 from tests.evaluation.test_runner import short_episode
@@ -24,46 +19,10 @@ WALL = ("planning_time_s", "lookahead_wall_s", "lookahead_wall_s_per_decision")
 """Record fields that measure wall time (they differ run to run)."""
 
 
-class LoopbackCluster:
-    """A Ray head and worker node on 127.0.0.1, one CPU each, started with ``ray start`` in sessions of their
-    own, so that each node can be stopped alone (every process of its session killed) and no other Ray
-    instance on the machine is touched (``ray stop`` would stop them all)."""
-
-    def __init__(self):
-        import socket
-
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            port = probe.getsockname()[1]
-        self.address = f"127.0.0.1:{port}"
-        common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
-        self.head = self._start(["--head", "--port", str(port), "--include-dashboard=false", *common])
-        self.worker = self._start(["--address", self.address, *common])
-
-    @staticmethod
-    def _start(args: list[str]) -> int:
-        """Run ``ray start`` in a new session; returns the session's id (its daemons stay in it)."""
-        start = subprocess.Popen([str(Path(sys.executable).with_name("ray")), "start", *args], start_new_session=True,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        _, err = start.communicate(timeout=120)
-        assert start.returncode == 0, err[-2000:]
-        return start.pid
-
-    def stop(self, session: int) -> None:
-        """Kill every process of the node started in ``session``."""
-        rows = subprocess.run(["ps", "-eo", "pid=,sid="], capture_output=True, text=True).stdout.split("\n")
-        for pid, sid in (row.split() for row in rows if row.strip()):
-            if int(sid) == session:
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(int(pid), signal.SIGKILL)
-
-
 @pytest.fixture
 def cluster():
-    nodes = LoopbackCluster()
-    yield nodes
-    nodes.stop(nodes.worker)
-    nodes.stop(nodes.head)
+    with LoopbackCluster(workers=1) as nodes:
+        yield nodes
 
 
 def _records(path) -> list[dict]:
@@ -84,7 +43,7 @@ def test_ray_evaluation_with_its_worker_node_stopped_mid_run_gives_the_local_rec
         while time.time() < deadline and not (path.is_file() and path.read_text().strip()):
             time.sleep(0.2)
         recorded_at_stop.append(len(path.read_text().splitlines()))
-        nodes.stop(nodes.worker)
+        nodes.stop(nodes.workers[0])
 
     stopper = threading.Thread(target=stop_worker_after_the_first_record)
     stopper.start()

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aer.benchmark import stages
+from aer.benchmark.cluster_rate import cluster_stages
 from aer.benchmark.collector_rate import branching_stages
 from aer.benchmark.timing import StageTiming
 from aer.benchmark.vpg_baseline import MISSING_TORCHVISION, torchvision_available
@@ -38,13 +39,18 @@ class BenchmarkConfig:
     branching_piles: int = 4
     """Piles per worker of each branching-collector run (about two minutes each on this machine; with 2 a
     run's span ended with one worker idle, and the 2-worker rate was 69 in one run and 77 in another)."""
+    cluster_episodes: int = 4
+    """Episodes (the random-push baseline on random piles) on each Ray cluster size of the ``cluster`` section."""
+    cluster_piles: int = 4
+    """Piles of the branching collector on each Ray cluster size of the ``cluster`` section."""
     sections: tuple[str, ...] = ()
-    """Time only these sections (of perception, primitives, transition, policy, learning, collection, branching) and
+    """Time only these sections (of perception, primitives, transition, policy, learning, collection, branching, cluster) and
     keep the others' rows from the report's existing JSON; empty: time every section."""
 
     def __post_init__(self):
         check(self.repeats >= 3, "repeats", "must be at least 3")
         check(self.transitions >= 3, "transitions", "must be at least 3")
+        check(self.cluster_episodes >= 1 and self.cluster_piles >= 1, "cluster_episodes", "cluster_episodes and cluster_piles must be >= 1")
         check(len(self.workers) >= 1 and min(self.workers) >= 1, "workers", "must list worker counts >= 1")
         unknown = set(self.sections) - set(SECTIONS)
         check(not unknown, "sections", f"unknown {sorted(unknown)}; known: {list(SECTIONS)}")
@@ -58,6 +64,7 @@ SECTIONS = {
     "learning": "Learning (prioritized replay, DQN loss, Adam)",
     "collection": "Parallel collection (TorchRL MultiAsyncCollector, one env per worker process)",
     "branching": "Branching collector (aer.pushdata.collect: pushes tried from saved states, every object labelled)",
+    "cluster": "Ray cluster on loopback (aer.jobs: 1 vs 2 nodes of one CPU; evaluation and collection)",
 }
 """Short name (for ``--sections``) -> heading of each section of the report, in report order."""
 
@@ -77,6 +84,7 @@ def run_benchmark(config: BenchmarkConfig, command: str) -> None:
         "learning": lambda: stages.learning_stages(config.repeats),
         "collection": lambda: stages.collection_stages(config.workers, config.transitions),
         "branching": lambda: branching_stages(config.workers, config.branching_piles),
+        "cluster": lambda: cluster_stages(config.cluster_episodes, config.cluster_piles),
     }
     for key in chosen:
         if key == "transition":

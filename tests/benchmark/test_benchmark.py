@@ -30,7 +30,7 @@ def test_report_lists_unmet_goals_with_their_limits(tmp_path):
 
 
 TIMED_SECTIONS = [(stages, name) for name in ("perception_stages", "primitive_stages", "policy_stages", "learning_stages",
-                                            "collection_stages", "transition_stages")] + [(benchmark, "branching_stages")]
+                                            "collection_stages", "transition_stages")] + [(benchmark, "branching_stages"), (benchmark, "cluster_stages")]
 """Every function run_benchmark times a section with (module, name): a test that stubs them all times nothing."""
 
 
