@@ -28,22 +28,26 @@ def placed_within(record: dict, budget: int) -> bool:
     return bool(record.get("success")) and record.get("pushes", 0) <= budget
 
 
+METHODS = ("none", "random", "heuristic", "learned", "lookahead")
+"""Methods reported, in this order, where their JSONL is in the folder."""
+
+
 def report(eval_dir: Path, scenes_label: str, command: str) -> str:
-    """Markdown: success within each budget per method (Wilson 95 %), and the lookahead and random paired."""
-    runs = {m: load(p) for m in ("none", "random", "lookahead") if (p := eval_dir / f"{m}__{scenes_label}.jsonl").is_file()}
+    """Markdown: success within each budget per method (Wilson 95 %), and each pushing method paired against random."""
+    runs = {m: load(p) for m in METHODS if (p := eval_dir / f"{m}__{scenes_label}.jsonl").is_file()}
     scenes = sorted(set.intersection(*(set(r) for r in runs.values())))
     lines = [f"Made by `{command}` from `{eval_dir}` ({len(scenes)} scenes every method ran).", "",
              "| method | " + " | ".join(f"within {b}" for b in BUDGETS) + " |", "|---|" + "---|" * len(BUDGETS)]
     for method, records in runs.items():
         cells = [wilson_interval(sum(placed_within(records[s], b) for s in scenes), len(scenes)).text(100, " %") for b in BUDGETS]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    if {"random", "lookahead"} <= set(runs):
-        lines += ["", "Lookahead minus random, paired over the same scenes (Newcombe 95 %, McNemar p):", ""]
+    for method in [m for m in runs if m not in ("none", "random")] if "random" in runs else []:
+        lines += ["", f"{method.capitalize()} minus random, paired over the same scenes (Newcombe 95 %, McNemar p):", ""]
         for b in BUDGETS[1:]:
-            a = [placed_within(runs["lookahead"][s], b) for s in scenes]
+            a = [placed_within(runs[method][s], b) for s in scenes]
             r = [placed_within(runs["random"][s], b) for s in scenes]
             both, only_a = sum(x and y for x, y in zip(a, r)), sum(x and not y for x, y in zip(a, r))
             only_r, neither = sum(y and not x for x, y in zip(a, r)), sum(not x and not y for x, y in zip(a, r))
             diff = paired_success_interval(both, only_a, only_r, neither)
-            lines.append(f"- within {b}: {diff.text(100, ' pts')} (only lookahead {only_a}, only random {only_r}; p = {mcnemar_p(only_a, only_r):.3f})")
+            lines.append(f"- within {b}: {diff.text(100, ' pts')} (only {method} {only_a}, only random {only_r}; p = {mcnemar_p(only_a, only_r):.3f})")
     return "\n".join(lines) + "\n"
