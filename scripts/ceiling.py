@@ -4,6 +4,8 @@ how repeatable a push's gain is. Resumable; two processes may split the seeds (d
     python scripts/ceiling.py                                   # 100 states x 16 pushes (+4 twins each)
     python scripts/ceiling.py --first-seed 705000 --states 50   # a second process's half
     python scripts/ceiling.py --report-only                     # the report from every records file
+    python scripts/ceiling.py --workers 2                       # two states at a time on this machine
+    python scripts/ceiling.py --backend.kind ray --backend.address <head>:6379   # one Ray task per state
 
 Writes results/ceiling/states/states-<first seed>.jsonl and results/ceiling/ceiling.md (+ .png,
 .json). What is measured: aer/evaluation/ceiling.py; the report: aer/evaluation/ceiling_report.py.

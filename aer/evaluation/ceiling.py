@@ -4,14 +4,18 @@ For each held-out pile (``aer.seeds.CEILING``, target below 50 % visible at the 
 saved and ``pushes`` valid pushes drawn uniformly are each tried from an exact restore
 (``aer.episode.branching``). Then, for repeatability, one drawn push is tried again from a second restore,
 moved by one ROI cell (2 mm) and turned by one direction step (22.5 deg), and the state's best push is
-moved by one cell. A state's record (JSON lines, one file per first seed, so a killed run resumes and two
-processes can split the seeds) holds every push's target gain and reward; :func:`write_report` turns
-them into ``results/ceiling/ceiling.md`` with a figure. Entry point: ``scripts/ceiling.py``.
+moved by one cell. Each state is one job in a fresh process (``aer.jobs``: ``workers`` at a time on this
+machine, or on a Ray cluster), so its record is the same whichever worker or node measures it; the driver
+alone appends the records (JSON lines, one file per first seed, one line per seed in the order they end), so
+a killed run resumes with the seeds that have none, and two drivers can split the seeds (different
+``first_seed``). A record holds every push's target gain and reward; :func:`write_report` turns them into
+``results/ceiling/ceiling.md`` with a figure. Entry point: ``scripts/ceiling.py``.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,11 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from aer import seeds
-from aer.config import check
+from aer.config import check, to_dict
 from aer.episode.branching import Brancher, BranchOutcome, DecisionPoint, valid_actions
 from aer.episode.config import EpisodeConfig
 from aer.episode.reward import push_reward
 from aer.geometry import NUM_DIRECTIONS, ROI, decode_action, encode_action
+from aer.jobs import BackendConfig
 from aer_tasks.clutter import ClutterConfig
 
 
@@ -47,10 +52,18 @@ class CeilingConfig:
     """The per-state records (``states-<first_seed>.jsonl``); the report goes beside the folder (``ceiling.md``)."""
     report_only: bool = False
     """Only rewrite the report from every records file in ``out_dir`` (e.g. after two processes split the seeds)."""
+    workers: int = 1
+    """Worker processes (each ~1 GiB) with the local backend."""
+    backend: BackendConfig = field(default_factory=BackendConfig)
+    """Where the states run: this machine ('local') or a Ray cluster ('ray'; ``aer.jobs``)."""
+    state_timeout_s: float = 1800.0
+    """A state's process still running after this long is stopped and the state left for the next run, seconds."""
 
     def __post_init__(self):
         check(seeds.range_of(self.first_seed) is seeds.CEILING, "first_seed", f"must be a ceiling seed ({seeds.CEILING})")
         check(self.states >= 1 and self.pushes >= 2, "pushes", "need states >= 1 and pushes >= 2")
+        check(self.workers >= 1, "workers", f"must be >= 1, got {self.workers}")
+        check(self.state_timeout_s > 0, "state_timeout_s", f"must be > 0, got {self.state_timeout_s}")
 
     @property
     def records(self) -> Path:
@@ -58,28 +71,44 @@ class CeilingConfig:
 
 
 def measure(config: CeilingConfig, progress: bool = True) -> Path:
-    """Measure the states not recorded yet (resuming ``config.records``); returns the records' path."""
-    from tqdm import tqdm
-
-    from aer.episode.env import AEReorientEnv
+    """Measure states until ``config.states`` are recorded (resuming ``config.records``), one job per seed, the
+    lowest seeds without a record first; returns the records' path. A state whose job failed is logged to
+    ``errors.log`` beside the records and left for the next run (a :class:`RuntimeError` says so at the end).
+    Refused (:class:`ConfigError`) while another run writes the same records (:func:`aer.rundir.sole_writer`)."""
+    from aer.jobs import run_jobs
+    from aer.rundir import sole_writer
 
     config.out_dir.mkdir(parents=True, exist_ok=True)
-    lines = config.records.read_text().splitlines() if config.records.is_file() else []
-    done = [json.loads(line) for line in lines if line.strip().endswith("}")]
-    config.records.write_text("".join(json.dumps(r) + "\n" for r in done))  # drop a torn last line
-    seed = max((r["seed"] for r in done), default=config.first_seed - 1) + 1
-    measured = sum(not r["skipped"] for r in done)
-    env = AEReorientEnv(config.episode, seed=seed)
-    with tqdm(total=config.states, initial=measured, desc="ceiling states", unit="state", disable=not progress) as bar, config.records.open("a") as out:
-        while measured < config.states:
-            record = measure_state(env, config, seed)
-            out.write(json.dumps(record) + "\n")
-            out.flush()
-            measured += not record["skipped"]
-            bar.update(not record["skipped"])
-            seed += 1
-    env.close()
+    failed = 0
+    with sole_writer(config.records), config.records.open("a") as out, (config.out_dir / "errors.log").open("a") as log:
+        while (missing := config.states - sum(not r["skipped"] for r in _recorded(config).values())) > 0 and not failed:
+            recorded = _recorded(config)
+            seeds_to_run = [s for s in range(config.first_seed, seeds.CEILING.stop) if s not in recorded][:missing]
+            check(len(seeds_to_run) == missing, "first_seed", f"the ceiling range ({seeds.CEILING}) has no seeds left after {config.first_seed}")
+            jobs = [{"config": to_dict(config), "seed": s} for s in seeds_to_run]
+            for done in run_jobs("aer.evaluation.ceiling", jobs, workers=config.workers, backend=config.backend, timeout_s=config.state_timeout_s,
+                                 asset_set=config.episode.task.asset_set, progress="ceiling states" if progress else ""):
+                if done.result is not None:
+                    out.write(json.dumps(done.result) + "\n")
+                    out.flush()
+                    continue
+                failed += 1
+                log.write(f"state {done.job['seed']} ({done.node}): {done.error}\n{done.stderr}\n")
+                log.flush()
+    if failed:
+        raise RuntimeError(f"{failed} state(s) failed or were lost: see {config.out_dir / 'errors.log'}; run the same command again to retry them")
     return config.records
+
+
+def _recorded(config: CeilingConfig) -> dict[int, dict]:
+    """The records of ``config.records`` by seed (a torn last line, from a killed driver, is dropped from the file)."""
+    if not config.records.is_file():
+        return {}
+    lines = config.records.read_text().splitlines()
+    whole = [line for line in lines if line.strip().endswith("}")]
+    if len(whole) != len(lines):
+        config.records.write_text("".join(line + "\n" for line in whole))
+    return {r["seed"]: r for r in map(json.loads, whole)}
 
 
 def measure_state(env, config: CeilingConfig, seed: int) -> dict:
@@ -137,3 +166,22 @@ def _summary(outcome: BranchOutcome, config: CeilingConfig) -> dict:
         "visibility_after": outcome.visibility_after, "moved": len(outcome.push.moved), "wall_s": outcome.restore_wall_s + outcome.push_wall_s,
         "object_gains": (outcome.after.visibility - outcome.before.visibility).round(5).tolist(),
     }
+
+
+def _job(job: dict) -> None:
+    """One state in this fresh process (``python -m aer.evaluation.ceiling '{"config": ..., "seed": ...}'``): its record as the job's result."""
+    from aer.config import from_dict
+    from aer.episode.env import AEReorientEnv
+    from aer.jobs import print_result
+
+    config = from_dict(CeilingConfig, job["config"], source="ceiling job")
+    env = AEReorientEnv(config.episode, seed=job["seed"])
+    try:
+        record = measure_state(env, config, job["seed"])
+    finally:
+        env.close()
+    print_result(record)
+
+
+if __name__ == "__main__":
+    _job(json.loads(sys.argv[1]))

@@ -5,7 +5,9 @@ decision points, save the state, try ``pushes_per_decision`` valid pushes drawn 
 exact restore, and continue the episode from the last of them, after a real grasp of the target tried as
 the env does (a pile ends when that grasp holds, the target leaves sight, nothing is valid to push or the
 physics faults). Each pile is one job in a fresh process (``aer.jobs``: on this machine, or a Ray
-cluster's), so a pile's record is the same whichever worker or node collects it; the driver alone writes
+cluster's), so a pile's record is the same whichever worker or node collects it (a process reused for a
+second pile does not give its record: of piles 691003-691005 collected after 691002 in one process, 691003's
+pushes came out otherwise, same scene, and took 157 s instead of 6); the driver alone writes
 each record (``aer.pushdata.store``), atomically, so a killed run resumes where it stopped: piles with a
 record are skipped. ``manifest.json`` (command, commits, seeds, counts, wall time) is rewritten from the
 records after each run.

@@ -43,3 +43,23 @@ def test_the_summary_gives_each_states_best_and_mean_and_the_twins(tmp_path):
     text = (tmp_path / "ceiling.md").read_text()
     assert "2 start states" in text and "| gain, points (mean over states) | 30.0 | 10.0 | 20.0 |" in text
     assert (tmp_path / "ceiling.png").stat().st_size > 1000 and json.loads((tmp_path / "ceiling.json").read_text())["states"] == 2
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_each_state_is_a_job_and_a_rerun_measures_only_the_seeds_without_a_record(tmp_path):
+    from aer.episode.config import EpisodeConfig
+    from aer.evaluation.ceiling import measure
+    from aer_tasks.clutter import ClutterConfig
+
+    episode = EpisodeConfig(task=ClutterConfig(num_objects=6, asset_set="proxy", target_visibility_range=(0.01, 0.9)))
+    config = CeilingConfig(states=2, pushes=2, episode=episode, out_dir=tmp_path / "states", workers=2)
+    path = measure(config, progress=False)
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    measured = sorted(r["seed"] for r in records if not r["skipped"])
+    assert len(measured) == 2 and sorted(r["seed"] for r in records) == list(range(config.first_seed, max(measured) + 1))
+    assert all(len(r["pushes"]) == 2 and r["repeat_identical"] for r in records if not r["skipped"])
+    first = path.read_text()
+    path.write_text(first + '{"seed": 1, "skip')  # a torn last line, as a killed driver leaves
+    measure(config, progress=False)  # nothing is missing: no job runs, and the torn line goes
+    assert path.read_text() == first
