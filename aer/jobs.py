@@ -19,11 +19,13 @@ Backends (:class:`BackendConfig`):
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
 import subprocess
 import sys
+import time
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -68,7 +70,7 @@ class JobResult:
     stderr: str
     """The tail of the process's stderr (for a log)."""
     node: str
-    """The host that ran it."""
+    """The host that ran it (on Ray, with the start of the Ray node's id: one host may hold several nodes)."""
     lost: bool = False
     """The job never ended on any node (Ray gave up after ``retries``): it has no outcome to record."""
 
@@ -105,20 +107,22 @@ def run_jobs(module: str, jobs: list[dict], *, workers: int, backend: BackendCon
              env: dict[str, str] | None = None, progress: str = "") -> Iterator[JobResult]:
     """Run each of ``jobs`` as ``python -m module`` in a fresh process and yield its :class:`JobResult` as it
     ends; ``workers`` at a time (local) or as many as the cluster has CPUs (ray). ``progress``: a tqdm label
-    (empty: no bar); with Ray the bar shows the jobs done per node. Raises :class:`ConfigError` before the
+    (empty: no bar); with Ray the bar shows the jobs done per node and each node's jobs a minute. Raises :class:`ConfigError` before the
     first job when the Ray cluster cannot be reached or has no free CPU, and when a node's code or assets
     differ from the driver's."""
     from tqdm import tqdm
 
     bar = tqdm(total=len(jobs), desc=progress, unit="job", disable=not progress)
     per_node: Counter = Counter()
+    start = time.perf_counter()
     source = _local_jobs(module, jobs, workers, timeout_s, env) if backend.kind == "local" else _ray_jobs(module, jobs, backend, timeout_s, asset_set)
     try:
         for done in source:
             per_node[done.node] += 1
             bar.update(1)
             if backend.kind == "ray":
-                bar.set_postfix_str(", ".join(f"{node}: {n}" for node, n in sorted(per_node.items())))
+                minutes = max(time.perf_counter() - start, 1e-9) / 60
+                bar.set_postfix_str(", ".join(f"{node}: {n} ({n / minutes:.1f}/min)" for node, n in sorted(per_node.items())))
             yield done
     finally:
         bar.close()
@@ -166,13 +170,16 @@ class NodeMismatch(RuntimeError):
 
 def _on_node(module: str, job: dict, timeout_s: float, expected: dict[str, str], asset_set: str) -> JobResult:
     """A Ray task's body: check the node against the driver, then run the job in a fresh process there."""
+    import ray
+
     mine = node_fingerprint(asset_set)
     differ = [key for key in ("commit", "assets") if mine[key] != expected[key]]
     if differ:
         raise NodeMismatch(f"node {mine['host']} has {', '.join(f'{k} {mine[k]}' for k in differ)} where the driver has "
                            f"{', '.join(expected[k] for k in differ)}: check out the driver's commit (and the same assets) on every node")
     # one CPU a task: the CPU renderer (lavapipe) and the math libraries would otherwise start a thread per core of the node
-    return run_process(module, job, timeout_s, env={**os.environ, "LP_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+    done = run_process(module, job, timeout_s, env={**os.environ, "LP_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+    return dataclasses.replace(done, node=f"{done.node}/{ray.get_runtime_context().get_node_id()[:6]}")
 
 
 def _ray_jobs(module: str, jobs: list[dict], backend: BackendConfig, timeout_s: float, asset_set: str) -> Iterator[JobResult]:
