@@ -19,6 +19,7 @@ from aer.benchmark.collector_rate import FIRST_SEED, collector_rates
 from aer.benchmark.loopback import LoopbackCluster
 from aer.benchmark.timing import StageTiming
 from aer.jobs import BackendConfig
+from aer.pushdata.store import load_pile
 
 SPEED_UP_GOAL = 1.7
 """Issue 38's floor for 2 nodes over 1 (one CPU each)."""
@@ -65,7 +66,8 @@ def _rates(backend: BackendConfig, episodes: int, piles: int) -> dict:
         collect(CollectConfig(out_dir=str(Path(tmp, "piles")), first_seed=PILE_SEED, piles=piles, backend=backend), progress=False)
         collect_s = time.perf_counter() - start
         examples = collector_rates(Path(tmp, "piles"))["examples"]
-    return {"eval_s": eval_s, "collect_s": collect_s, "examples": examples,
+        pile_s = sum(load_pile(p).meta["wall_s"] for p in Path(tmp, "piles", "piles").glob("*.npz"))
+    return {"eval_s": eval_s, "collect_s": collect_s, "examples": examples, "pile_s": pile_s,
             "episodes_per_min": 60 * episodes / eval_s, "examples_per_min": 60 * examples / collect_s}
 
 
@@ -74,5 +76,7 @@ def _limit(rates: dict, episodes: int, piles: int) -> str:
         f"the same {episodes} episodes and {piles} piles on each cluster size, one job a CPU at a time: with fewer jobs than twice the "
         "nodes, the last job's node waits alone at the end; each job also pays its fresh process (imports, the env, the first "
         f"render) on its node. Wall times: 1 node {rates[1]['eval_s']:.0f} s + {rates[1]['collect_s']:.0f} s, "
-        f"2 nodes {rates[2]['eval_s']:.0f} s + {rates[2]['collect_s']:.0f} s (evaluation + collection)."
+        f"2 nodes {rates[2]['eval_s']:.0f} s + {rates[2]['collect_s']:.0f} s (evaluation + collection). On 1 node a pile took "
+        f"{rates[1]['collect_s'] / piles:.0f} s, of which {rates[1]['pile_s'] / piles:.0f} s inside the pile (collect_pile) and the rest its "
+        "fresh process around it."
     )

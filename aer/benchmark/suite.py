@@ -39,9 +39,10 @@ class BenchmarkConfig:
     branching_piles: int = 4
     """Piles per worker of each branching-collector run (about two minutes each on this machine; with 2 a
     run's span ended with one worker idle, and the 2-worker rate was 69 in one run and 77 in another)."""
-    cluster_episodes: int = 4
-    """Episodes (the random-push baseline on random piles) on each Ray cluster size of the ``cluster`` section."""
-    cluster_piles: int = 4
+    cluster_episodes: int = 12
+    """Episodes (the random-push baseline on random piles) on each Ray cluster size of the ``cluster`` section (with 4,
+    one long episode left a node idle and the speed-up was 1.22x)."""
+    cluster_piles: int = 8
     """Piles of the branching collector on each Ray cluster size of the ``cluster`` section."""
     sections: tuple[str, ...] = ()
     """Time only these sections (of perception, primitives, transition, policy, learning, collection, branching, cluster) and
