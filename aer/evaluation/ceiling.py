@@ -5,7 +5,8 @@ saved and ``pushes`` valid pushes drawn uniformly are each tried from an exact r
 (``aer.episode.branching``). Then, for repeatability, one drawn push is tried again from a second restore,
 moved by one ROI cell (2 mm) and turned by one direction step (22.5 deg), and the state's best push is
 moved by one cell. Each state is one job in a fresh process (``aer.jobs``: ``workers`` at a time on this
-machine, or on a Ray cluster), so its record is the same whichever worker or node measures it; the driver
+machine, or on a Ray cluster), so its record is the same whichever worker or node measures it, whatever ran
+before it; the driver
 alone appends the records (JSON lines, one file per first seed, one line per seed in the order they end), so
 a killed run resumes with the seeds that have none, and two drivers can split the seeds (different
 ``first_seed``). A record holds every push's target gain and reward; :func:`write_report` turns them into

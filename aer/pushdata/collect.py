@@ -2,12 +2,14 @@
 
 Per pile (a seed of ``aer.seeds.PUSH_DATA``, or of the validation push data): reset the episode; then at up to ``decisions_per_pile``
 decision points, save the state, try ``pushes_per_decision`` valid pushes drawn uniformly, each from an
-exact restore, and continue the episode from the last of them, after a real grasp of the target tried as
+exact restore, and continue the episode from the last of them (with ``model``, that last push is instead the
+one the model picks there, so that the later decision points are the states that policy reaches: DAgger's
+on-policy states, collected by ``aer.learning.on_policy``), after a real grasp of the target tried as
 the env does (a pile ends when that grasp holds, the target leaves sight, nothing is valid to push or the
 physics faults). Each pile is one job in a fresh process (``aer.jobs``: on this machine, or a Ray
-cluster's), so a pile's record is the same whichever worker or node collects it (a process reused for a
-second pile does not give its record: of piles 691003-691005 collected after 691002 in one process, 691003's
-pushes came out otherwise, same scene, and took 157 s instead of 6); the driver alone writes
+cluster's), so a pile's record is the same whichever worker or node collects it, whatever ran before it
+(PhysX state carried over between episodes of one process in an earlier measurement, ``STACK-NOTES``); the
+driver alone writes
 each record (``aer.pushdata.store``), atomically, so a killed run resumes where it stopped: piles with a
 record are skipped. ``manifest.json`` (command, commits, seeds, counts, wall time) is rewritten from the
 records after each run.
@@ -20,6 +22,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,6 +68,10 @@ class CollectConfig:
     episode: EpisodeConfig = field(default_factory=_training_episode)
     """Scenes, perception, skills: training's (12 YCB objects, target visibility in (0.01, 0.9))."""
     branching: BranchingConfig = field(default_factory=BranchingConfig)
+    model: Path | None = None
+    """A push FCN (``model.pt``) whose own pick each decision point's last push is, tried after the first
+    ``pushes_per_decision - 1`` random ones (``aer.learning.on_policy`` collects such piles); None: the last
+    of the random pushes."""
 
     def __post_init__(self):
         check(self.piles >= 1 and self.decisions_per_pile >= 1, "piles", "piles and decisions_per_pile must be >= 1")
@@ -81,8 +88,10 @@ class CollectConfig:
         return range(self.first_seed, self.first_seed + self.piles)
 
 
-def collect_pile(env, config: CollectConfig, seed: int) -> PileRecord:
-    """Collect pile ``seed`` with ``env`` (an ``AEReorientEnv`` built with ``config.episode``)."""
+def collect_pile(env, config: CollectConfig, seed: int, pick: Callable[[DecisionPoint], int] | None = None) -> PileRecord:
+    """Collect pile ``seed`` with ``env`` (an ``AEReorientEnv`` built with ``config.episode``). ``pick``: the push
+    each decision point continues from, as a valid action of the point (tried last, after the first
+    ``pushes_per_decision - 1`` random ones that differ from it); None: the last random push."""
     start, started = time.perf_counter(), time.time()
     env.set_seed(seed)
     first = env.reset()
@@ -99,6 +108,9 @@ def collect_pile(env, config: CollectConfig, seed: int) -> PileRecord:
             if not point.perception.any_valid_push:
                 break
             actions = valid_actions(point, config.pushes_per_decision, rng)
+            if pick is not None:
+                chosen = pick(point)
+                actions = [a for a in actions if a != chosen][: config.pushes_per_decision - 1] + [chosen]
             outcomes = [brancher.try_push(point, a, then_grasp=(i == len(actions) - 1)) for i, a in enumerate(actions)]
             points.append(point)
             pushes += [(len(points) - 1, o) for o in outcomes]
@@ -146,18 +158,21 @@ def _record(points: list[DecisionPoint], pushes: list[tuple[int, BranchOutcome]]
     return PileRecord(arrays, meta)
 
 
-def collect(config: CollectConfig, command: str = "", progress: bool = True) -> Path:
-    """Collect every pile of ``config`` without a record yet, in ``config.workers`` processes; then
-    rewrite the manifest. Returns the dataset folder. Refused (:class:`ConfigError`) while another run
-    collects into the same folder (:func:`aer.rundir.sole_writer`)."""
+def collect(config: CollectConfig, command: str = "", progress: bool = True, module: str = __name__) -> Path:
+    """Collect every pile of ``config`` without a record yet, one job of ``module`` each (a module whose
+    ``python -m`` collects one pile: this one, or ``aer.learning.on_policy`` for piles that continue from a
+    model's pick); then rewrite the manifest. Returns the dataset folder. Refused (:class:`ConfigError`) while
+    another run collects into the same folder (:func:`aer.rundir.sole_writer`)."""
+    check(config.model is None or module != __name__, "model",
+          "piles that continue from a model's pick are collected by aer.learning.on_policy.collect_on_policy (scripts/collect_pushes.py does so)")
     folder = Path(config.out_dir)
     folder.mkdir(parents=True, exist_ok=True)
     with sole_writer(folder / "piles"):
-        _collect_pending(config, folder, command, progress)
+        _collect_pending(config, folder, command, progress, module)
     return folder
 
 
-def _collect_pending(config: CollectConfig, folder: Path, command: str, progress: bool) -> None:
+def _collect_pending(config: CollectConfig, folder: Path, command: str, progress: bool, module: str) -> None:
     """Collect the piles of ``config`` without a record in ``folder`` yet, one job each (``aer.jobs``), the
     driver writing each record as it comes; then rewrite the manifest. A pile whose job failed is logged to
     ``errors.log`` and left without a record, as one lost with its Ray node: the next run tries it again."""
@@ -170,7 +185,7 @@ def _collect_pending(config: CollectConfig, folder: Path, command: str, progress
     jobs = [{"config": to_dict(config), "seed": seed} for seed in pending]
     failed = 0
     with (folder / "errors.log").open("a") as log:
-        for done in run_jobs("aer.pushdata.collect", jobs, workers=config.workers, backend=config.backend, timeout_s=config.pile_timeout_s,
+        for done in run_jobs(module, jobs, workers=config.workers, backend=config.backend, timeout_s=config.pile_timeout_s,
                              asset_set=config.episode.task.asset_set, env=worker_environment(min(config.workers, len(pending) or 1)),
                              progress="piles" if progress else ""):
             if done.result is not None:
@@ -226,9 +241,9 @@ def write_manifest(config: CollectConfig, command: str, run_wall_s: float) -> di
     return manifest
 
 
-def _job(job: dict) -> None:
+def pile_job(job: dict, pick_for: Callable[[CollectConfig], Callable[[DecisionPoint], int] | None] = lambda config: None) -> None:
     """One pile in this fresh process (``python -m aer.pushdata.collect '{"config": ..., "seed": ...}'``): its
-    record's file bytes, base64, as the job's result."""
+    record's file bytes, base64, as the job's result. ``pick_for``: the config's continuation (see :func:`collect_pile`)."""
     import base64
 
     from aer.config import from_dict
@@ -238,11 +253,11 @@ def _job(job: dict) -> None:
     config = from_dict(CollectConfig, job["config"], source="collection job")
     env = AEReorientEnv(config.episode, seed=job["seed"])
     try:
-        record = collect_pile(env, config, job["seed"])
+        record = collect_pile(env, config, job["seed"], pick_for(config))
     finally:
         env.close()
     print_result({"pile": base64.b64encode(pile_bytes(record)).decode()})
 
 
 if __name__ == "__main__":
-    _job(json.loads(sys.argv[1]))
+    pile_job(json.loads(sys.argv[1]))

@@ -54,7 +54,10 @@ class MotionConfig:
     rating a drill and a pitcher slipped 1 cm out of the cup while carried
     to their intermediate release, the cup turning at 2.2-3.9 rad/s; at 0.3 neither fell."""
     rrt_time_s: float = 1.0
-    """Time budget of one RRTConnect query, seconds."""
+    """Time budget of one RRTConnect query, wall-clock seconds. A query that needs most of it can fail in a
+    starved process (measured: pile 691003 collected at nice 19 beside two busy jobs, 157 s instead of 9, lost
+    one approach plan that a process with its fair share of a core found), so a result is reproducible only
+    where each process gets a core: do not pause (SIGSTOP) or starve a run that plans."""
     obstacle_voxel_m: float = 0.01
     """Voxel size of the obstacle point cloud, metres."""
     settle_steps: int = 1
