@@ -95,6 +95,45 @@ def test_a_collected_pile_regenerates_its_observations_and_loads_as_env_tensordi
     assert torch.equal(expand(compact(batch))["action_mask"], batch["action_mask"])  # the replay buffer's stored form
 
 
+@pytest.mark.slow
+def test_an_on_policy_pile_continues_from_the_models_own_pick(env, tmp_path):
+    """DAgger's states: with a model, each decision point's last push is the model's pick on that point's
+    observation (the one the env gives at the pile's start), after the random pushes the default draws."""
+    from aer.learning.fcn import FCNConfig, PushFCN
+    from aer.learning.model_io import save_model
+    from aer.learning.on_policy import model_pick
+    from aer.learning.policies import learned_push
+
+    torch.manual_seed(0)
+    network = FCNConfig(width=8, groups=4)
+    net = PushFCN(network).eval()
+    save_model(net, network, tmp_path / "model.pt")
+    base = dict(out_dir=str(tmp_path / "data"), piles=1, decisions_per_pile=1, pushes_per_decision=3, episode=PROXY)
+    seed = CollectConfig().first_seed
+    config = CollectConfig(**base, model=tmp_path / "model.pt")
+    on_policy = collect_pile(env, config, seed, model_pick(config.model))
+    env.set_seed(seed)
+    first = env.reset()
+    pick = learned_push(net, first["height"], first["target_mask"], first["action_mask"])
+    actions = on_policy.arrays["push_action"][on_policy.arrays["push_decision"] == 0].tolist()
+    assert actions[-1] == pick and len(actions) == 3 and len(set(actions)) == 3
+    drawn = collect_pile(env, CollectConfig(**base), seed).arrays["push_action"].tolist()
+    assert actions[:2] == [a for a in drawn if a != pick][:2]  # the same random draws before it
+
+
+def test_piles_with_a_model_are_refused_by_the_plain_collector_and_need_the_model_file(tmp_path):
+    from aer.config import ConfigError
+    from aer.learning.on_policy import collect_on_policy
+    from aer.pushdata.collect import collect
+
+    config = CollectConfig(out_dir=str(tmp_path / "data"), piles=1, model=tmp_path / "missing.pt")
+    with pytest.raises(ConfigError, match="aer.learning.on_policy.collect_on_policy"):
+        collect(config, progress=False)
+    with pytest.raises(ConfigError, match="missing.pt is not a file"):
+        collect_on_policy(config, progress=False)
+    assert not (tmp_path / "data").exists()  # refused before anything was written
+
+
 def test_workers_share_the_cores_out(monkeypatch):
     """Each of k workers gets cores // k renderer and math threads, never 0."""
     from aer import preflight
