@@ -36,6 +36,8 @@ SCENE_SETS: dict[str, SceneSet] = {s.name: s for s in (
     SceneSet("challenging30_val", seeds.CHALLENGING_30_VALIDATION_FIRST, 30, 0.2, "validation", "The challenging set's validation twin."),
     SceneSet("decisive_val", seeds.DECISIVE_VALIDATION_FIRST, 100, 0.05, "validation",
              "Validation twin of the split where pushes decide (target 1-5 % visible): chooses its push budget and its learner."),
+    SceneSet("decisive", seeds.DECISIVE.first, 100, 0.05, "test",
+             "The split where pushes decide (issue 37): 100 piles whose target starts 1-5 % visible, run with 2 pushes."),
 )}
 """The shipped scene sets by name."""
 
