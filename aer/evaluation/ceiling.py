@@ -81,21 +81,23 @@ def measure(config: CeilingConfig, progress: bool = True) -> Path:
 
     config.out_dir.mkdir(parents=True, exist_ok=True)
     failed = 0
-    with sole_writer(config.records), config.records.open("a") as out, (config.out_dir / "errors.log").open("a") as log:
-        while (missing := config.states - sum(not r["skipped"] for r in _recorded(config).values())) > 0 and not failed:
-            recorded = _recorded(config)
-            seeds_to_run = [s for s in range(config.first_seed, seeds.CEILING.stop) if s not in recorded][:missing]
-            check(len(seeds_to_run) == missing, "first_seed", f"the ceiling range ({seeds.CEILING}) has no seeds left after {config.first_seed}")
-            jobs = [{"config": to_dict(config), "seed": s} for s in seeds_to_run]
-            for done in run_jobs("aer.evaluation.ceiling", jobs, workers=config.workers, backend=config.backend, timeout_s=config.state_timeout_s,
-                                 asset_set=config.episode.task.asset_set, progress="ceiling states" if progress else ""):
-                if done.result is not None:
-                    out.write(json.dumps(done.result) + "\n")
-                    out.flush()
-                    continue
-                failed += 1
-                log.write(f"state {done.job['seed']} ({done.node}): {done.error}\n{done.stderr}\n")
-                log.flush()
+    with sole_writer(config.records), (config.out_dir / "errors.log").open("a") as log:
+        recorded = _recorded(config)  # before appending: a torn last line goes first
+        with config.records.open("a") as out:
+            while (missing := config.states - sum(not r["skipped"] for r in recorded.values())) > 0 and not failed:
+                seeds_to_run = [s for s in range(config.first_seed, seeds.CEILING.stop) if s not in recorded][:missing]
+                check(len(seeds_to_run) == missing, "first_seed", f"the ceiling range ({seeds.CEILING}) has no seeds left after {config.first_seed}")
+                jobs = [{"config": to_dict(config), "seed": s} for s in seeds_to_run]
+                for done in run_jobs("aer.evaluation.ceiling", jobs, workers=config.workers, backend=config.backend, timeout_s=config.state_timeout_s,
+                                     asset_set=config.episode.task.asset_set, progress="ceiling states" if progress else ""):
+                    if done.result is not None:
+                        out.write(json.dumps(done.result) + "\n")
+                        out.flush()
+                        recorded[done.job["seed"]] = done.result
+                        continue
+                    failed += 1
+                    log.write(f"state {done.job['seed']} ({done.node}): {done.error}\n{done.stderr}\n")
+                    log.flush()
     if failed:
         raise RuntimeError(f"{failed} state(s) failed or were lost: see {config.out_dir / 'errors.log'}; run the same command again to retry them")
     return config.records
