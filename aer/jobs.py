@@ -145,6 +145,18 @@ def run_process(module: str, job: dict, timeout_s: float, env: dict[str, str] | 
     return JobResult(job, None, f"worker process failed ({how})" + (f": {cause}" if cause else ""), done.stderr[-4000:], node)
 
 
+def worker_environment(workers: int, cores: int | None = None) -> dict[str, str]:
+    """This process's environment with the CPU renderer's and the math libraries' threads shared out among
+    ``workers`` job processes on ``cores`` cores (this machine's when None): ``LP_NUM_THREADS`` and
+    ``OMP_NUM_THREADS`` = cores // workers, at least 1. Each process otherwise takes every core: with 2
+    workers on 2 cores that cost 16 % of the pushes a minute (70 vs 83 on the same 8 piles). The threads change
+    no render or sim result."""
+    from aer.preflight import cpu_count
+
+    threads = str(max(1, (cpu_count() if cores is None else cores) // workers))
+    return {**os.environ, "LP_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}
+
+
 def worker_cause(stderr: str, limit: int = 300) -> str:
     """The last exception (or fatal error) line of a dead worker's ``stderr``, else its last non-empty
     line, cut to ``limit`` characters; '' when stderr is empty."""
@@ -177,8 +189,7 @@ def _on_node(module: str, job: dict, timeout_s: float, expected: dict[str, str],
     if differ:
         raise NodeMismatch(f"node {mine['host']} has {', '.join(f'{k} {mine[k]}' for k in differ)} where the driver has "
                            f"{', '.join(expected[k] for k in differ)}: check out the driver's commit (and the same assets) on every node")
-    # one CPU a task: the CPU renderer (lavapipe) and the math libraries would otherwise start a thread per core of the node
-    done = run_process(module, job, timeout_s, env={**os.environ, "LP_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+    done = run_process(module, job, timeout_s, env=worker_environment(1, cores=1))  # the task's one CPU, not every core of the node
     return dataclasses.replace(done, node=f"{done.node}/{ray.get_runtime_context().get_node_id()[:6]}")
 
 

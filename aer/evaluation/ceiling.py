@@ -76,7 +76,7 @@ def measure(config: CeilingConfig, progress: bool = True) -> Path:
     lowest seeds without a record first; returns the records' path. A state whose job failed is logged to
     ``errors.log`` beside the records and left for the next run (a :class:`RuntimeError` says so at the end).
     Refused (:class:`ConfigError`) while another run writes the same records (:func:`aer.rundir.sole_writer`)."""
-    from aer.jobs import run_jobs
+    from aer.jobs import run_jobs, worker_environment
     from aer.rundir import sole_writer
 
     config.out_dir.mkdir(parents=True, exist_ok=True)
@@ -89,7 +89,8 @@ def measure(config: CeilingConfig, progress: bool = True) -> Path:
                 check(len(seeds_to_run) == missing, "first_seed", f"the ceiling range ({seeds.CEILING}) has no seeds left after {config.first_seed}")
                 jobs = [{"config": to_dict(config), "seed": s} for s in seeds_to_run]
                 for done in run_jobs("aer.evaluation.ceiling", jobs, workers=config.workers, backend=config.backend, timeout_s=config.state_timeout_s,
-                                     asset_set=config.episode.task.asset_set, progress="ceiling states" if progress else ""):
+                                     asset_set=config.episode.task.asset_set, env=worker_environment(min(config.workers, len(jobs))),
+                                     progress="ceiling states" if progress else ""):
                     if done.result is not None:
                         out.write(json.dumps(done.result) + "\n")
                         out.flush()

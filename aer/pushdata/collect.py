@@ -178,7 +178,7 @@ def _collect_pending(config: CollectConfig, folder: Path, command: str, progress
     ``errors.log`` and left without a record, as one lost with its Ray node: the next run tries it again."""
     import base64
 
-    from aer.jobs import run_jobs
+    from aer.jobs import run_jobs, worker_environment
 
     pending = [s for s in config.pile_seeds if not pile_path(folder, s).is_file()]
     start = time.perf_counter()
@@ -197,19 +197,6 @@ def _collect_pending(config: CollectConfig, folder: Path, command: str, progress
     write_manifest(config, command, time.perf_counter() - start)
     if failed:
         raise RuntimeError(f"{failed} pile(s) failed or were lost: see {folder / 'errors.log'}; run the same command again to retry them")
-
-
-def worker_environment(workers: int) -> dict[str, str]:
-    """This process's environment with the CPU renderer's and the math libraries' threads shared out
-    among ``workers`` processes (``LP_NUM_THREADS``, ``OMP_NUM_THREADS``: cores // workers, at least 1).
-    Each process otherwise takes every core: with 2 workers on 2 cores that cost 16 % of the pushes a
-    minute (70 vs 83 on the same 8 piles). The threads change no result (renders and sims are the same)."""
-    import os
-
-    from aer.preflight import cpu_count
-
-    threads = str(max(1, cpu_count() // workers))
-    return {**os.environ, "LP_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}
 
 
 def write_manifest(config: CollectConfig, command: str, run_wall_s: float) -> dict:

@@ -137,9 +137,10 @@ def test_piles_with_a_model_are_refused_by_the_plain_collector_and_need_the_mode
 def test_workers_share_the_cores_out(monkeypatch):
     """Each of k workers gets cores // k renderer and math threads, never 0."""
     from aer import preflight
-    from aer.pushdata.collect import worker_environment
+    from aer.jobs import worker_environment
 
     monkeypatch.setattr(preflight, "cpu_count", lambda: 2)
+    assert worker_environment(1, cores=1)["LP_NUM_THREADS"] == "1"  # a Ray task's one CPU
     assert worker_environment(1)["LP_NUM_THREADS"] == "2"
     assert worker_environment(2)["OMP_NUM_THREADS"] == "1"
     assert worker_environment(3)["LP_NUM_THREADS"] == "1"
