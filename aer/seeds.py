@@ -94,8 +94,11 @@ SOAK = SeedRange("soak", 500_000, 100_000, "measurement", "The memory soak's eva
 PUSH_DATA = SeedRange(
     "push_data", 600_000, 100_000, "training",
     "The branching push dataset (scripts/collect_pushes.py): its piles from 600000, each a few decision points; "
-    "the collector's benchmark from 690000.",
+    "the on-policy (DAgger) piles from 610000; the collector's benchmark from 690000.",
 )
+PUSH_ON_POLICY_FIRST = PUSH_DATA.first + 10_000
+"""First pile of the on-policy push data (``configs/collect_on_policy.yaml``: each pile continues from the push
+FCN's own pick, ``aer.learning.on_policy``), after the 721 piles of ``data/push_data`` and apart from them."""
 CEILING = SeedRange(
     "ceiling", 700_000, 100_000, "measurement",
     "Held-out occluded piles (target < 50 % visible): the push ceiling from 700000 (scripts/ceiling.py), the "
