@@ -68,8 +68,11 @@ class PretrainConfig:
     """The validation push data (validation seeds only): chooses the model, never trains it."""
     cache_dir: Path = Path("runs/push_obs_cache")
     """Where the regenerated heightmaps of both datasets are cached (``<seed>.npz``; made once)."""
+    more_data: tuple[Path, ...] = ()
+    """More training push data beside ``dataset``, every pile of it trained on: the on-policy (DAgger) piles
+    (``configs/collect_on_policy.yaml``: states the shipped policy reaches, after its own pick)."""
     max_piles: int = 500
-    """Train on the first this many piles of ``dataset`` by seed (0: all): the data-size curve. The shipped
+    """Train on the first this many piles of ``dataset`` by seed (0: all; ``more_data`` is not counted): the data-size curve. The shipped
     model's 500 piles are the push data the issue's data-and-training budget affords."""
     targets: Literal["all", "own"] = "all"
     """Train on every object relabelled as the target ('all') or the episode's own target only ('own')."""
@@ -182,10 +185,10 @@ def _spearman(x: np.ndarray, y: np.ndarray) -> float:
     return float(spearmanr(x, y).statistic) if len(np.unique(x)) > 1 and len(np.unique(y)) > 1 else float("nan")
 
 
-def load_groups(folder: Path, grasp_term: GraspTerm = "curve") -> tuple[PushDataset, TensorDict]:
-    """A push dataset and all its state groups; ``grasp_term`` as ``PushDataset.examples`` (validation needs
-    none: it ranks by the visibility gain)."""
-    dataset = PushDataset(folder)
+def load_groups(*folders: Path, grasp_term: GraspTerm = "curve") -> tuple[PushDataset, TensorDict]:
+    """The push dataset of ``folders`` and all its state groups; ``grasp_term`` as ``PushDataset.examples``
+    (validation needs none: it ranks by the visibility gain)."""
+    dataset = PushDataset(*folders)
     return dataset, state_groups(dataset.examples(grasp_term=grasp_term))
 
 
@@ -196,22 +199,24 @@ def check_splits(train: PushDataset, validation: PushDataset) -> None:
     for data, role in ((train, "training"), (validation, "validation")):
         wrong = [s for s in data.piles if seeds.range_of(s).role != role]
         if wrong:
-            raise ConfigError(f"{data.folder} holds piles outside the {role} seeds (e.g. {wrong[0]}): pass a {role} push dataset")
+            raise ConfigError(f"{', '.join(map(str, data.folders))} holds piles outside the {role} seeds (e.g. {wrong[0]}): pass a {role} push dataset")
 
 
 def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
     """Run (or resume) pre-training; returns the run folder (``model.pt``: the best on validation)."""
     from tqdm import tqdm
 
-    run_dir = _open_run(config)
-    train, groups = load_groups(config.dataset, config.grasp_term)
+    train, groups = load_groups(config.dataset, *config.more_data, grasp_term=config.grasp_term)
     keep = (groups["visibility"] < config.max_visibility) & (groups["own"] | (config.targets == "all"))
     if config.max_piles:
-        keep &= torch.isin(groups["pile"], torch.as_tensor(sorted(train.piles)[: config.max_piles]))
+        base = sorted(s for s, folder in train.folder_of.items() if folder == config.dataset)
+        more = [s for s, folder in train.folder_of.items() if folder != config.dataset]
+        keep &= torch.isin(groups["pile"], torch.as_tensor(base[: config.max_piles] + more))
     groups = groups[keep]
     validation, val_groups = load_groups(config.validation, grasp_term="none")
     val_groups = val_groups[val_groups["own"]]
-    check_splits(train, validation)
+    check_splits(train, validation)  # before the run folder is made: a wrong dataset leaves nothing behind
+    run_dir = _open_run(config)
     cache = ObservationCache(config.cache_dir, train.episode)
     val_cache = ObservationCache(config.cache_dir, validation.episode)
     torch.manual_seed(config.seed)

@@ -1,6 +1,6 @@
 """The push dataset as a learner sees it: examples, regenerated observations and TensorDict batches.
 
-``PushDataset(folder)`` reads every pile record of a collected folder (``aer.pushdata.collect``).
+``PushDataset(folder, *more)`` reads every pile record of collected folders (``aer.pushdata.collect``).
 ``examples()`` relabels every push for every object (``aer.pushdata.labels``). Observations are not
 stored: :class:`ObservationCache` regenerates each decision point's heightmaps from its stored state
 (the pile rebuilt from its scene file, the state restored exactly, one top-camera render) into a local
@@ -31,25 +31,40 @@ from aer.vision.heightmap import CameraFrame, make_heightmaps
 
 
 class PushDataset:
-    """Every pile record of a dataset folder (``piles/*.npz``), by seed."""
+    """Every pile record of one or more dataset folders (``piles/*.npz``), by seed: e.g. the branching push
+    data and its on-policy piles (``configs/collect_on_policy.yaml``), which must share an episode config."""
 
-    def __init__(self, folder: str | Path):
-        self.folder = Path(folder)
-        paths = sorted((self.folder / "piles").glob("*.npz"))
-        if not paths:
-            raise FileNotFoundError(f"no pile records in {self.folder / 'piles'}: collect some with scripts/collect_pushes.py")
-        self.piles: dict[int, PileRecord] = {int(p.stem): load_pile(p) for p in paths}
+    def __init__(self, folder: str | Path, *more: str | Path):
+        self.folders = tuple(Path(f) for f in (folder, *more))
+        self.piles: dict[int, PileRecord] = {}
+        self.folder_of: dict[int, Path] = {}
+        """Each pile's folder, by seed."""
+        for path in sorted(p for f in self.folders for p in (f / "piles").glob("*.npz")):
+            seed = int(path.stem)
+            if seed in self.piles:
+                raise ValueError(f"pile {seed} is in both {self.folder_of[seed]} and {path.parent.parent}: give folders of distinct seeds")
+            self.piles[seed], self.folder_of[seed] = load_pile(path), path.parent.parent
+        for f in self.folders:
+            if f not in self.folder_of.values():
+                raise FileNotFoundError(f"no pile records in {f / 'piles'}: collect some with scripts/collect_pushes.py")
+        self.piles = dict(sorted(self.piles.items()))
 
     @property
     def episode(self) -> EpisodeConfig:
-        """The episode config the piles were collected with (``manifest.json``'s; what regenerates them)."""
+        """The episode config the piles were collected with (``manifest.json``'s; what regenerates them), the
+        same in every folder."""
         from aer.config import from_dict
         from aer.pushdata.collect import CollectConfig
 
-        path = self.folder / "manifest.json"
-        if not path.is_file():
-            raise FileNotFoundError(f"no {path}: scripts/collect_pushes.py writes it after each run")
-        return from_dict(CollectConfig, json.loads(path.read_text())["config"], source=str(path)).episode
+        episodes = []
+        for folder in self.folders:
+            path = folder / "manifest.json"
+            if not path.is_file():
+                raise FileNotFoundError(f"no {path}: scripts/collect_pushes.py writes it after each run")
+            episodes.append(from_dict(CollectConfig, json.loads(path.read_text())["config"], source=str(path)).episode)
+        if any(e != episodes[0] for e in episodes):
+            raise ValueError(f"{', '.join(map(str, self.folders))} were collected with different episode configs: train on one kind at a time")
+        return episodes[0]
 
     def grasp_curve(self) -> GraspCurve:
         """The visibility-to-grasp-success curve fitted to every real grasp attempt of the dataset."""

@@ -44,7 +44,7 @@ def write_calibration(dataset: PushDataset, path: Path, command: str) -> str:
     curve = c["curve"]
     lines = [
         "# The grasp curve on held-out grasp attempts", "",
-        f"Made by `{command}` from `{dataset.folder}` ({len(dataset.piles)} piles). Fitted on the attempts of even-seed piles "
+        f"Made by `{command}` from `{', '.join(map(str, dataset.folders))}` ({len(dataset.piles)} piles). Fitted on the attempts of even-seed piles "
         f"({curve.attempts}: intercept {curve.intercept:.2f}, slope {curve.slope:.2f}), scored on those of odd-seed piles ({c['held_out']}).", "",
         "| held-out score | curve | constant rate |", "|---|---:|---:|",
         f"| log loss | {c['log_loss'][0]:.4f} | {c['log_loss'][1]:.4f} |",

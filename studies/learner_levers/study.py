@@ -69,7 +69,7 @@ def training_fit(model: Path, dataset: Path = Path("data/push_data"), trained_pi
     from aer.pushdata.dataset import ObservationCache
 
     net = load_model(model).eval()
-    data, groups = load_groups(dataset, "none")
+    data, groups = load_groups(dataset, grasp_term="none")
     trained = torch.isin(groups["pile"], torch.as_tensor(sorted(data.piles)[:trained_piles]))
     eligible = (groups["visibility"] < 0.9) & groups["own"]
     cache = ObservationCache("runs/push_obs_cache", data.episode)
@@ -78,6 +78,6 @@ def training_fit(model: Path, dataset: Path = Path("data/push_data"), trained_pi
         part = groups[keep]
         part = part[torch.randperm(len(part), generator=torch.Generator().manual_seed(seed))[:states]]
         out[name] = rank_metrics(net, data, cache, part)
-    val_data, val_groups = load_groups(validation, "none")
+    val_data, val_groups = load_groups(validation, grasp_term="none")
     out["validation"] = rank_metrics(net, val_data, ObservationCache("runs/push_obs_cache", val_data.episode), val_groups[val_groups["own"]])
     return out

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 import torch
 
+from aer.config import ConfigError
 from aer.geometry import ROI, decode_action, encode_action
 from aer.learning.fcn import FCNConfig, PushFCN
 from aer.learning.pretrain import PretrainConfig, _spearman
@@ -158,7 +159,7 @@ def test_group_inputs_are_the_envs_maps_with_the_outlines_of_the_objects_as_a_th
     from aer.pushdata.dataset import ObservationCache
     from aer.vision.heightmap import boundaries
 
-    data, groups = load_groups(collected / "train", "none")
+    data, groups = load_groups(collected / "train", grasp_term="none")
     cache = ObservationCache(tmp_path / "cache", data.episode)
     part = groups[:2]
     two, three = group_inputs(data, cache, part), group_inputs(data, cache, part, object_edges=True)
@@ -197,3 +198,24 @@ def test_a_rotate_batch_with_no_push_left_gives_no_q_pass():
     net = PushFCN(FCNConfig(directions="rotate"))
     q = net.q_at(torch.zeros(2, 1, ROI, ROI), torch.zeros(2, 1, ROI, ROI), torch.full((2, 3), -1))
     assert q.shape == (2, 3) and (q == 0).all()
+
+
+def test_a_dataset_of_two_folders_holds_both_folders_piles_and_refuses_a_seed_in_both(collected, tmp_path):
+    """The on-policy piles train beside the push data as one dataset: every pile of each folder, by seed,
+    each with its folder; a pile seed in two folders is refused, as is pretraining on validation piles."""
+    from aer import seeds
+    from aer.learning.pretrain import pretrain
+    from aer.pushdata.dataset import PushDataset
+
+    both = PushDataset(collected / "train", collected / "val")
+    assert list(both.piles) == [seeds.PUSH_VALIDATION_FIRST, seeds.PUSH_DATA.first]
+    assert both.folder_of == {seeds.PUSH_VALIDATION_FIRST: collected / "val", seeds.PUSH_DATA.first: collected / "train"}
+    assert set(both.examples(grasp_term="none")["pile"]) == set(both.piles)
+    assert both.episode == PushDataset(collected / "train").episode
+    with pytest.raises(ValueError, match="in both"):
+        PushDataset(collected / "train", collected / "train")
+    config = PretrainConfig(dataset=collected / "train", more_data=(collected / "val",), validation=collected / "val", grasp_term="none",
+                            runs_root=tmp_path / "runs", wandb=False)
+    with pytest.raises(ConfigError, match="outside the training seeds"):
+        pretrain(config, progress=False)
+    assert not (tmp_path / "runs").exists()  # refused before its run folder is made
