@@ -73,7 +73,7 @@ def write_report(config: HeldoutConfig, rows: list[dict], command: str) -> str:
         f"`aer.seeds.CEILING`, never trained on or chosen with), each reset again; {len(same)} of {len(rows)} resets "
         "gave the recorded start visibility and are used. Q is the model's at the start observation; gains are the "
         "recorded ones (the ceiling's 16 drawn valid pushes, executed ones only).", "",
-        f"- Within-state Spearman(Q, gain), mean over {s['states']} states: {s['spearman']:.3f}.",
+        f"- Within-state Spearman(Q, gain), mean over {s['states']} states: {s['spearman']:.3f} (standard error {s['spearman_se']:.3f}).",
         f"- Each state's highest-Q push gains {s['chosen_gain_pts']:.1f} points; the state's mean push {s['mean_gain_pts']:.1f}, "
         f"its best {s['best_gain_pts']:.1f}.", "",
     ])

@@ -11,8 +11,10 @@ in a separate, labelled reference table.
   the success difference (Newcombe's paired interval, McNemar's test) and the other measures' paired
   t 95 % intervals (:mod:`aer.evaluation.stats`), which remove the scene-to-scene spread the unpaired
   intervals carry.
-- :func:`plot_challenging_visibility` (the paper's Fig. 7) and :func:`plot_grasp_vs_visibility` (Fig. 1).
-- :func:`make_table`: all of them from a folder of records (``scripts/make_table.py``, :class:`TableConfig`).
+- :func:`budget_rows`: success within a push budget (0, 1, 2, 3, 5, 10 pushes) per (setting, method),
+  from the same records (:func:`placed_within`).
+- :func:`make_table`: all of them, and the figures of :mod:`aer.evaluation.figures`, from a folder of
+  records (``scripts/make_table.py``, :class:`TableConfig`).
 
 A setting is read from each record (``scenes`` and ``num_objects``), so file names carry no meaning.
 """
@@ -24,8 +26,6 @@ import json
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from aer.config import check
 from aer.evaluation.lost_targets import place_loss
@@ -41,6 +41,8 @@ PAPER_REFERENCE = (
     "| challenging | AE-Reorient | 16.7 % | +34.1 points | |\n"
 )
 """The paper's reported numbers (from the design notes), shown for comparison only."""
+BUDGET_FIGURE = "fig_success_within_budget.png"
+"""The success-within-budget figure's file name, beside the table."""
 
 
 def load_records(eval_dir: Path) -> list[dict]:
@@ -64,6 +66,25 @@ def setting_of(record: dict) -> str:
 def gain_per_push(record: dict) -> float:
     """Visibility gain from the start to the final grasp, per push (records with pushes > 0)."""
     return (record["visibility_final_grasp"] - record["visibility_start"]) / record["pushes"]
+
+
+BUDGETS = (0, 1, 2, 3, 5, 10)
+"""Push budgets of the success-within-budget table and figure (0: the grasp before any push)."""
+
+
+def placed_within(record: dict, budget: int) -> bool:
+    """Whether the episode placed its target with at most ``budget`` executed pushes. An episode run with the
+    paper's budget (10) is, up to its k-th push, the episode a budget of k would run (the same scene and draws,
+    the grasp tried after every push), so it succeeds under budget k exactly when it did within k pushes."""
+    return bool(record.get("success")) and record.get("pushes", 0) <= budget
+
+
+def budget_rows(records: list[dict]) -> list[dict]:
+    """One dict per (setting, method), in :func:`table1_rows`' order: ``within`` {budget: Wilson estimate of
+    success within that many pushes, over all the row's episodes (errors count as failures)}."""
+    return [{"setting": setting, "method": method,
+             "within": {b: wilson_interval(sum(placed_within(r, b) for r in group), len(group)) for b in BUDGETS}}
+            for (setting, method), group in _grouped(records).items()]
 
 
 def table1_rows(records: list[dict]) -> list[dict]:
@@ -100,7 +121,7 @@ def _grouped(records: list[dict]) -> dict[tuple[str, str], list[dict]]:
     for record in records:
         groups.setdefault((setting_of(record), record["method"]), []).append(record)
     settings = list(dict.fromkeys(setting for setting, _ in groups))
-    return {key: groups[key] for key in sorted(groups, key=lambda k: (settings.index(k[0]), _method_rank(k[1])))}
+    return {key: groups[key] for key in sorted(groups, key=lambda k: (settings.index(k[0]), method_rank(k[1])))}
 
 
 def scene_key(record: dict) -> str:
@@ -183,6 +204,19 @@ def _loss_lines(rows: list[dict]) -> list[str]:
     return lines
 
 
+def _budget_lines(budgets: list[dict], figure: str) -> list[str]:
+    """The success-within-budget section: each row's success within 0, 1, 2, 3, 5 and 10 pushes."""
+    if not budgets:
+        return []
+    lines = ["", "## Success within a push budget", "",
+             "Each row's episodes that placed the target with at most k pushes, of all its episodes (Wilson 95 %), from the",
+             f"same records: an episode is, up to its k-th push, the episode a budget of k would run. Plot: `{figure}`.", "",
+             "| Setting | Method | " + " | ".join(f"within {b}" for b in BUDGETS) + " |", "|---|---|" + "---|" * len(BUDGETS)]
+    for row in budgets:
+        lines.append(f"| {row['setting']} | {method_label(row['method'])} | " + " | ".join(row["within"][b].text(100, " %", 0) for b in BUDGETS) + " |")
+    return lines
+
+
 def _commit_lines(rows: list[dict]) -> list[str]:
     """The code-versions section: the commit most episodes name, the rows that did not run there alone,
     each row's episodes per commit, and each commit's rule for pushes with no plan."""
@@ -214,14 +248,16 @@ def method_label(method: str) -> str:
     return f"{method} (privileged: simulator lookahead)" if method in PRIVILEGED else method
 
 
-def _method_rank(method: str) -> int:
+def method_rank(method: str) -> int:
+    """A method's place in the tables: :data:`METHOD_ORDER`, then any other."""
     return METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
 
 
 def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, paired: list[dict] = (),
-                 eval_dir: Path = Path("results/eval")) -> None:
-    """Write the table as Markdown (with the command that made it from the records in ``eval_dir``, and
-    the ``paired`` rows of :func:`paired_rows` in a section of their own) and as CSV (values and bounds)."""
+                 eval_dir: Path = Path("results/eval"), budgets: list[dict] = ()) -> None:
+    """Write the table as Markdown (with the command that made it from the records in ``eval_dir``, the
+    ``paired`` rows of :func:`paired_rows` and the ``budgets`` rows of :func:`budget_rows` in sections of
+    their own) and as CSV (values and bounds)."""
     lines = [
         "# Table 1: pick-and-place in clutter",
         "",
@@ -246,6 +282,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
             f"| {row['gain_per_push'].text(100, ' pts', 2)} (n={row['gain_per_push'].count}) |"
         )
     lines += _paired_lines(paired)
+    lines += _budget_lines(budgets, BUDGET_FIGURE)
     lines += _loss_lines(rows)
     lines += _commit_lines(rows)
     lines += ["", "## The paper's reported numbers (for reference; not our runs)", "", PAPER_REFERENCE]
@@ -291,86 +328,6 @@ def _paired_lines(paired: list[dict]) -> list[str]:
     return lines
 
 
-def plot_challenging_visibility(records: list[dict], path: Path, setting: str = "challenging") -> None:
-    """Fig. 7: per scene of ``setting`` (sorted by the target's visibility at the start), that visibility
-    (grey bar) and each method's at its final grasp (a marker per method: filled when the target was
-    placed, hollow when not)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    chosen = [r for r in records if setting_of(r) == setting and "error" not in r]
-    by_key = {(scene_key(r), r["method"]): r for r in chosen}
-    methods = sorted({r["method"] for r in chosen}, key=_method_rank)
-    start = {scene_key(r): r["visibility_start"] for r in chosen}
-    scenes = sorted(start, key=lambda k: (start[k], k))
-    fig, ax = plt.subplots(figsize=(min(16, max(7, 0.45 * len(scenes) + 3)), 4.2))
-    x = np.arange(len(scenes))
-    ax.bar(x, [100 * start[k] for k in scenes], 0.8, color="0.85")
-    offsets = np.linspace(-0.25, 0.25, len(methods)) if len(methods) > 1 else [0.0]
-    handles = [plt.Rectangle((0, 0), 1, 1, color="0.85", label="at start")]
-    for method, dx, marker in zip(methods, offsets, "osD^v<>"):
-        mine = [(i, by_key[(k, method)]) for i, k in enumerate(scenes) if (k, method) in by_key]
-        line = ax.scatter([i + dx for i, _ in mine], [100 * r["visibility_final_grasp"] for _, r in mine], marker=marker, s=28,
-                          label=method_label(method), zorder=3)
-        colour = line.get_facecolor()[0]
-        line.set_facecolors([colour if r["success"] else "none" for _, r in mine])
-        line.set_edgecolors([colour] * len(mine))
-        handles.append(plt.Line2D([], [], color=colour, marker=marker, linestyle="", label=method_label(method)))
-    ax.set_xticks(x, [k.rsplit("_seed", 1)[-1] for k in scenes], rotation=60, fontsize=7)
-    ax.set_xlabel("scene (seed), by visibility at the start")
-    ax.set_ylabel("target visibility (%)")
-    ax.set_ylim(0, 105)
-    ax.set_title(f"{setting} ({len(scenes)} scenes): target visibility at the start (bar) and at the final grasp\n"
-                 "(marker per method: filled = target placed, hollow = not)", fontsize=9)
-    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_grasp_vs_visibility(records: list[dict], path: Path, bins: int = 5) -> None:
-    """Fig. 1: grasp success rate against the target's visibility at the final grasp, binned, one line per
-    random-scene setting (6 and 12 objects), every method's final grasps pooled; Wilson intervals."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    edges = np.linspace(0, 1, bins + 1)
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    settings = sorted({setting_of(r) for r in records if r.get("scenes", "random") == "random"})
-    for setting in settings:
-        chosen = [r for r in records if setting_of(r) == setting and "error" not in r]
-        visibility = np.array([r["visibility_final_grasp"] for r in chosen])
-        grasped = np.array([r["grasp_success"] for r in chosen], bool)
-        index = np.clip(np.digitize(visibility, edges[1:-1]), 0, bins - 1)
-        centres, rates, lows, highs, counts = [], [], [], [], []
-        for b in range(bins):
-            n = int((index == b).sum())
-            if n == 0:
-                continue
-            e = wilson_interval(int(grasped[index == b].sum()), n)
-            centres.append((edges[b] + edges[b + 1]) / 2 * 100)
-            rates.append(e.value * 100)
-            lows.append((e.value - e.low) * 100)
-            highs.append((e.high - e.value) * 100)
-            counts.append(n)
-        ax.errorbar(centres, rates, yerr=[lows, highs], marker="o", capsize=3, label=f"{setting} ({len(chosen)} grasps)")
-        for cx, cy, n in zip(centres, rates, counts):
-            ax.annotate(f"n={n}", (cx, cy), textcoords="offset points", xytext=(4, -10), fontsize=7)
-    ax.set_xlabel("target visibility at the grasp (%)")
-    ax.set_ylabel("grasp success (%)")
-    ax.set_xlim(0, 100)
-    ax.set_ylim(-5, 105)
-    ax.set_title("Grasp success against visibility")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 @dataclass(frozen=True)
 class TableConfig:
     """Which records Table 1 and the figures are made from, and where they go."""
@@ -390,14 +347,19 @@ def make_table(config: TableConfig, command: str) -> tuple[int, list[str]]:
     """Write ``table1.md``, ``table1.csv`` and (with ``figures``) the two figures into ``out_dir`` from the
     records in ``eval_dir``; ``command``: the command line, quoted in the table. Returns the number of
     records and the names of the files written."""
+    from aer.evaluation.figures import plot_challenging_visibility, plot_grasp_vs_visibility, plot_success_within_budget
+
     records = load_records(config.eval_dir)
     check(len(records) > 0, "eval_dir", f"no records in {config.eval_dir}/*.jsonl: run scripts/evaluate.py first")
     config.out_dir.mkdir(parents=True, exist_ok=True)
-    write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", command, paired_rows(records), config.eval_dir)
+    budgets = budget_rows(records)
+    write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", command, paired_rows(records), config.eval_dir,
+                 budgets)
     written = ["table1.md", "table1.csv"]
     if config.figures:
         wide = "challenging30" if any(setting_of(r) == "challenging30" for r in records) else "challenging"
         plot_challenging_visibility(records, config.out_dir / "fig7_challenging_visibility.png", wide)
         plot_grasp_vs_visibility(records, config.out_dir / "fig1_grasp_vs_visibility.png")
-        written += ["fig7_challenging_visibility.png", "fig1_grasp_vs_visibility.png"]
+        plot_success_within_budget(budgets, config.out_dir / BUDGET_FIGURE)
+        written += ["fig7_challenging_visibility.png", "fig1_grasp_vs_visibility.png", BUDGET_FIGURE]
     return len(records), written

@@ -169,13 +169,18 @@ def rank_metrics(net: PushFCN, dataset: PushDataset, cache: ObservationCache, gr
 
 def ranking_summary(values: list[np.ndarray], gains: list[np.ndarray]) -> dict[str, float]:
     """Over the states with at least 3 executed pushes (per state: (K,) Q values and (K,) visibility gains,
-    fractions): the mean within-state Spearman(Q, gain) and the mean gain, in points, of each state's
-    highest-Q push, of its mean push and of its best push."""
+    fractions): the mean within-state Spearman(Q, gain) and its standard error over the states, and the mean
+    gain, in points, of each state's highest-Q push, of its mean push and of its best push."""
     kept = [(v, g) for v, g in zip(values, gains) if len(g) >= 3]
     rhos = [r for r in (_spearman(v, g) for v, g in kept) if np.isfinite(r)]
-    return {"states": len(kept), "spearman": float(np.mean(rhos)),
+    return {"states": len(kept), "spearman": float(np.mean(rhos)), "spearman_se": _standard_error(rhos),
             "chosen_gain_pts": 100 * float(np.mean([g[np.argmax(v)] for v, g in kept])),
             "mean_gain_pts": 100 * float(np.mean([g.mean() for _, g in kept])), "best_gain_pts": 100 * float(np.mean([g.max() for _, g in kept]))}
+
+
+def _standard_error(x: list[float]) -> float:
+    """The standard error of the mean of ``x`` (nan below 2 values)."""
+    return float(np.std(x, ddof=1) / np.sqrt(len(x))) if len(x) > 1 else float("nan")
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> float:

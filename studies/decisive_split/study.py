@@ -1,8 +1,7 @@
 """Which preset makes the push policy decide? Success within a push budget, from one evaluation per method.
 
-An episode run with the paper's budget (10 pushes) is, up to its k-th push, the episode a budget of k would
-run (the same scene, the same draws, the grasp tried after every push): it succeeds under budget k exactly
-when it succeeded within k pushes. So one run per method gives success at every smaller budget. The split
+One run per method with the paper's budget (10 pushes) gives success at every smaller budget
+(``aer.evaluation.report.placed_within``, the product's success-within-budget table). The split
 is wanted where no pushes place under 20 %, random pushes at most 70 % and the lookahead at least 20 points
 more than random (issue 37, item 5).
 """
@@ -12,20 +11,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from aer.evaluation.report import BUDGETS, placed_within
 from aer.evaluation.stats import mcnemar_p, paired_success_interval, wilson_interval
-
-BUDGETS = (0, 1, 2, 3, 5, 10)
-"""Push budgets reported (0: the grasp before any push)."""
 
 
 def load(path: Path) -> dict[str, dict]:
     """Records of one JSONL file by scene file name (errors count as failures)."""
     return {Path(r["scene_file"]).name: r for r in map(json.loads, path.read_text().splitlines())}
-
-
-def placed_within(record: dict, budget: int) -> bool:
-    """Whether the episode placed its target with at most ``budget`` executed pushes."""
-    return bool(record.get("success")) and record.get("pushes", 0) <= budget
 
 
 METHODS = ("none", "random", "heuristic", "learned", "lookahead")

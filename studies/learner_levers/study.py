@@ -81,3 +81,47 @@ def training_fit(model: Path, dataset: Path = Path("data/push_data"), trained_pi
     val_data, val_groups = load_groups(validation, grasp_term="none")
     out["validation"] = rank_metrics(net, val_data, ObservationCache("runs/push_obs_cache", val_data.episode), val_groups[val_groups["own"]])
     return out
+
+
+def data_curve(run_dirs: list[Path], command: str, out: Path, validation: Path = Path("data/push_data_val")) -> str:
+    """The learning curve over data: each run's ``model.pt`` (its best validation) ranked again on every
+    validation state by today's code, against the piles it trained on (``max_piles``, 0: the whole
+    dataset). Writes ``out`` (markdown) and ``out`` with ``.png`` (Spearman with its standard error against
+    piles, log scale); returns the markdown."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from aer.config import load_config
+    from aer.learning.model_io import load_model
+    from aer.learning.pretrain import PretrainConfig, load_groups, rank_metrics
+    from aer.pushdata.dataset import ObservationCache, PushDataset
+
+    val_data, val_groups = load_groups(validation, grasp_term="none")
+    val_groups, cache = val_groups[val_groups["own"]], ObservationCache("runs/push_obs_cache", val_data.episode)
+    rows = []
+    for run in run_dirs:
+        config = load_config(PretrainConfig, Path(run) / "config.yaml")
+        piles = config.max_piles or len(PushDataset(config.dataset).piles)
+        metrics = rank_metrics(load_model(Path(run) / "model.pt").eval(), val_data, cache, val_groups)
+        rows.append({"run": Path(run).name, "piles": piles, "directions": config.network.directions, **best_validation(run), **metrics})
+    rows.sort(key=lambda r: r["piles"])
+    figure, axis = plt.subplots(figsize=(5, 3.5))
+    for mode in sorted({r["directions"] for r in rows}):
+        mine = [r for r in rows if r["directions"] == mode]
+        axis.errorbar([r["piles"] for r in mine], [r["spearman"] for r in mine], yerr=[r["spearman_se"] for r in mine], marker="o", capsize=3, label=mode)
+    axis.set(xscale="log", xlabel="training piles", ylabel="validation Spearman(Q, gain)", title="The push FCN's ranking against its data")
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(out.with_suffix(".png"), dpi=120)
+    lines = [f"Made by `{command}`: each run's `model.pt` ranked on the {rows[0]['states']} validation states by the code of this "
+             f"commit (rotate mode's padded turns), so a run trained before the padding fix may differ from its `curve.jsonl`. "
+             f"Plot: `{out.with_suffix('.png').name}`.", "",
+             "| run | mode | training piles | best at update | Spearman (standard error) | highest-Q push | state's mean | state's best |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
+    lines += [f"| `{r['run']}` | {r['directions']} | {r['piles']} | {r['update']} | {r['spearman']:.3f} ({r['spearman_se']:.3f}) | "
+              f"{r['chosen_gain_pts']:.1f} | {r['mean_gain_pts']:.1f} | {r['best_gain_pts']:.1f} |" for r in rows]
+    text = "\n".join(lines) + "\n"
+    out.write_text(text)
+    return text

@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from aer.evaluation.figures import plot_challenging_visibility, plot_grasp_vs_visibility, plot_success_within_budget
 from aer.evaluation.report import (
+    budget_rows,
     gain_per_push,
     mean_interval,
     paired_rows,
-    plot_challenging_visibility,
-    plot_grasp_vs_visibility,
     table1_rows,
     wilson_interval,
     write_table1,
@@ -138,7 +138,16 @@ def test_figures_are_written(tmp_path):
     records += [record("none", i % 3 == 0, v0=i / 20, v1=i / 20, n=n) for i in range(20) for n in (6, 12)]
     plot_challenging_visibility(records, tmp_path / "fig7.png")
     plot_grasp_vs_visibility(records, tmp_path / "fig1.png")
-    assert (tmp_path / "fig7.png").stat().st_size > 10_000 and (tmp_path / "fig1.png").stat().st_size > 10_000
+    plot_success_within_budget(budget_rows(records), tmp_path / "budget.png")
+    assert all((tmp_path / f).stat().st_size > 10_000 for f in ("fig7.png", "fig1.png", "budget.png"))
+
+
+def test_success_within_a_budget_counts_the_placed_episodes_with_at_most_that_many_pushes_of_all_episodes():
+    """4 random episodes: placed after 0, 2 and 4 pushes, and one error; within 0: 1/4, within 1: 1/4, 2 and 3: 2/4, 5 and 10: 3/4."""
+    records = [record("random", True, pushes=p, seed=i) for i, p in enumerate((0, 2, 4))] + [{"method": "random", "scenes": "random", "seed": 9, "error": "x"}]
+    (row,) = budget_rows(records)
+    assert {b: round(e.value * e.count) for b, e in row["within"].items()} == {0: 1, 1: 1, 2: 2, 3: 2, 5: 3, 10: 3}
+    assert all(e.count == 4 for e in row["within"].values())
 
 
 def test_make_table_reads_a_folder_of_records_and_refuses_an_empty_one(tmp_path):

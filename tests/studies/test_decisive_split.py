@@ -2,7 +2,8 @@
 
 import json
 
-from studies.decisive_split.study import placed_within, report
+from aer.evaluation.report import placed_within
+from studies.decisive_split.study import report
 
 
 def write(folder, method, rows):
