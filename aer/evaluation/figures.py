@@ -91,25 +91,33 @@ def plot_grasp_vs_visibility(records: list[dict], path: Path, bins: int = 5) -> 
     plt.close(fig)
 
 
-def plot_success_within_budget(budgets: list[dict], path: Path) -> None:
+def plot_success_within_budget(rows: list[dict], path: Path) -> None:
     """Success within k pushes against k (:data:`aer.evaluation.report.BUDGETS`), one panel per setting
-    and one line per method, with Wilson 95 % bands; ``budgets``: :func:`aer.evaluation.report.budget_rows`."""
+    and one line per method, with Wilson 95 % bands; ``rows``: :func:`aer.evaluation.report.budget_rows`."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    settings = list(dict.fromkeys(row["setting"] for row in budgets))
-    fig, axes = plt.subplots(1, len(settings), figsize=(3.6 * len(settings), 3.4), sharey=True, squeeze=False)
+    settings = list(dict.fromkeys(row["setting"] for row in rows))
+    methods = sorted({row["method"] for row in rows}, key=method_rank)
+    colours = {m: f"C{i}" for i, m in enumerate(methods)}  # one colour per method across the panels
+    fig, axes = plt.subplots(1, len(settings), figsize=(3.2 * len(settings) + 3.0, 3.4), sharey=True, squeeze=False)
     for ax, setting in zip(axes[0], settings):
-        for row in (r for r in budgets if r["setting"] == setting):
-            within = [row["within"][b] for b in BUDGETS]
-            line, = ax.plot(BUDGETS, [100 * e.value for e in within], marker="o", label=f"{method_label(row['method'])} ({within[0].count})")
-            ax.fill_between(BUDGETS, [100 * e.low for e in within], [100 * e.high for e in within], color=line.get_color(), alpha=0.15)
-        ax.set(title=setting, xlabel="push budget", xticks=BUDGETS, ylim=(0, 102))
+        mine = [r for r in rows if r["setting"] == setting]
+        for row in mine:
+            budgets = [b for b in BUDGETS if b in row["within"]]
+            within = [row["within"][b] for b in budgets]
+            colour = colours[row["method"]]
+            ax.plot(budgets, [100 * e.value for e in within], marker="o", color=colour)
+            ax.fill_between(budgets, [100 * e.low for e in within], [100 * e.high for e in within], color=colour, alpha=0.12)
+        counts = sorted({r["within"][0].count for r in mine})
+        ax.set(title=f"{setting}\n({'/'.join(map(str, counts))} episodes a method)", xlabel="push budget", xticks=BUDGETS, ylim=(0, 102))
+        ax.title.set_fontsize(9)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("placed within the budget (%)")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    handles = [plt.Line2D([], [], color=colours[m], marker="o", label=method_label(m)) for m in methods]
+    fig.legend(handles=handles, fontsize=7, loc="center right")
+    fig.tight_layout(rect=(0, 0, 1 - 2.9 / (3.2 * len(settings) + 3.0), 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -68,6 +68,8 @@ def gain_per_push(record: dict) -> float:
     return (record["visibility_final_grasp"] - record["visibility_start"]) / record["pushes"]
 
 
+PAPER_PUSH_BUDGET = 10
+"""The paper's pushes per episode (``EpisodeConfig.max_pushes``' default)."""
 BUDGETS = (0, 1, 2, 3, 5, 10)
 """Push budgets of the success-within-budget table and figure (0: the grasp before any push)."""
 
@@ -81,10 +83,15 @@ def placed_within(record: dict, budget: int) -> bool:
 
 def budget_rows(records: list[dict]) -> list[dict]:
     """One dict per (setting, method), in :func:`table1_rows`' order: ``within`` {budget: Wilson estimate of
-    success within that many pushes, over all the row's episodes (errors count as failures)}."""
-    return [{"setting": setting, "method": method,
-             "within": {b: wilson_interval(sum(placed_within(r, b) for r in group), len(group)) for b in BUDGETS}}
-            for (setting, method), group in _grouped(records).items()]
+    success within that many pushes, over all the row's episodes (errors count as failures)}, for the budgets
+    up to the smallest of its episodes' own (``max_pushes``; the paper's 10 for records made before the
+    field): what an episode would have done with more pushes than it had is not in its record."""
+    rows = []
+    for (setting, method), group in _grouped(records).items():
+        own = min(r.get("max_pushes", PAPER_PUSH_BUDGET) for r in group)
+        rows.append({"setting": setting, "method": method,
+                     "within": {b: wilson_interval(sum(placed_within(r, b) for r in group), len(group)) for b in BUDGETS if b <= own}})
+    return rows
 
 
 def table1_rows(records: list[dict]) -> list[dict]:
@@ -213,7 +220,8 @@ def _budget_lines(budgets: list[dict], figure: str) -> list[str]:
              f"same records: an episode is, up to its k-th push, the episode a budget of k would run. Plot: `{figure}`.", "",
              "| Setting | Method | " + " | ".join(f"within {b}" for b in BUDGETS) + " |", "|---|---|" + "---|" * len(BUDGETS)]
     for row in budgets:
-        lines.append(f"| {row['setting']} | {method_label(row['method'])} | " + " | ".join(row["within"][b].text(100, " %", 0) for b in BUDGETS) + " |")
+        cells = [row["within"][b].text(100, " %", 0) if b in row["within"] else "beyond its budget" for b in BUDGETS]
+        lines.append(f"| {row['setting']} | {method_label(row['method'])} | " + " | ".join(cells) + " |")
     return lines
 
 

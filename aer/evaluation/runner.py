@@ -297,6 +297,7 @@ def _record(env, config: EvalConfig, spec: dict, placed) -> dict:
         "visibility_start": round(state.start_visibility, 4),
         "visibility_final_grasp": round(state.visibility, 4),
         "pushes": state.pushes,
+        "max_pushes": env.config.max_pushes,
         "push_failures": state.push_failures,
         "ineffective_pushes": state.ineffective_pushes,
         "push_gains": [round(g, 4) for g in state.push_gains],

@@ -148,6 +148,8 @@ def test_success_within_a_budget_counts_the_placed_episodes_with_at_most_that_ma
     (row,) = budget_rows(records)
     assert {b: round(e.value * e.count) for b, e in row["within"].items()} == {0: 1, 1: 1, 2: 2, 3: 2, 5: 3, 10: 3}
     assert all(e.count == 4 for e in row["within"].values())
+    (short,) = budget_rows([record("random", True, pushes=1, seed=0, max_pushes=2)])
+    assert list(short["within"]) == [0, 1, 2]  # an episode with 2 pushes says nothing of 3 or more
 
 
 def test_make_table_reads_a_folder_of_records_and_refuses_an_empty_one(tmp_path):

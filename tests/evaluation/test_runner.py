@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.render, pytest.mark.slow]
 FIELDS = {
     "episode", "seed", "scenes", "num_objects", "target_model", "method", "success", "grasp_success", "visibility_start", "visibility_final_grasp", "pushes",
-    "push_failures", "ineffective_pushes", "push_gains", "unplannable_pushes", "max_unplannable_pushes", "unplannable_radius_m", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "pose_appearance", "goal_distance_m", "goal_angle_deg", "failure_reason", "commit", "cpu",
+    "max_pushes", "push_failures", "ineffective_pushes", "push_gains", "unplannable_pushes", "max_unplannable_pushes", "unplannable_radius_m", "sim_time_s", "planning_time_s", "end_reason", "grasp_status", "place_status", "pose_appearance", "goal_distance_m", "goal_angle_deg", "failure_reason", "commit", "cpu",
 }
 
 
