@@ -2,6 +2,7 @@
 
     python -m studies.learner_levers compare BASELINE_RUN OTHER_RUN ... [--out results/learned/levers.md]
     python -m studies.learner_levers curve RUN ... --out results/learned/data_curve.md   (the learning curve over data; also a .png)
+    python -m studies.learner_levers ensemble MODEL ... [--views d4|identity] [--out studies/learner_levers/ensemble.md]   (test-time views and model averages)
     python -m studies.learner_levers fit MODEL [TRAINED_PILES (500)] [--out studies/learner_levers/fit.json]   (also ranks validation)
 """
 
@@ -14,7 +15,7 @@ from aer.preflight import require_repo_root
 
 if __name__ == "__main__":
     require_repo_root()
-    from studies.learner_levers.study import data_curve, report, training_fit
+    from studies.learner_levers.study import data_curve, ensemble_report, report, training_fit, view_q
 
     command, *args = sys.argv[1:]
     out = None
@@ -26,11 +27,18 @@ if __name__ == "__main__":
     elif command == "curve":
         text = data_curve([Path(a) for a in args], shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]]),
                           out or Path("results/learned/data_curve.md"))
+    elif command == "ensemble":
+        views = "d4"
+        if "--views" in args:
+            i = args.index("--views")
+            views, args = args[i + 1], args[:i] + args[i + 2:]
+        models = [Path(a) for a in args]
+        text = ensemble_report(models, view_q(models, views), shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]]))
     elif command == "fit":
         piles = int(args[1]) if len(args) > 1 else 500
         text = json.dumps({"model": args[0], "trained_piles": piles, **training_fit(Path(args[0]), trained_piles=piles)}, indent=1)
     else:
-        raise SystemExit(f"unknown command {command!r}: compare, curve or fit")
+        raise SystemExit(f"unknown command {command!r}: compare, curve, ensemble or fit")
     if out is not None:
         out.write_text(text + ("\n" if not text.endswith("\n") else ""))
     print(text)

@@ -125,3 +125,62 @@ def data_curve(run_dirs: list[Path], command: str, out: Path, validation: Path =
     text = "\n".join(lines) + "\n"
     out.write_text(text)
     return text
+
+
+VIEWS = {"identity": [(False, 0)], "mirror": [(False, 0), (True, 0)], "d4": [(m, k) for m in (False, True) for k in (0, 4, 8, 12)]}
+"""Symmetric views of a state averaged at test time: (mirrored across the row axis, turned by k x 22.5 deg);
+quarter turns and the mirror are exact on the grid, and each maps the pushes with the maps."""
+
+
+def view_q(models: list[Path], views: str = "d4", validation: Path = Path("data/push_data_val")) -> dict:
+    """Each model's Q of every validation state's executed pushes under each view of ``VIEWS[views]``:
+    ``q`` (models, views, states, K) float32, ``gain`` (states, K) and ``executed`` (states, K) bool."""
+    import numpy as np
+    import torch
+
+    from aer.learning.model_io import load_model
+    from aer.learning.pretrain import load_groups
+    from aer.learning.push_groups import group_inputs, input_tensors, mirror_batch, turn_batch
+    from aer.pushdata.dataset import ObservationCache
+
+    data, groups = load_groups(validation, grasp_term="none")
+    groups, cache = groups[groups["own"]], ObservationCache("runs/push_obs_cache", data.episode)
+    nets = [load_model(m).eval() for m in models]
+    q = np.zeros((len(nets), len(VIEWS[views]), len(groups), groups["action"].shape[1]), np.float32)
+    with torch.no_grad():
+        for start in range(0, len(groups), 8):
+            part = groups[start:start + 8]
+            maps, action = group_inputs(data, cache, part), torch.where(part["executed"], part["action"], -1)
+            for v, (mirror, turn) in enumerate(VIEWS[views]):
+                m, a = (mirror_batch(maps, action, torch.ones(len(part), dtype=torch.bool)) if mirror else (maps, action))
+                m, a = turn_batch(m, a, torch.full((len(part),), turn)) if turn else (m, a)
+                for n, net in enumerate(nets):
+                    q[n, v, start:start + len(part)] = net.q_at(*input_tensors(m), a).numpy()
+    return {"q": q, "gain": groups["gain"].numpy(), "executed": groups["executed"].numpy()}
+
+
+def ensemble_report(models: list[Path], arrays: dict, command: str) -> str:
+    """Markdown: validation ranking of each model alone and of their mean Q, each under one view, the
+    mirror pair and the eight D4 views (``arrays``: :func:`view_q`; with views 'identity', the one view only)."""
+    from aer.learning.pretrain import ranking_summary
+
+    q, gain, executed = arrays["q"], arrays["gain"], arrays["executed"]
+    view_sets = {"one view": [0], "with its mirror": [0, 4], "D4 (8 views)": list(range(8))} if q.shape[1] == 8 else {"one view": [0]}
+
+    def summary(model_ids: list[int], views: list[int]) -> dict:
+        mean = q[model_ids][:, views].mean((0, 1))
+        return ranking_summary([mean[s][executed[s]] for s in range(len(gain))], [gain[s][executed[s]] for s in range(len(gain))])
+
+    lines = [f"Made by `{command}`: Q averaged over models and over exact symmetric views of each validation state "
+             "(quarter turns and the mirror across the row axis, the pushes mapped with the maps).", "",
+             "| models | views | Spearman (standard error) | highest-Q push | state's mean | state's best | headroom taken |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    sets = [[i] for i in range(len(models))] + ([list(range(len(models)))] if len(models) > 1 else [])
+    for ids in sets:
+        for name, views in view_sets.items():
+            s = summary(ids, views)
+            headroom = (s["chosen_gain_pts"] - s["mean_gain_pts"]) / (s["best_gain_pts"] - s["mean_gain_pts"])
+            label = " + ".join(f"`{Path(models[i]).parent.name if Path(models[i]).name == 'model.pt' else Path(models[i]).name}`" for i in ids)
+            lines.append(f"| {label} | {name} | {s['spearman']:.3f} ({s['spearman_se']:.3f}) | {s['chosen_gain_pts']:.1f} | "
+                         f"{s['mean_gain_pts']:.1f} | {s['best_gain_pts']:.1f} | {100 * headroom:.0f} % |")
+    return "\n".join(lines) + "\n"
