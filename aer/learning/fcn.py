@@ -12,9 +12,12 @@ Three ways to handle the 16 push directions (``FCNConfig.directions``):
   ``escnn``): one pass, and the rotation symmetry built in rather than learned.
 
 Inputs are the env's keys ``height`` and ``target_mask``, (B, 1, 224, 224) float32 or unbatched (1, 224, 224)
-(the collector may call the policy without a batch dimension); with ``FCNConfig.object_edges``, a third,
-``object_edges`` (0/1: the outlines of the objects in the top view, ``aer.vision.heightmap.boundaries``),
-which only pre-training provides so far (a lever of issue 37, tried on validation: no lift so far).
+(the collector may call the policy without a batch dimension); then, in :attr:`PushFCN.input_keys`' order,
+the extra maps that only pre-training provides so far (levers of issue 37, tried on validation):
+``object_edges`` (``FCNConfig.object_edges``, 0/1: the outlines of the objects in the top view,
+``aer.vision.heightmap.boundaries``) and ``target_footprint`` (``FCNConfig.target_footprint``, 0/1: the
+target's whole footprint in the top view, from its true pose: privileged, a diagnostic of what the
+observation hides).
 Output: (B, 16 * 224 * 224) float32 Q values
 flattened as ``aer.geometry.encode_action`` (direction-major). GroupNorm only: BatchNorm breaks on
 unbatched calls and on batch size 1.
@@ -37,6 +40,8 @@ from torch.nn import functional as F
 from aer.config import check
 from aer.geometry import NUM_DIRECTIONS, ROI
 
+EXTRA_INPUTS = ("object_edges", "target_footprint")
+"""The optional input maps, in the order the network reads them (each an ``FCNConfig`` flag of that name)."""
 HEIGHT_SCALE_M = 0.2
 """Heights are divided by this before entering the network (objects are at most ~0.3 m tall), metres."""
 
@@ -56,7 +61,11 @@ class FCNConfig:
     groups: int = 8
     """GroupNorm groups per normalisation layer."""
     object_edges: bool = False
-    """Also see the objects' outlines in the top view (a third input channel; pre-training only so far)."""
+    """Also see the objects' outlines in the top view (an input channel; pre-training only so far)."""
+    target_footprint: bool = False
+    """Also see the target's whole footprint in the top view, hidden parts included (an input channel from the
+    target's true pose: privileged, so pre-training's diagnostic of what the observation hides; no policy
+    has it)."""
 
     def __post_init__(self):
         check(self.directions in ("rotate", "channels", "equivariant"), "directions",
@@ -114,7 +123,7 @@ class PushFCN(nn.Module):
     def __init__(self, config: FCNConfig = FCNConfig()):
         super().__init__()
         self.config = config
-        in_channels = 3 if config.object_edges else 2
+        in_channels = len(self.input_keys)
         if config.directions == "equivariant":
             from aer.learning.equivariant import EquivariantUNet
 
@@ -125,20 +134,20 @@ class PushFCN(nn.Module):
     @property
     def input_keys(self) -> list[str]:
         """The observation keys the network reads, in ``forward``'s order."""
-        return ["height", "target_mask"] + (["object_edges"] if self.config.object_edges else [])
+        return ["height", "target_mask"] + [key for key in EXTRA_INPUTS if getattr(self.config, key)]
 
-    def forward(self, height: torch.Tensor, target_mask: torch.Tensor, object_edges: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, height: torch.Tensor, target_mask: torch.Tensor, *extra: torch.Tensor) -> torch.Tensor:
         unbatched = height.dim() == 3
-        x = self._input(height, target_mask, object_edges)
+        x = self._input(height, target_mask, extra)
         q = self._rotated(x) if self.config.directions == "rotate" else self.net(x)
         q = q.reshape(q.shape[0], -1)
         return q[0] if unbatched else q
 
-    def q_maps(self, height: torch.Tensor, target_mask: torch.Tensor, object_edges: torch.Tensor | None = None) -> torch.Tensor:
+    def q_maps(self, height: torch.Tensor, target_mask: torch.Tensor, *extra: torch.Tensor) -> torch.Tensor:
         """(B, 16, 224, 224) Q values (for images and analysis)."""
-        return self(height, target_mask, object_edges).reshape(-1, NUM_DIRECTIONS, ROI, ROI)
+        return self(height, target_mask, *extra).reshape(-1, NUM_DIRECTIONS, ROI, ROI)
 
-    def q_at(self, height: torch.Tensor, target_mask: torch.Tensor, action: torch.Tensor, object_edges: torch.Tensor | None = None) -> torch.Tensor:
+    def q_at(self, height: torch.Tensor, target_mask: torch.Tensor, action: torch.Tensor, *extra: torch.Tensor) -> torch.Tensor:
         """(B, K) Q values of (B, K) flat actions (-1: padding, Q 0) on (B, 1, 224, 224) inputs.
 
         The same values as ``forward(...).gather``; in ``rotate`` mode only the rotations that some valid
@@ -146,10 +155,10 @@ class PushFCN(nn.Module):
         valid = action >= 0
         safe = action.clamp(min=0)
         if self.config.directions != "rotate":
-            return torch.where(valid, self(height, target_mask, object_edges).gather(1, safe), 0.0)
+            return torch.where(valid, self(height, target_mask, *extra).gather(1, safe), 0.0)
         if not valid.any():
             return torch.zeros(action.shape, dtype=height.dtype)
-        x = self._input(height, target_mask, object_edges)
+        x = self._input(height, target_mask, extra)
         direction, cell = safe // (ROI * ROI), safe % (ROI * ROI)
         pairs = torch.unique(torch.stack([torch.arange(len(action))[:, None].expand_as(action)[valid], direction[valid]], 1), dim=0)
         angles = -pairs[:, 1].to(x.dtype) * (2 * math.pi / NUM_DIRECTIONS)
@@ -159,11 +168,11 @@ class PushFCN(nn.Module):
         rows = slot.gather(1, direction).clamp(min=0)
         return torch.where(valid, maps[rows, cell], 0.0)
 
-    def _input(self, height: torch.Tensor, target_mask: torch.Tensor, object_edges: torch.Tensor | None) -> torch.Tensor:
-        """(B, 2 or 3, 224, 224): heights scaled, the target mask, and the object edges when the config has them."""
-        if self.config.object_edges and object_edges is None:
-            raise ValueError("this FCN sees object_edges (FCNConfig.object_edges), which only pre-training provides so far: pass them")
-        maps = [height, target_mask] + ([object_edges] if self.config.object_edges else [])
+    def _input(self, height: torch.Tensor, target_mask: torch.Tensor, extra: tuple[torch.Tensor, ...]) -> torch.Tensor:
+        """(B, C, 224, 224): heights scaled, the target mask, and the extra maps of :attr:`input_keys`."""
+        if len(extra) != len(self.input_keys) - 2:
+            raise ValueError(f"this FCN reads {self.input_keys}, which only pre-training provides beyond the first two so far: pass them")
+        maps = [height, target_mask, *extra]
         if height.dim() == 3:
             maps = [m[None] for m in maps]
         return torch.cat([maps[0] / HEIGHT_SCALE_M, *maps[1:]], 1)

@@ -158,7 +158,7 @@ def rank_metrics(net: PushFCN, dataset: PushDataset, cache: ObservationCache, gr
     with torch.no_grad():
         for start in range(0, len(groups), batch):
             part = groups[start:start + batch]
-            height, mask, *more = input_tensors(group_inputs(dataset, cache, part, net.config.object_edges))
+            height, mask, *more = input_tensors(group_inputs(dataset, cache, part, net.input_keys[2:]))
             q = net.q_at(height, mask, torch.where(part["executed"], part["action"], -1), *more).numpy()
             for row in range(len(part)):
                 executed = part["executed"][row].numpy()
@@ -248,7 +248,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         net.train()
         rng = np.random.default_rng([config.seed, update])  # the augmentation's draws
         batch = replay.sample()
-        maps = group_inputs(train, cache, batch, config.network.object_edges)
+        maps = group_inputs(train, cache, batch, net.input_keys[2:])
         action = batch["action"]
         if config.augment_rotations:
             turns = rng.integers(0, 16 // config.rotation_multiple, len(batch)) * config.rotation_multiple

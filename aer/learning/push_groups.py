@@ -16,6 +16,7 @@ direction k mirrored to 16 - k): with quarter turns, the exact symmetries of the
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from torchrl.data import LazyMemmapStorage, SamplerWithoutReplacement, TensorDic
 from aer.geometry import NUM_DIRECTIONS, ROI, RoiWindow
 from aer.learning.fcn import rotate_maps, turn_actions
 from aer.pushdata.dataset import ObservationCache, PushDataset
+from aer.pushdata.store import PileRecord
 
 GROUP_KEYS = {
     "pile": "(G,) int64 pile seeds",
@@ -79,11 +81,13 @@ def group_replay(groups: TensorDict, folder: Path, batch_size: int, seed: int) -
     return buffer
 
 
-def group_inputs(dataset: PushDataset, cache: ObservationCache, groups: TensorDict, object_edges: bool = False) -> torch.Tensor:
+def group_inputs(dataset: PushDataset, cache: ObservationCache, groups: TensorDict, extra: Sequence[str] = ()) -> torch.Tensor:
     """(B, C, 224, 224) float32 input maps of the B ``groups``, the FCN's inputs in order: the heights,
     metres, and the 0/1 target mask (the env's ``height`` and ``target_mask`` at that decision point with that
-    object as the target), then with ``object_edges`` the 0/1 outlines of the objects in the top view
-    (``aer.vision.heightmap.boundaries`` of the cached top-object map)."""
+    object as the target), then the ``extra`` maps (``PushFCN.input_keys[2:]``): ``object_edges``, the 0/1
+    outlines of the objects in the top view (``aer.vision.heightmap.boundaries`` of the cached top-object
+    map), and ``target_footprint``, the target's whole 0/1 top-view footprint from its recorded pose
+    (:func:`target_footprint`: privileged)."""
     from aer.vision.heightmap import boundaries
 
     stacks = []
@@ -92,8 +96,31 @@ def group_inputs(dataset: PushDataset, cache: ObservationCache, groups: TensorDi
         maps = cache.maps(record, seed)
         window = RoiWindow(*(int(v) for v in record.arrays["decision_windows"][d, t]))
         top = window.crop(maps["top"][d])
-        stacks.append([window.crop(maps["height"][d]), top == t] + ([boundaries(top)] if object_edges else []))
+        stack = [window.crop(maps["height"][d]), top == t]
+        for key in extra:
+            if key == "object_edges":
+                stack.append(boundaries(top))
+            elif key == "target_footprint":
+                stack.append(window.crop(target_footprint(record, d, t)))
+            else:
+                raise ValueError(f"no input map {key!r}: aer.learning.fcn.EXTRA_INPUTS names them")
+        stacks.append(stack)
     return torch.from_numpy(np.asarray(stacks, np.float32))
+
+
+def target_footprint(record: PileRecord, decision: int, target: int) -> np.ndarray:
+    """(448, 448) bool: object ``target``'s whole top-view footprint at decision point ``decision`` of the
+    pile, hidden parts included: its mesh's vertices at its recorded pose (xyz, wxyz), their convex hull on
+    the grid (``aer.vision.heightmap.footprint``). Privileged: no observation of the env has it."""
+    from aer.vision.heightmap import footprint
+    from aer_tasks.objects import model_mesh
+    from aer_tasks.poses import pose_matrix
+
+    scene = record.meta["scene"]
+    pose = record.arrays["decision_poses"][decision, target].astype(np.float64)
+    vertices = np.asarray(model_mesh(scene["objects"][target]["model_id"], scene["asset_set"]).vertices)
+    world = vertices @ pose_matrix(pose[:3], pose[3:])[:3, :3].T + pose[:3]
+    return footprint(world[:, :2])
 
 
 def input_tensors(maps: torch.Tensor) -> list[torch.Tensor]:

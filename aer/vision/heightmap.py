@@ -102,6 +102,19 @@ def boundaries(ids: np.ndarray) -> np.ndarray:
     return out
 
 
+def footprint(points_xy: np.ndarray) -> np.ndarray:
+    """(GRID, GRID) bool: the workspace cells inside the convex hull of (V, 2) world xy points, metres (an
+    object's top-view footprint from its mesh's vertices; convex, so a concave object's is its hull's)."""
+    import cv2
+
+    from aer.geometry import world_to_cell
+
+    out = np.zeros((GRID, GRID), np.uint8)
+    cells = world_to_cell(points_xy)[:, ::-1].astype(np.int32)  # (col, row): cv2's (x, y)
+    cv2.fillConvexPoly(out, cv2.convexHull(cells), 1)
+    return out.astype(bool)
+
+
 def depth_to_world(depth_m: np.ndarray, intrinsic: np.ndarray, world_to_cam: np.ndarray) -> np.ndarray:
     """(H, W) depth, metres -> (H, W, 3) float32 world points, metres (pixel centres at +0.5)."""
     x, y, z = _world_xyz(torch.from_numpy(depth_m), intrinsic, world_to_cam)

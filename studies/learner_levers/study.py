@@ -150,7 +150,7 @@ def view_q(models: list[Path], views: str = "d4", validation: Path = Path("data/
     with torch.no_grad():
         for start in range(0, len(groups), 8):
             part = groups[start:start + 8]
-            maps, action = group_inputs(data, cache, part), torch.where(part["executed"], part["action"], -1)
+            maps, action = group_inputs(data, cache, part, nets[0].input_keys[2:]), torch.where(part["executed"], part["action"], -1)
             for v, (mirror, turn) in enumerate(VIEWS[views]):
                 m, a = (mirror_batch(maps, action, torch.ones(len(part), dtype=torch.bool)) if mirror else (maps, action))
                 m, a = turn_batch(m, a, torch.full((len(part),), turn)) if turn else (m, a)

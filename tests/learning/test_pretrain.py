@@ -153,7 +153,7 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(collected, t
 
 
 @pytest.mark.render
-def test_group_inputs_are_the_envs_maps_with_the_outlines_of_the_objects_as_a_third(collected, tmp_path):
+def test_group_inputs_are_the_envs_maps_then_the_objects_outlines_or_the_targets_whole_footprint(collected, tmp_path):
     from aer.learning.pretrain import load_groups
     from aer.learning.push_groups import group_inputs
     from aer.pushdata.dataset import ObservationCache
@@ -162,7 +162,7 @@ def test_group_inputs_are_the_envs_maps_with_the_outlines_of_the_objects_as_a_th
     data, groups = load_groups(collected / "train", grasp_term="none")
     cache = ObservationCache(tmp_path / "cache", data.episode)
     part = groups[:2]
-    two, three = group_inputs(data, cache, part), group_inputs(data, cache, part, object_edges=True)
+    two, three = group_inputs(data, cache, part), group_inputs(data, cache, part, ["object_edges"])
     assert two.shape == (2, 2, ROI, ROI) and three.shape == (2, 3, ROI, ROI) and torch.equal(three[:, :2], two)
     record = data.piles[int(part["pile"][0])]
     from aer.geometry import RoiWindow
@@ -171,6 +171,10 @@ def test_group_inputs_are_the_envs_maps_with_the_outlines_of_the_objects_as_a_th
     top = window.crop(cache.maps(record, int(part["pile"][0]))["top"][int(part["decision"][0])])
     assert np.array_equal(three[0, 2].numpy() > 0, boundaries(top)) and np.array_equal(three[0, 1].numpy() > 0, top == int(part["target"][0]))
     assert 0 < three[0, 2].mean() < 0.5  # some outlines, mostly not
+    footprints = group_inputs(data, cache, part, ["target_footprint"])[:, 2].numpy() > 0
+    mask = two[:, 1].numpy() > 0
+    assert footprints[mask].mean() > 0.97  # the target's whole footprint holds the cells where it is seen on top (but the rim's)
+    assert footprints.sum() >= mask.sum() and footprints[0].mean() < 0.5
 
 
 @pytest.mark.render
