@@ -184,3 +184,28 @@ def ensemble_report(models: list[Path], arrays: dict, command: str) -> str:
             lines.append(f"| {label} | {name} | {s['spearman']:.3f} ({s['spearman_se']:.3f}) | {s['chosen_gain_pts']:.1f} | "
                          f"{s['mean_gain_pts']:.1f} | {s['best_gain_pts']:.1f} | {100 * headroom:.0f} % |")
     return "\n".join(lines) + "\n"
+
+
+def distance_ranking(validation: Path = Path("data/push_data_val")) -> dict:
+    """The ranking of a rule with no learning: a push's Q is minus its start cell's distance to the nearest
+    cell where the target is seen (cv2's distance transform of the target mask). ``ranking_summary`` over
+    the validation states, as the FCNs are ranked."""
+    import cv2
+    import numpy as np
+
+    from aer.geometry import decode_action
+    from aer.learning.pretrain import load_groups, ranking_summary
+    from aer.learning.push_groups import group_inputs
+    from aer.pushdata.dataset import ObservationCache
+
+    data, groups = load_groups(validation, grasp_term="none")
+    groups = groups[groups["own"]]
+    masks = group_inputs(data, ObservationCache("runs/push_obs_cache", data.episode), groups)[:, 1].numpy() > 0
+    values, gains = [], []
+    for s in range(len(groups)):
+        executed = groups["executed"][s].numpy()
+        _, row, col = decode_action(groups["action"][s].numpy()[executed])
+        distance = cv2.distanceTransform((~masks[s]).astype(np.uint8), cv2.DIST_L2, 5)
+        values.append(-distance[row, col])
+        gains.append(groups["gain"][s].numpy()[executed])
+    return ranking_summary(values, gains)
