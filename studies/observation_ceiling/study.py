@@ -129,9 +129,37 @@ def _records(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def write_report(records: list[dict], path: Path, command: str) -> Path:
+def fcn_ranking(records: list[dict], model: Path, validation: Path = Path("data/push_data_val")) -> tuple[float, float, int]:
+    """Mean within-state Spearman (standard error, states) of ``model``'s Q against the gains from the start,
+    on the same states and pushes: Q at each state's start observation, the validation push data's cached
+    heightmaps of the same pile (the same start state: the same seed and episode config)."""
+    import torch
+
+    from aer.learning.model_io import load_model
+    from aer.learning.pretrain import _spearman, _standard_error
+    from aer.learning.push_groups import input_tensors
+    from aer.pushdata.dataset import ObservationCache, PushDataset
+
+    net, data = load_model(model).eval(), PushDataset(validation)
+    cache = ObservationCache("runs/push_obs_cache", data.episode)
+    rhos = []
+    for r in (r for r in records if not r["skipped"]):
+        pile = data.piles[r["seed"]]
+        target = int(pile.meta["scene"]["target_index"])
+        obs = cache.observation(pile, r["seed"], 0, target)
+        executed = [(a, g) for a, g in zip(r["actions"], r["start"]) if g is not None]
+        with torch.no_grad():
+            q = net.q_at(*input_tensors(torch.cat([obs["height"], obs["target_mask"]])[None]), torch.tensor([[a for a, _ in executed]]))[0]
+        rho = _spearman(q.numpy(), np.array([g for _, g in executed]))
+        if np.isfinite(rho):
+            rhos.append(rho)
+    return float(np.mean(rhos)), _standard_error(rhos), len(rhos)
+
+
+def write_report(records: list[dict], path: Path, command: str, model: Path = Path("results/learned/model.pt")) -> Path:
     """``report.md``: per nudge size, how far the nudged observation is, and the within-state Spearman of the
-    pushes' gains between the start and the nudged state (the pushes executed in both)."""
+    pushes' gains between the start and the nudged state (the pushes executed in both); and ``model``'s
+    ranking of the same pushes (:func:`fcn_ranking`)."""
     from aer.learning.pretrain import _spearman, _standard_error
 
     kept = [r for r in records if not r["skipped"]]
@@ -153,5 +181,8 @@ def write_report(records: list[dict], path: Path, command: str) -> Path:
         lines.append(f"| {1000 * shift_m:g} mm, {turn_deg:g} deg | {np.mean([x['height_diff_mm_mean'] for _, x in rows]):.2f} mm | "
                      f"{100 * np.mean([x['cells_over_2mm'] for _, x in rows]):.1f} % | {sum(x['same_window'] for _, x in rows)}/{len(rows)} | "
                      f"{np.mean(rhos):.3f} ({_standard_error(rhos):.3f}) | {len(rhos)} |")
+    rho, se, states = fcn_ranking(kept, model)
+    lines += ["", f"On the same states and pushes, `{model}`'s Q at the start observation ranks the gains from the start at "
+              f"Spearman {rho:.3f} (standard error {se:.3f}, {states} states)."]
     path.write_text("\n".join(lines) + "\n")
     return path
