@@ -120,7 +120,7 @@ def run(config: ObservationCeilingConfig, command: str) -> Path:
                 f.write(json.dumps(record) + "\n")
     finally:
         env.close()
-    return write_report(_records(config.out), config.out.with_name("report.md"), command)
+    return write_report(_records(config.out), config.out.with_name("report.md"), command, model=Path("results/learned/model.pt"))
 
 
 def _records(path: Path) -> list[dict]:
@@ -156,10 +156,10 @@ def fcn_ranking(records: list[dict], model: Path, validation: Path = Path("data/
     return float(np.mean(rhos)), _standard_error(rhos), len(rhos)
 
 
-def write_report(records: list[dict], path: Path, command: str, model: Path = Path("results/learned/model.pt")) -> Path:
+def write_report(records: list[dict], path: Path, command: str, model: Path | None = None) -> Path:
     """``report.md``: per nudge size, how far the nudged observation is, and the within-state Spearman of the
-    pushes' gains between the start and the nudged state (the pushes executed in both); and ``model``'s
-    ranking of the same pushes (:func:`fcn_ranking`)."""
+    pushes' gains between the start and the nudged state (the pushes executed in both); and, given a
+    ``model``, its ranking of the same pushes (:func:`fcn_ranking`)."""
     from aer.learning.pretrain import _spearman, _standard_error
 
     kept = [r for r in records if not r["skipped"]]
@@ -181,8 +181,9 @@ def write_report(records: list[dict], path: Path, command: str, model: Path = Pa
         lines.append(f"| {1000 * shift_m:g} mm, {turn_deg:g} deg | {np.mean([x['height_diff_mm_mean'] for _, x in rows]):.2f} mm | "
                      f"{100 * np.mean([x['cells_over_2mm'] for _, x in rows]):.1f} % | {sum(x['same_window'] for _, x in rows)}/{len(rows)} | "
                      f"{np.mean(rhos):.3f} ({_standard_error(rhos):.3f}) | {len(rhos)} |")
-    rho, se, states = fcn_ranking(kept, model)
-    lines += ["", f"On the same states and pushes, `{model}`'s Q at the start observation ranks the gains from the start at "
-              f"Spearman {rho:.3f} (standard error {se:.3f}, {states} states)."]
+    if model is not None:
+        rho, se, states = fcn_ranking(kept, model)
+        lines += ["", f"On the same states and pushes, `{model}`'s Q at the start observation ranks the gains from the start at "
+                  f"Spearman {rho:.3f} (standard error {se:.3f}, {states} states)."]
     path.write_text("\n".join(lines) + "\n")
     return path
