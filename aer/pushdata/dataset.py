@@ -29,6 +29,9 @@ from aer.pushdata.labels import GraspCurve, GraspTerm, grasp_attempts, pile_exam
 from aer.pushdata.store import PileRecord, load_pile
 from aer.vision.heightmap import CameraFrame, make_heightmaps
 
+REGENERATES = ("task", "perception", "push")
+"""The parts of ``EpisodeConfig`` that make a decision point's observation and its pushes' outcomes."""
+
 
 class PushDataset:
     """Every pile record of one or more dataset folders (``piles/*.npz``), by seed: e.g. the branching push
@@ -51,8 +54,9 @@ class PushDataset:
 
     @property
     def episode(self) -> EpisodeConfig:
-        """The episode config the piles were collected with (``manifest.json``'s; what regenerates them), the
-        same in every folder."""
+        """The episode config the piles were collected with (``manifest.json``'s; what regenerates them): the
+        first folder's, whose scenes, perception and pushes (:data:`REGENERATES`) every folder must share (the
+        chain after the grasp may have changed between collections)."""
         from aer.config import from_dict
         from aer.pushdata.collect import CollectConfig
 
@@ -62,8 +66,10 @@ class PushDataset:
             if not path.is_file():
                 raise FileNotFoundError(f"no {path}: scripts/collect_pushes.py writes it after each run")
             episodes.append(from_dict(CollectConfig, json.loads(path.read_text())["config"], source=str(path)).episode)
-        if any(e != episodes[0] for e in episodes):
-            raise ValueError(f"{', '.join(map(str, self.folders))} were collected with different episode configs: train on one kind at a time")
+        for part in REGENERATES:
+            if any(getattr(e, part) != getattr(episodes[0], part) for e in episodes):
+                raise ValueError(f"{', '.join(map(str, self.folders))} were collected with different episode.{part} configs: "
+                                 "their observations differ, so train on one kind at a time")
         return episodes[0]
 
     def grasp_curve(self) -> GraspCurve:
