@@ -87,7 +87,7 @@ def data_curve(run_dirs: list[Path], command: str, out: Path, validation: Path =
     """The learning curve over data: each run's ``model.pt`` (its best validation) ranked again on every
     validation state by today's code, against the piles it trained on (``max_piles``, 0: the whole
     dataset). Writes ``out`` (markdown) and ``out`` with ``.png`` (Spearman with its standard error against
-    piles, log scale); returns the markdown."""
+    piles, log scale, beside :func:`distance_ranking`'s rule); returns the markdown."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -111,8 +111,13 @@ def data_curve(run_dirs: list[Path], command: str, out: Path, validation: Path =
     for mode in sorted({r["directions"] for r in rows}):
         mine = [r for r in rows if r["directions"] == mode]
         axis.errorbar([r["piles"] for r in mine], [r["spearman"] for r in mine], yerr=[r["spearman_se"] for r in mine], marker="o", capsize=3, label=mode)
+    baseline = distance_ranking(validation)["spearman"]
+    axis.axhline(baseline, color="0.5", linestyle="--", label=f"no learning: the closer push first ({baseline:.3f})")
+    piles = sorted({r["piles"] for r in rows})
     axis.set(xscale="log", xlabel="training piles", ylabel="validation Spearman(Q, gain)", title="The push FCN's ranking against its data")
-    axis.legend()
+    axis.set_xticks(piles, [str(p) for p in piles])
+    axis.minorticks_off()
+    axis.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(out.with_suffix(".png"), dpi=120)
     lines = [f"Made by `{command}`: each run's `model.pt` ranked on the {rows[0]['states']} validation states by the code of this "
