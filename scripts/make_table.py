@@ -16,7 +16,7 @@ from aer.preflight import require_repo_root
 if __name__ == "__main__":
     require_repo_root()
     from aer.config import parse_cli
-    from aer.evaluation.report import TableConfig, make_table
+    from aer.evaluation.table import TableConfig, make_table
 
     config = parse_cli(TableConfig, description=__doc__)
     count, written = make_table(config, shlex.join(["python", "scripts/make_table.py", *sys.argv[1:]]))  # as typed

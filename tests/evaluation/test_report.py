@@ -154,7 +154,7 @@ def test_success_within_a_budget_counts_the_placed_episodes_with_at_most_that_ma
 
 def test_make_table_reads_a_folder_of_records_and_refuses_an_empty_one(tmp_path):
     from aer.config import ConfigError
-    from aer.evaluation.report import TableConfig, make_table
+    from aer.evaluation.table import TableConfig, make_table
 
     (tmp_path / "eval").mkdir()
     with pytest.raises(ConfigError, match="no records in"):
