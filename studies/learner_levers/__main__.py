@@ -28,6 +28,7 @@ if __name__ == "__main__":
     elif command == "curve":
         text = data_curve([Path(a) for a in args], shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]]),
                           out or Path("results/learned/data_curve.md"))
+        out = None  # data_curve wrote it, with its plot beside it
     elif command == "ensemble":
         views = "d4"
         if "--views" in args:
