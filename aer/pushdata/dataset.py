@@ -35,7 +35,8 @@ REGENERATES = ("task", "perception", "push")
 
 class PushDataset:
     """Every pile record of one or more dataset folders (``piles/*.npz``), by seed: e.g. the branching push
-    data and its on-policy piles (``configs/collect_on_policy.yaml``), which must share an episode config."""
+    data and its on-policy piles (``configs/collect_on_policy.yaml``), which must share what regenerates their
+    observations (:data:`REGENERATES`)."""
 
     def __init__(self, folder: str | Path, *more: str | Path):
         self.folders = tuple(Path(f) for f in (folder, *more))

@@ -12,6 +12,19 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+CACHE = Path("runs/push_obs_cache")
+"""The observation cache pre-training fills (``PretrainConfig.cache_dir``'s default)."""
+
+
+def validation_states(validation: Path = Path("data/push_data_val")):
+    """The validation push data, its state groups with the episode's own target (the states pre-training
+    validates on) and their observation cache: ``(dataset, groups, cache)``."""
+    from aer.learning.pretrain import load_groups
+    from aer.pushdata.dataset import ObservationCache
+
+    data, groups = load_groups(validation, grasp_term="none")
+    return data, groups[groups["own"]], ObservationCache(CACHE, data.episode)
+
 
 def best_validation(run_dir: Path) -> dict:
     """The ``curve.jsonl`` row of ``run_dir`` with the highest Spearman, plus ``last_update`` (the run's
@@ -72,14 +85,14 @@ def training_fit(model: Path, dataset: Path = Path("data/push_data"), trained_pi
     data, groups = load_groups(dataset, grasp_term="none")
     trained = torch.isin(groups["pile"], torch.as_tensor(sorted(data.piles)[:trained_piles]))
     eligible = (groups["visibility"] < 0.9) & groups["own"]
-    cache = ObservationCache("runs/push_obs_cache", data.episode)
+    cache = ObservationCache(CACHE, data.episode)
     out = {}
     for name, keep in (("trained_on", eligible & trained), ("not_trained_on", eligible & ~trained)):
         part = groups[keep]
         part = part[torch.randperm(len(part), generator=torch.Generator().manual_seed(seed))[:states]]
         out[name] = rank_metrics(net, data, cache, part)
-    val_data, val_groups = load_groups(validation, grasp_term="none")
-    out["validation"] = rank_metrics(net, val_data, ObservationCache("runs/push_obs_cache", val_data.episode), val_groups[val_groups["own"]])
+    val_data, val_groups, val_cache = validation_states(validation)
+    out["validation"] = rank_metrics(net, val_data, val_cache, val_groups)
     return out
 
 
@@ -95,11 +108,10 @@ def data_curve(run_dirs: list[Path], command: str, out: Path, validation: Path =
 
     from aer.config import load_config
     from aer.learning.model_io import load_model
-    from aer.learning.pretrain import PretrainConfig, load_groups, rank_metrics
-    from aer.pushdata.dataset import ObservationCache, PushDataset
+    from aer.learning.pretrain import PretrainConfig, rank_metrics
+    from aer.pushdata.dataset import PushDataset
 
-    val_data, val_groups = load_groups(validation, grasp_term="none")
-    val_groups, cache = val_groups[val_groups["own"]], ObservationCache("runs/push_obs_cache", val_data.episode)
+    val_data, val_groups, cache = validation_states(validation)
     rows = []
     for run in run_dirs:
         config = load_config(PretrainConfig, Path(run) / "config.yaml")
@@ -144,12 +156,9 @@ def view_q(models: list[Path], views: str = "d4", validation: Path = Path("data/
     import torch
 
     from aer.learning.model_io import load_model
-    from aer.learning.pretrain import load_groups
     from aer.learning.push_groups import group_inputs, input_tensors, mirror_batch, turn_batch
-    from aer.pushdata.dataset import ObservationCache
 
-    data, groups = load_groups(validation, grasp_term="none")
-    groups, cache = groups[groups["own"]], ObservationCache("runs/push_obs_cache", data.episode)
+    data, groups, cache = validation_states(validation)
     nets = [load_model(m).eval() for m in models]
     q = np.zeros((len(nets), len(VIEWS[views]), len(groups), groups["action"].shape[1]), np.float32)
     with torch.no_grad():
@@ -199,13 +208,11 @@ def distance_ranking(validation: Path = Path("data/push_data_val")) -> dict:
     import numpy as np
 
     from aer.geometry import decode_action
-    from aer.learning.pretrain import load_groups, ranking_summary
+    from aer.learning.pretrain import ranking_summary
     from aer.learning.push_groups import group_inputs
-    from aer.pushdata.dataset import ObservationCache
 
-    data, groups = load_groups(validation, grasp_term="none")
-    groups = groups[groups["own"]]
-    masks = group_inputs(data, ObservationCache("runs/push_obs_cache", data.episode), groups)[:, 1].numpy() > 0
+    data, groups, cache = validation_states(validation)
+    masks = group_inputs(data, cache, groups)[:, 1].numpy() > 0
     values, gains = [], []
     for s in range(len(groups)):
         executed = groups["executed"][s].numpy()
