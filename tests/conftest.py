@@ -5,6 +5,8 @@
 - Tests marked ``render`` need SAPIEN's Vulkan renderer: the renderer probe (``aer_tasks.system_checks``) runs
   once per session, before the first such test; if no driver works they are skipped with the probe's fix
   as the reason, instead of failing one by one.
+- The slowest files run first (:data:`SLOWEST_FILES`), so that the two xdist workers (``--dist loadfile``) end
+  together instead of one running a long file alone at the end.
 """
 
 import functools
@@ -24,6 +26,25 @@ def _renderer_problem() -> str | None:
     except PreflightError as err:
         return str(err)
     return None
+
+
+SLOWEST_FILES = (
+    "tests/learning/test_train.py",  # seconds of one xdist worker in a full run on 2 cores: about 420
+    "tests/evaluation/test_runner.py",  # 350
+    "tests/test_jobs.py",  # 290
+    "tests/studies/test_push_ranking.py",  # 200
+    "tests/skills/test_place.py",  # 140
+    "tests/learning/test_distributed.py",  # 90
+    "tests/episode/test_branching.py",  # 80
+    "tests/tasks/test_clutter.py",  # 75
+)
+"""Test files that take the longest, slowest first (from ``--durations``); the others follow in collection order."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files of :data:`SLOWEST_FILES` first, in that order; the sort is stable, so every other test keeps its place."""
+    rank = {path: index for index, path in enumerate(SLOWEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
 
 
 def pytest_runtest_setup(item):

@@ -126,3 +126,9 @@ def test_no_test_edits_sys_path():
         if path == Path(__file__).resolve():
             continue
         assert "sys.path" not in path.read_text(), f"{path.relative_to(ROOT)} edits sys.path: import from the installed package instead"
+
+
+def test_the_files_scheduled_first_exist():
+    from tests.conftest import SLOWEST_FILES
+
+    assert [path for path in SLOWEST_FILES if not (ROOT / path).is_file()] == []  # a moved file would silently lose its place

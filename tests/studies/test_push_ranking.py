@@ -143,13 +143,13 @@ def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     for name, piles in (("train", report["piles"][:1]), ("test", report["piles"][1:])):
         (tmp_path / f"{name}.json").write_text(json.dumps({**report, "piles": piles}))
     cmd = [sys.executable, "-m", "studies.fit_ranking", "--train-reports", str(tmp_path / "train.json"), "--test-reports", str(tmp_path / "test.json"),
-           "--train-config", "configs/train_debug.yaml", "--updates", "50", "--out", str(tmp_path / "fit")]
+           "--train-config", "configs/train_debug.yaml", "--updates", "10", "--out", str(tmp_path / "fit")]
     done = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     fitted = json.loads((tmp_path / "fit.json").read_text())
     assert fitted["config"]["train_config"] == "configs/train_debug.yaml" and fitted["config"]["rescore"] == [str(tmp_path / "test.json")]
     executed = [p for p in pushes if p["executed"]]
-    assert fitted["fit"]["train_pushes"] == len(executed) and fitted["fit"]["train_states"] == 1 and fitted["fit"]["updates"] == 50
+    assert fitted["fit"]["train_pushes"] == len(executed) and fitted["fit"]["train_states"] == 1 and fitted["fit"]["updates"] == 10
     assert fitted["fit"]["train_loss_after"] < fitted["fit"]["train_loss_before"]  # it fitted the pushes' rewards
     test_pile = report["piles"][1]
     assert [p["seed"] for p in fitted["piles"]] == [test_pile["seed"]]
