@@ -10,6 +10,8 @@ Three ways to handle the 16 push directions (``FCNConfig.directions``):
   augmentation (:func:`rotate_transition`: rotate the observation by k x 22.5 deg, shift the direction by k).
 - ``"equivariant"``: 16 output channels from a C16-steerable network (``aer.learning.equivariant``, needs
   ``escnn``): one pass, and the rotation symmetry built in rather than learned.
+- ``"crops"``: no Q map; each given push is scored from crops of the maps turned and moved into its own
+  frame (``aer.learning.push_crops``): :meth:`PushFCN.q_at` only, about 40 MFLOP a push.
 
 Inputs are the env's keys ``height`` and ``target_mask``, (B, 1, 224, 224) float32 or unbatched (1, 224, 224)
 (the collector may call the policy without a batch dimension); then, in :attr:`PushFCN.input_keys`' order,
@@ -50,11 +52,11 @@ HEIGHT_SCALE_M = 0.2
 class FCNConfig:
     """Architecture of the push Q-network."""
 
-    directions: Literal["rotate", "channels", "equivariant"] = "rotate"
+    directions: Literal["rotate", "channels", "equivariant", "crops"] = "rotate"
     """'rotate' (the paper's and VPG's: 16 rotated passes; the shipped model), 'channels' (16 output
     channels + rotation augmentation: about 7x faster a decision, not a better ranking on validation:
     ``results/learned/README.md``) or 'equivariant' (16 output channels of a C16-steerable network; needs
-    ``escnn``)."""
+    ``escnn``) or 'crops' (each push scored in its own frame, ``aer.learning.push_crops``: ``q_at`` only)."""
     width: int = 16
     """Channels of the first stage; stages have width, 2 x width, 4 x width ('equivariant': a multiple of
     16, each 16 channels one regular field)."""
@@ -68,8 +70,8 @@ class FCNConfig:
     has it)."""
 
     def __post_init__(self):
-        check(self.directions in ("rotate", "channels", "equivariant"), "directions",
-              f"must be 'rotate', 'channels' or 'equivariant', got {self.directions!r}")
+        check(self.directions in ("rotate", "channels", "equivariant", "crops"), "directions",
+              f"must be 'rotate', 'channels', 'equivariant' or 'crops', got {self.directions!r}")
         check(self.width >= 8 and self.width % self.groups == 0, "width", f"must be >= 8 and divisible by groups ({self.groups})")
         check(self.directions != "equivariant" or self.width % NUM_DIRECTIONS == 0, "width",
               f"must be a multiple of {NUM_DIRECTIONS} with directions 'equivariant' (one regular field per 16 channels), got {self.width}")
@@ -128,6 +130,10 @@ class PushFCN(nn.Module):
             from aer.learning.equivariant import EquivariantUNet
 
             self.net = EquivariantUNet(config.width, in_channels)
+        elif config.directions == "crops":
+            from aer.learning.push_crops import PushCropNet
+
+            self.net = PushCropNet(in_channels, config.width, config.groups)
         else:
             self.net = _UNet(1 if config.directions == "rotate" else NUM_DIRECTIONS, config.width, config.groups, in_channels)
 
@@ -137,6 +143,8 @@ class PushFCN(nn.Module):
         return ["height", "target_mask"] + [key for key in EXTRA_INPUTS if getattr(self.config, key)]
 
     def forward(self, height: torch.Tensor, target_mask: torch.Tensor, *extra: torch.Tensor) -> torch.Tensor:
+        if self.config.directions == "crops":
+            raise ValueError("a 'crops' network scores given pushes (q_at), not the whole action map")
         unbatched = height.dim() == 3
         x = self._input(height, target_mask, extra)
         q = self._rotated(x) if self.config.directions == "rotate" else self.net(x)
@@ -152,6 +160,8 @@ class PushFCN(nn.Module):
 
         The same values as ``forward(...).gather``; in ``rotate`` mode only the rotations that some valid
         action of a state points along are computed (a state with pushes in 6 directions costs 6 passes)."""
+        if self.config.directions == "crops":
+            return self.net.q_at(self._input(height, target_mask, extra), action)
         valid = action >= 0
         safe = action.clamp(min=0)
         if self.config.directions != "rotate":
