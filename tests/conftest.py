@@ -29,14 +29,14 @@ def _renderer_problem() -> str | None:
 
 
 SLOWEST_FILES = (
-    "tests/learning/test_train.py",  # seconds of one xdist worker in a full run on 2 cores: about 420
-    "tests/evaluation/test_runner.py",  # 350
-    "tests/test_jobs.py",  # 290
-    "tests/studies/test_push_ranking.py",  # 200
-    "tests/skills/test_place.py",  # 140
-    "tests/learning/test_distributed.py",  # 90
-    "tests/episode/test_branching.py",  # 80
-    "tests/tasks/test_clutter.py",  # 75
+    "tests/learning/test_train.py",  # seconds of one xdist worker in a full run on 2 cores (`make test` at ded807a): 405
+    "tests/evaluation/test_runner.py",  # 332
+    "tests/test_jobs.py",  # 255
+    "tests/skills/test_place.py",  # 211
+    "tests/studies/test_push_ranking.py",  # 148
+    "tests/vision/test_pose_estimation.py",  # 86
+    "tests/tasks/test_clutter.py",  # 83
+    "tests/skills/test_second_look.py",  # 71
 )
 """Test files that take the longest, slowest first (from ``--durations``); the others follow in collection order."""
 
