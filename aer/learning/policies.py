@@ -2,7 +2,9 @@
 
 - :func:`random_push`: uniform among the valid pushes (the paper's 'random' baseline);
 - :func:`heuristic_push`: push the tallest object next to the target away from it;
-- :func:`learned_push`: the trained FCN's best valid push (greedy).
+- :func:`learned_push`: the trained network's best valid push (greedy): over every valid push from an FCN's
+  Q map, or over :func:`candidate_pushes` for a push-centred network (``directions='crops'``), which scores
+  given pushes only.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from aer.geometry import CELL_M, NUM_DIRECTIONS, ROI
 
 NEIGHBOURHOOD_M = 0.04
 """Occluders are looked for within this distance of the target's visible cells, metres."""
+CANDIDATE_PUSHES = 256
+"""Valid pushes a push-centred network scores per decision (:func:`candidate_pushes`)."""
 
 
 def random_push(action_mask: torch.Tensor, rng: np.random.Generator) -> int:
@@ -64,7 +68,24 @@ def _tallest_neighbour(heights: np.ndarray, target: np.ndarray) -> np.ndarray | 
 
 
 def learned_push(net: torch.nn.Module, height: torch.Tensor, target_mask: torch.Tensor, action_mask: torch.Tensor) -> int:
-    """The valid action with the highest Q value of ``net`` (an ``aer.learning.fcn.PushFCN``); inputs as above."""
+    """The valid action with the highest Q value of ``net`` (an ``aer.learning.fcn.PushFCN``); inputs as
+    above. A push-centred network ('crops') chooses among :func:`candidate_pushes`."""
     with torch.no_grad():
+        if net.config.directions == "crops":
+            candidates = candidate_pushes(action_mask)
+            q = net.q_at(height[None], target_mask[None], candidates[None])[0]
+            return int(candidates[q.argmax()])
         q = net(height, target_mask).reshape(-1)
     return int(torch.where(action_mask.reshape(-1), q, -torch.inf).argmax())
+
+
+def candidate_pushes(action_mask: torch.Tensor, limit: int = CANDIDATE_PUSHES) -> torch.Tensor:
+    """(N,) int64 flat valid actions, N = min(limit, valid pushes): evenly spaced along the flat valid indices
+    of the (16 * 224 * 224,) bool ``action_mask`` (direction-major), so each direction gets its share and,
+    within one, its starts spread over the valid cells. Deterministic: the same mask gives the same candidates."""
+    valid = torch.nonzero(action_mask.reshape(-1))[:, 0]
+    if len(valid) == 0:
+        raise ValueError("no valid push: the episode should have ended")
+    if len(valid) <= limit:
+        return valid
+    return valid[torch.linspace(0, len(valid) - 1, limit).round().long()]
