@@ -1,0 +1,33 @@
+name: lever_crops32
+seed: 0
+dataset: /work/main/data/push_data
+validation: /work/main/data/push_data_val
+cache_dir: /work/main/runs/push_obs_cache
+more_data: []
+max_piles: 500
+targets: all
+max_visibility: 0.9
+grasp_term: curve
+updates: 3000
+states_per_update: 16
+directions_per_state: 4
+lr: 0.0003
+lr_decay_updates: 0
+rank_weight: 1.0
+rank_loss: pairwise
+rank_margin: 0.02
+rank_sharpness: 10.0
+listwise_temperature: 0.05
+augment_rotations: true
+rotation_multiple: 1
+augment_mirrors: true
+validate_every: 250
+runs_root: /work/main/runs
+wandb: true
+resume: null
+network:
+  directions: crops
+  width: 32
+  groups: 8
+  object_edges: false
+  target_footprint: false
