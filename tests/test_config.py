@@ -187,7 +187,7 @@ def test_out_of_range_values_of_the_training_preset_name_the_key(tmp_path):
     preset = Path(__file__).parents[1] / "configs" / "train.yaml"
     with pytest.raises(ConfigError, match=r"key 'episode\.push\.length_m' must be in \(0, 0\.4\] m, got -0\.1"):
         load_config(TrainConfig, [preset, write(tmp_path, "episode:\n  push:\n    length_m: -0.1\n")])
-    with pytest.raises(ConfigError, match=r"key 'network\.directions' must be one of 'rotate', 'channels', 'equivariant', got 0"):
+    with pytest.raises(ConfigError, match=r"key 'network\.directions' must be one of 'rotate', 'channels', 'equivariant', 'crops', got 0"):
         load_config(TrainConfig, [preset, write(tmp_path, "network:\n  directions: 0\n")])
     with pytest.raises(ConfigError, match=r"key 'gamma' must be in \[0, 1\), got 1\.5"):
         load_config(TrainConfig, [preset, write(tmp_path, "gamma: 1.5\n")])
