@@ -72,6 +72,22 @@ BUDGETS = (0, 1, 2, 3, 5, 10)
 """Push budgets of the success-within-budget table and figure (0: the grasp before any push)."""
 
 
+STALL_GAIN = 0.01
+"""A push that raises the target's visibility by less than this (a fraction: 1 point) gains little."""
+STALL_LIMIT = 3
+"""Issue 37's bar: no episode spends more than this many pushes in a row that each gain little."""
+
+
+def longest_stall(record: dict) -> int:
+    """The most executed pushes in a row of the episode that each gained less than :data:`STALL_GAIN` (its
+    ``push_gains``, fractions, one per executed push)."""
+    run = longest = 0
+    for gain in record["push_gains"]:
+        run = run + 1 if gain < STALL_GAIN else 0
+        longest = max(longest, run)
+    return longest
+
+
 def placed_within(record: dict, budget: int) -> bool:
     """Whether the episode placed its target with at most ``budget`` executed pushes. An episode run with the
     paper's budget (10) is, up to its k-th push, the episode a budget of k would run (the same scene and draws,
@@ -115,6 +131,7 @@ def table1_rows(records: list[dict]) -> list[dict]:
             "placed_of_grasped": wilson_interval(sum(r["success"] for r in ran), sum(r["grasp_success"] for r in ran)),
             "commits": _commit_counts(group),
             "refusal_rules": refusal_rules(group),
+            "stalls": [longest_stall(r) for r in ran if "push_gains" in r],
         })
     return rows
 
@@ -209,6 +226,22 @@ def _loss_lines(rows: list[dict]) -> list[str]:
     return lines
 
 
+def _stall_lines(rows: list[dict]) -> list[str]:
+    """The section on pushes that gain little: per row, the episodes with more than :data:`STALL_LIMIT` of them in a
+    row, and the longest such run (over the records that carry each push's gain)."""
+    counted = [row for row in rows if row["stalls"]]
+    if not counted:
+        return []
+    lines = ["", "## Pushes that gain little", "",
+             f"Of each row's episodes whose records give every push's gain: those with more than {STALL_LIMIT} pushes in a row that",
+             f"each raised the target's visibility by less than {100 * STALL_GAIN:.0f} point, and the longest such run in the row.", "",
+             f"| Setting | Method | Episodes | More than {STALL_LIMIT} in a row | Longest run |", "|---|---|---|---|---|"]
+    for row in counted:
+        stuck = sum(n > STALL_LIMIT for n in row["stalls"])
+        lines.append(f"| {row['setting']} | {method_label(row['method'])} | {len(row['stalls'])} | {stuck} | {max(row['stalls'])} |")
+    return lines
+
+
 def _budget_lines(budgets: list[dict], figure: str) -> list[str]:
     """The success-within-budget section: each row's success within 0, 1, 2, 3, 5 and 10 pushes."""
     if not budgets:
@@ -289,6 +322,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
         )
     lines += _paired_lines(paired)
     lines += _budget_lines(budgets, BUDGET_FIGURE)
+    lines += _stall_lines(rows)
     lines += _loss_lines(rows)
     lines += _commit_lines(rows)
     lines += ["", "## The paper's reported numbers (for reference; not our runs)", "", PAPER_REFERENCE]

@@ -11,6 +11,7 @@ from aer.evaluation.figures import plot_challenging_visibility, plot_grasp_vs_vi
 from aer.evaluation.report import (
     budget_rows,
     gain_per_push,
+    longest_stall,
     mean_interval,
     paired_rows,
     table1_rows,
@@ -163,3 +164,15 @@ def test_make_table_reads_a_folder_of_records_and_refuses_an_empty_one(tmp_path)
     count, written = make_table(TableConfig(eval_dir=tmp_path / "eval", out_dir=tmp_path / "out", figures=False), "python scripts/make_table.py")
     assert count == 3 and written == ["table1.md", "table1.csv"] and sorted(p.name for p in (tmp_path / "out").iterdir()) == written[::-1]
     assert "Made by `python scripts/make_table.py`" in (tmp_path / "out" / "table1.md").read_text()
+
+
+def test_the_stall_section_counts_episodes_with_more_than_three_pushes_in_a_row_that_gain_under_a_point(tmp_path):
+    records = [record("learned", False, pushes=6, push_gains=[0.2, 0.0, 0.009, -0.1, 0.005, 0.3]),  # 4 in a row
+               record("learned", True, pushes=4, push_gains=[0.0, 0.0, 0.0, 0.5]),  # 3 in a row: within the bar
+               record("learned", True, pushes=1, push_gains=[0.01]),  # 1 point exactly gains enough
+               record("learned", True)]  # an older record: no push_gains, not counted
+    assert [longest_stall(r) for r in records[:3]] == [4, 3, 0]
+    (row,) = table1_rows(records)
+    assert row["stalls"] == [4, 3, 0]
+    write_table1([row], tmp_path / "t.md", tmp_path / "t.csv", "cmd")
+    assert "| random, 12 objects | learned | 3 | 1 | 4 |" in (tmp_path / "t.md").read_text()
