@@ -70,8 +70,10 @@ def _tallest_neighbour(heights: np.ndarray, target: np.ndarray) -> np.ndarray | 
 def learned_push(net: torch.nn.Module, height: torch.Tensor, target_mask: torch.Tensor, action_mask: torch.Tensor) -> int:
     """The valid action with the highest Q value of ``net`` (an ``aer.learning.fcn.PushFCN``); inputs as
     above. A push-centred network ('crops') chooses among :func:`candidate_pushes`."""
+    from aer.learning.fcn import PushFCN
+
     with torch.no_grad():
-        if net.config.directions == "crops":
+        if isinstance(net, PushFCN) and net.config.directions == "crops":  # (a baseline network has no config)
             candidates = candidate_pushes(action_mask)
             q = net.q_at(height[None], target_mask[None], candidates[None])[0]
             return int(candidates[q.argmax()])

@@ -68,3 +68,15 @@ def test_a_push_centred_network_picks_its_best_candidate():
     with torch.no_grad():
         q = net.q_at(height[None], target[None], candidates[None])[0]
     assert chosen in candidates.tolist() and q[candidates.tolist().index(chosen)] == q.max()
+
+
+def test_any_network_that_maps_every_push_is_followed_greedily():
+    """A network that is not the project's FCN (the benchmark's VPG-style baseline is one) gets the masked argmax."""
+
+    class LastCellNet(torch.nn.Module):
+        def forward(self, height, target_mask):
+            return torch.arange(16 * 224 * 224, dtype=torch.float32)  # the last flat push scores highest
+
+    height, target, mask = observation()
+    mask[-1000:] = False
+    assert learned_push(LastCellNet(), height, target, mask) == 16 * 224 * 224 - 1001
