@@ -1,7 +1,7 @@
 """Table 1 and the figures, from the evaluation's JSONL records (``aer.evaluation.runner``).
 
-Every number here is computed from the records; nothing is typed in. The paper's own numbers appear only
-in a separate, labelled reference table.
+Every number here is computed from the records; nothing is typed in. The paper's own numbers are in
+:mod:`aer.evaluation.claims`, beside ours in a labelled section of their own.
 
 - :func:`table1_rows`: one row per (setting, method) with the paper's columns: pick-and-place success rate
   (Wilson 95 % interval), target visibility at the final grasp (mean, t 95 % interval), robot execution
@@ -30,15 +30,6 @@ from aer.evaluation.lost_targets import place_loss
 from aer.evaluation.stats import mcnemar_p, mean_interval, paired_success_interval, wilson_interval
 
 METHOD_ORDER = ("none", "random", "heuristic", "learned", "lookahead")
-PAPER_REFERENCE = (
-    "| Setting | Method | Success | Final grasp visibility | Execution time |\n"
-    "|---|---|---|---|---|\n"
-    "| random, 12 objects | ReorientBot (no pushes) | 23.1 % | 84.6 % | |\n"
-    "| random, 12 objects | AE-Reorient | 30.7 % | 88.7 % | +11.3 s vs no pushes |\n"
-    "| challenging | ReorientBot (no pushes) | 0 % | | |\n"
-    "| challenging | AE-Reorient | 16.7 % | +34.1 points | |\n"
-)
-"""The paper's reported numbers (from the design notes), shown for comparison only."""
 BUDGET_FIGURE = "fig_success_within_budget.png"
 """The success-within-budget figure's file name, beside the table."""
 
@@ -293,10 +284,11 @@ def method_rank(method: str) -> int:
 
 
 def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, paired: list[dict] = (),
-                 eval_dir: Path = Path("results/eval"), budgets: list[dict] = ()) -> None:
+                 eval_dir: Path = Path("results/eval"), budgets: list[dict] = (), claims: list[str] = ()) -> None:
     """Write the table as Markdown (with the command that made it from the records in ``eval_dir``, the
     ``paired`` rows of :func:`paired_rows` and the ``budgets`` rows of :func:`budget_rows` in sections of
-    their own) and as CSV (values and bounds)."""
+    their own, and last the ``claims`` lines of :func:`aer.evaluation.claims.claims_section`) and as CSV
+    (values and bounds)."""
     lines = [
         "# Table 1: pick-and-place in clutter",
         "",
@@ -325,7 +317,7 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
     lines += _stall_lines(rows)
     lines += _loss_lines(rows)
     lines += _commit_lines(rows)
-    lines += ["", "## The paper's reported numbers (for reference; not our runs)", "", PAPER_REFERENCE]
+    lines += list(claims)
     md_path.write_text("\n".join(lines))
     estimates = ("success", "grasp_success", "visibility_final_grasp", "execution_time_s", "pushes", "refused_pushes", "gain_per_push")
     with csv_path.open("w", newline="") as out:

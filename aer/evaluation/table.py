@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aer.config import check
+from aer.evaluation.claims import claims_section
 from aer.evaluation.figures import plot_challenging_visibility, plot_grasp_vs_visibility, plot_success_within_budget
 from aer.evaluation.report import BUDGET_FIGURE, budget_rows, load_records, paired_rows, setting_of, table1_rows, write_table1
 
@@ -36,7 +37,7 @@ def make_table(config: TableConfig, command: str) -> tuple[int, list[str]]:
     config.out_dir.mkdir(parents=True, exist_ok=True)
     budgets = budget_rows(records)
     write_table1(table1_rows(records), config.out_dir / "table1.md", config.out_dir / "table1.csv", command, paired_rows(records), config.eval_dir,
-                 budgets)
+                 budgets, claims_section(records))
     written = ["table1.md", "table1.csv"]
     if config.figures:
         wide = "challenging30" if any(setting_of(r) == "challenging30" for r in records) else "challenging"
