@@ -31,28 +31,32 @@ def shortfall(learned: dict[str, float], lookahead: dict[str, float], baseline: 
     """The learned first push against the lookahead's and the baseline's on the scenes all three pushed: ``scenes``,
     the ``mean`` first-push gain of each (Estimates), ``closed`` (the fraction of the baseline-to-lookahead gap the
     learned push closes), ``matched`` (piles within :data:`CLOSE` of the lookahead or above), ``little`` and
-    ``negative`` (piles where the learned push gains under :data:`CLOSE` / under 0), and ``worst_share`` (the part
-    of the summed shortfall, lookahead minus learned, held by the worst :data:`WORST_SHARE` of the piles)."""
+    ``negative`` (piles where the learned push gains under :data:`CLOSE` / under 0), ``worst_share`` (the part
+    of the summed shortfall, lookahead minus learned, held by the ``worst`` :data:`WORST_SHARE` of the piles) and
+    ``worst_mean`` (the learned and lookahead first-push gains on those piles)."""
     scenes = sorted(set(learned) & set(lookahead) & set(baseline))
     a, k, b = (np.array([gains[s] for s in scenes]) for gains in (learned, lookahead, baseline))
-    short = np.sort(k - a)[::-1]
+    order = np.argsort(a - k, kind="stable")  # the furthest below the lookahead first
+    short = (k - a)[order]
     worst = max(1, round(WORST_SHARE * len(scenes)))
     return {"scenes": len(scenes), "mean": {name: mean_interval(g) for name, g in (("learned", a), ("lookahead", k), ("baseline", b))},
             "closed": float((a.mean() - b.mean()) / (k.mean() - b.mean())), "matched": int(np.sum(a >= k - CLOSE)),
             "little": int(np.sum(a < CLOSE)), "little_lookahead": int(np.sum(k < CLOSE)), "little_baseline": int(np.sum(b < CLOSE)),
-            "negative": int(np.sum(a < 0)), "worst": worst, "worst_share": float(short[:worst].sum() / short.sum())}
+            "negative": int(np.sum(a < 0)), "worst": worst, "worst_share": float(short[:worst].sum() / short.sum()),
+            "worst_mean": {"learned": float(a[order[:worst]].mean()), "lookahead": float(k[order[:worst]].mean())}}
 
 
 def report(splits: list[tuple[Path, str]], command: str) -> str:
     """Markdown: one row per (evaluation folder, scene-set label), learned against ``lookahead`` and ``random``."""
     lines = [f"Made by `{command}`. First pushes only, on the scenes all three methods pushed; gains in visibility points.", "",
              "| records | scenes | random | learned | lookahead | gap closed | learned within 5 pts of lookahead | learned gains < 5 pts (of them < 0); lookahead, random | "
-             f"shortfall held by the worst {100 * WORST_SHARE:.0f} % of piles | commits (random, learned, lookahead) |", "|---|---|---|---|---|---|---|---|---|---|"]
+             f"shortfall held by the worst {100 * WORST_SHARE:.0f} % of piles | learned, lookahead on them | commits (random, learned, lookahead) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for eval_dir, label in splits:
         runs = {m: first_gains(eval_dir / f"{m}__{label}.jsonl") for m in ("random", "learned", "lookahead")}
         s = shortfall(runs["learned"][0], runs["lookahead"][0], runs["random"][0])
         commits = ", ".join("/".join(sorted(c)) for _, c in runs.values())
         means = [s["mean"][m].text(100, "", 1) for m in ("baseline", "learned", "lookahead")]
         lines.append(f"| `{eval_dir}` ({label}) | {s['scenes']} | " + " | ".join(means) + f" | {100 * s['closed']:.0f} % | {s['matched']} "
-                     f"| {s['little']} ({s['negative']}); {s['little_lookahead']}, {s['little_baseline']} | {100 * s['worst_share']:.0f} % ({s['worst']} piles) | {commits} |")
+                     f"| {s['little']} ({s['negative']}); {s['little_lookahead']}, {s['little_baseline']} | {100 * s['worst_share']:.0f} % ({s['worst']} piles) "
+                     f"| {100 * s['worst_mean']['learned']:.1f}, {100 * s['worst_mean']['lookahead']:.1f} | {commits} |")
     return "\n".join(lines) + "\n"

@@ -22,4 +22,5 @@ def test_the_shortfall_is_measured_pile_by_pile(tmp_path):
     assert s["scenes"] == 9 and s["matched"] == 8 and s["little"] == 1 and s["negative"] == 1
     assert s["closed"] == pytest.approx((3.9 / 9 - 0.1) / (0.5 - 0.1))  # learned's mean over the 9 piles: 3.9 / 9
     assert s["worst"] == 2 and s["worst_share"] == pytest.approx(1.0)  # one pile holds the whole shortfall
+    assert s["worst_mean"]["learned"] == pytest.approx(0.2) and s["worst_mean"]["lookahead"] == 0.5  # piles 8 (-0.1) and 0 (0.5)
     assert "| 9 | 10.0 [10.0, 10.0] |" in report([(tmp_path, "x")], "cmd")
