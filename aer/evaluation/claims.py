@@ -21,20 +21,21 @@ from aer.evaluation.stats import Estimate
 
 @dataclass(frozen=True)
 class Measure:
-    """A paired measure of :func:`aer.evaluation.report.paired_rows` (``key``), how it reads, and which sign
-    of method minus baseline is better (+1 or -1)."""
+    """A paired measure of :func:`aer.evaluation.report.paired_rows` (``key``), how it reads (its difference
+    times ``scale``, in ``unit``, to ``digits`` decimals), and which sign of method minus baseline is better (+1 or -1)."""
 
     key: str
     name: str
     scale: float
     unit: str
     better: int
+    digits: int = 1
 
 
 SUCCESS = Measure("success_difference", "success", 100, " pts", +1)
 VISIBILITY = Measure("final_visibility_difference", "final-grasp visibility", 100, " pts", +1)
 GAIN = Measure("gain_difference", "gain per push", 100, " pts", +1)
-PUSHES = Measure("pushes_difference", "pushes per episode", 1, "", -1)
+PUSHES = Measure("pushes_difference", "pushes per episode", 1, "", -1, digits=2)
 TIME = Measure("time_difference", "robot time, s (both placed)", 1, " s", -1)
 
 
@@ -65,13 +66,12 @@ def verdict(estimate: Estimate, better: int) -> str:
 
 
 def _cell(row: dict, measure: Measure) -> str:
-    """One paired difference with its interval, count and verdict, e.g. '+6.0 pts [-1.5, 13.9] (n=100): not shown'."""
+    """One paired difference with its interval, count and verdict, e.g. '6.0 pts [-1.5, 13.9] (n=100, McNemar p 0.180): not shown'."""
     estimate = row[measure.key]
     if estimate.count == 0:
         return "n/a"
-    digits = 2 if measure is PUSHES else 1
     p = f", McNemar p {row['mcnemar_p']:.3f}" if measure is SUCCESS else ""
-    return f"{estimate.text(measure.scale, measure.unit, digits)} (n={estimate.count}{p}): {verdict(estimate, measure.better)}"
+    return f"{estimate.text(measure.scale, measure.unit, measure.digits)} (n={estimate.count}{p}): {verdict(estimate, measure.better)}"
 
 
 def _claim_lines(claim: Claim, records: list[dict]) -> list[str]:
