@@ -32,6 +32,15 @@ def test_the_refit_preset_is_the_trained_preset_with_offline_updates():
     assert refit == replace(TrainConfig(), name="refit", offline_updates=3000, offline_checkpoint_every=1000)
 
 
+def test_the_finetune_preset_starts_from_the_shipped_model_with_little_exploration():
+    from aer.learning.exploration import ExplorationConfig
+
+    finetune = load_config(TrainConfig, [ROOT / "configs/train.yaml", ROOT / "configs/train_finetune.yaml"])
+    assert finetune == replace(TrainConfig(), name="finetune", init_model=Path("results/learned/model.pt"), total_transitions=600,
+                               exploration=ExplorationConfig(eps_start=0.3, eps_end=0.1, anneal_transitions=300))
+    assert (ROOT / finetune.init_model).exists()
+
+
 def test_moving_average_is_the_trailing_mean():
     assert moving_average([1, 2, 3, 4, 5], 2).tolist() == [1.0, 1.5, 2.5, 3.5, 4.5]
     assert moving_average([2, 4], 10).tolist() == [2.0, 3.0]
