@@ -4,6 +4,7 @@
     python -m studies.learner_levers curve RUN ... --out results/learned/data_curve.md   (the learning curve over data; also a .png)
     python -m studies.learner_levers ensemble MODEL ... [--views d4|identity] [--out studies/learner_levers/ensemble.md]   (test-time views and model averages)
     python -m studies.learner_levers distance [--out studies/learner_levers/distance.json]   (no learning: the closer push first)
+    python -m studies.learner_levers blend MODEL [--out studies/learner_levers/distance_blend.json]   (Q beside the distance rule)
     python -m studies.learner_levers fit MODEL [TRAINED_PILES (500)] [--out studies/learner_levers/fit.json]   (also ranks validation)
 """
 
@@ -16,7 +17,7 @@ from aer.preflight import require_repo_root
 
 if __name__ == "__main__":
     require_repo_root()
-    from studies.learner_levers.study import data_curve, distance_ranking, ensemble_report, report, training_fit, view_q
+    from studies.learner_levers.study import data_curve, distance_blend, distance_ranking, ensemble_report, report, training_fit, view_q
 
     command, *args = sys.argv[1:]
     out = None
@@ -38,11 +39,14 @@ if __name__ == "__main__":
         text = ensemble_report(models, view_q(models, views), shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]]))
     elif command == "distance":
         text = json.dumps({"rule": "Q = -(distance of the push's start cell to the seen target, cells)", **distance_ranking()}, indent=1)
+    elif command == "blend":
+        text = json.dumps({"model": args[0], "blend": "standardised Q + weight x standardised distance rule, per state",
+                           "rows": distance_blend(Path(args[0]))}, indent=1)
     elif command == "fit":
         piles = int(args[1]) if len(args) > 1 else 500
         text = json.dumps({"model": args[0], "trained_piles": piles, **training_fit(Path(args[0]), trained_piles=piles)}, indent=1)
     else:
-        raise SystemExit(f"unknown command {command!r}: compare, curve, distance, ensemble or fit")
+        raise SystemExit(f"unknown command {command!r}: blend, compare, curve, distance, ensemble or fit")
     if out is not None:
         out.write_text(text + ("\n" if not text.endswith("\n") else ""))
     print(text)

@@ -204,20 +204,46 @@ def distance_ranking(validation: Path = Path("data/push_data_val")) -> dict:
     """The ranking of a rule with no learning: a push's Q is minus its start cell's distance to the nearest
     cell where the target is seen (cv2's distance transform of the target mask). ``ranking_summary`` over
     the validation states, as the FCNs are ranked."""
+    from aer.learning.pretrain import ranking_summary
+
+    closeness, gain, executed = _closeness(validation)
+    return ranking_summary([closeness[s][executed[s]] for s in range(len(gain))], [gain[s][executed[s]] for s in range(len(gain))])
+
+
+def distance_blend(model: Path, weights: tuple[float, ...] = (0.0, 0.25, 0.5, 1.0, 2.0), validation: Path = Path("data/push_data_val")) -> list[dict]:
+    """A second opinion with other errors than a second network's: ``model``'s Q plus ``weight`` x the
+    distance rule of :func:`distance_ranking`, each standardised over a state's executed pushes (zero mean,
+    unit spread), ranked on the validation states per weight (0: the model alone)."""
+    import numpy as np
+
+    from aer.learning.pretrain import ranking_summary
+
+    q = view_q([model], "identity", validation)["q"][0, 0]
+    closeness, gain, executed = _closeness(validation)
+
+    def standard(x: np.ndarray) -> np.ndarray:
+        return (x - x.mean()) / (x.std() + 1e-9)
+
+    rows = []
+    for weight in weights:
+        blended = [standard(q[s][executed[s]]) + weight * standard(closeness[s][executed[s]]) for s in range(len(gain))]
+        rows.append({"weight": weight, **ranking_summary(blended, [gain[s][executed[s]] for s in range(len(gain))])})
+    return rows
+
+
+def _closeness(validation: Path):
+    """Minus each validation push's start-cell distance to the nearest seen target cell, cells:
+    ``(closeness, gain, executed)``, each (states, K) as the groups hold them (unexecuted slots too)."""
     import cv2
     import numpy as np
 
     from aer.geometry import decode_action
-    from aer.learning.pretrain import ranking_summary
     from aer.learning.push_groups import group_inputs
 
     data, groups, cache = validation_states(validation)
     masks = group_inputs(data, cache, groups)[:, 1].numpy() > 0
-    values, gains = [], []
+    closeness = np.zeros(groups["action"].shape, np.float32)
     for s in range(len(groups)):
-        executed = groups["executed"][s].numpy()
-        _, row, col = decode_action(groups["action"][s].numpy()[executed])
-        distance = cv2.distanceTransform((~masks[s]).astype(np.uint8), cv2.DIST_L2, 5)
-        values.append(-distance[row, col])
-        gains.append(groups["gain"][s].numpy()[executed])
-    return ranking_summary(values, gains)
+        _, row, col = decode_action(groups["action"][s].numpy())
+        closeness[s] = -cv2.distanceTransform((~masks[s]).astype(np.uint8), cv2.DIST_L2, 5)[row, col]
+    return closeness, groups["gain"].numpy(), groups["executed"].numpy()
