@@ -11,5 +11,4 @@ init_model: results/learned/model.pt
 total_transitions: 600
 exploration:
   eps_start: 0.3
-  eps_end: 0.1
   anneal_transitions: 300

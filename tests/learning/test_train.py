@@ -37,7 +37,7 @@ def test_the_finetune_preset_starts_from_the_shipped_model_with_little_explorati
 
     finetune = load_config(TrainConfig, [ROOT / "configs/train.yaml", ROOT / "configs/train_finetune.yaml"])
     assert finetune == replace(TrainConfig(), name="finetune", init_model=Path("results/learned/model.pt"), total_transitions=600,
-                               exploration=ExplorationConfig(eps_start=0.3, eps_end=0.1, anneal_transitions=300))
+                               exploration=ExplorationConfig(eps_start=0.3, anneal_transitions=300))
     assert (ROOT / finetune.init_model).exists()
 
 
