@@ -8,7 +8,7 @@
 #   bash scripts/table1_rows.sh ../main/results/eval_<commit>
 #   python scripts/make_table.py --eval-dir ../main/results/eval_<commit>   (the table from those records)
 #
-# About 12-13 hours of a 2-core machine in all (results/eval/README.md gives each row's wall time).
+# About 8 hours of a 2-core machine in all at 9e3c580 (results/eval/README.md gives each row's wall time).
 set -euo pipefail
 OUT=${1:?usage: bash scripts/table1_rows.sh OUT_DIR (the folder of the JSONL records)}
 PYTHON=${PYTHON:-python}

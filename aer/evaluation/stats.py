@@ -40,7 +40,7 @@ def wilson_interval(successes: int, trials: int, z: float = 1.96) -> Estimate:
     rate = successes / trials
     centre = (rate + z * z / (2 * trials)) / (1 + z * z / trials)
     half = z * math.sqrt(rate * (1 - rate) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
-    return Estimate(rate, max(0.0, centre - half), min(1.0, centre + half), trials)
+    return Estimate(rate, min(rate, max(0.0, centre - half)), max(rate, min(1.0, centre + half)), trials)  # holds the rate despite rounding
 
 
 def mean_interval(values) -> Estimate:

@@ -31,6 +31,8 @@ def test_wilson_interval_matches_known_values():
     e = wilson_interval(0, 10)
     assert e.low == 0.0 and e.high == pytest.approx(0.2775, abs=1e-4)
     assert wilson_interval(0, 0).count == 0
+    for n in (6, 11, 21, 22):  # rates of 0 and 1 stay inside their interval despite rounding (a figure's error bar is never negative)
+        assert wilson_interval(0, n).low == 0.0 and wilson_interval(n, n).high == 1.0
 
 
 def test_mean_interval_is_student_t():
