@@ -1,6 +1,6 @@
 """One whole episode with the trained push FCN: push, grasp, reorient, place; write a video (``make demo``).
 
-    python scripts/demo.py                                        # results/learned/model.pt on pile seed 59
+    python scripts/demo.py                                        # results/learned/model.pt on validation pile occluded_val_08
     python scripts/demo.py --seed 3 --method heuristic
     python scripts/demo.py --scene-file tasks/scenes/challenging/challenging_01_seed100002.json
 """

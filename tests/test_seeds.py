@@ -36,3 +36,11 @@ def test_worker_slices_are_disjoint_and_inside_their_range():
     assert parts[0].first == seeds.TRAINING.first and parts[-1].stop <= seeds.TRAINING.stop
     with pytest.raises(ValueError, match="leave the validation range"):
         seeds.VALIDATION.seeds(10, offset=seeds.VALIDATION.count - 5)
+
+
+def test_the_demo_shows_a_validation_pile_not_a_test_one():
+    from aer.evaluation.demo import DemoConfig
+    from aer_tasks.scene_file import load_scene
+
+    scene = load_scene(DemoConfig().scene_file)
+    assert seeds.range_of(scene.seed).role == "validation"

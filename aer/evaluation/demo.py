@@ -22,6 +22,8 @@ from aer.skills.place import PlaceConfig
 
 log = logging.getLogger("aer.evaluation.demo")
 
+DEMO_SCENE = Path("tasks/scenes/occluded_val/occluded_val_08_seed310008.json")
+
 
 @dataclass(frozen=True)
 class DemoConfig:
@@ -31,12 +33,13 @@ class DemoConfig:
     """'learned' (the FCN in ``model``), 'heuristic', 'random' or 'none' (see ``aer.evaluation.runner``)."""
     model: Path = Path("results/learned/model.pt")
     """The trained FCN for ``method: learned``."""
-    seed: int = 59
-    """Seed of the random pile (ignored with ``scene_file``). Pile 59 needs pushing: its target starts 6 %
-    visible, and in Table 1 the no-push and random-push baselines fail on it while the heuristic and the
-    learned pushes succeed."""
-    scene_file: Path | None = None
-    """A scene file to run instead of a random pile (e.g. ``tasks/scenes/challenging/*.json``)."""
+    scene_file: Path = DEMO_SCENE
+    """The scene file the demo runs (e.g. ``tasks/scenes/challenging/*.json``) unless ``seed`` is given. The
+    default is a validation pile, not a test one, chosen by its start alone, not by how any method does on
+    it: the first of ``tasks/scenes/occluded_val`` whose target starts below 10 % visible (the power drill,
+    8.5 %; ``results/demo/README.md``)."""
+    seed: int | None = None
+    """Seed of a random pile to run instead of ``scene_file`` (e.g. ``--seed 3``)."""
     episode: EpisodeConfig = field(default_factory=lambda: EpisodeConfig(estimate_grasp_pose=True))
     """The episode, as the evaluation runs it (``aer.evaluation.runner.EvalConfig.episode``): e.g.
     ``episode.task.asset_set`` 'ycb' (meshes from the YCB set) or 'proxy' (boxes and cylinders, no files
@@ -50,16 +53,16 @@ class DemoConfig:
 
     def __post_init__(self):
         check(self.video_every >= 1, "video_every", "must be at least 1")
-        if self.scene_file is not None:
+        if self.seed is None:
             check(Path(self.scene_file).is_file(), "scene_file", f"no file {self.scene_file}: give a scene file (scripts/make_scenes.py writes them)")
 
     def evaluation(self, out_dir: Path):
         """The same episode as an ``aer.evaluation.runner.EvalConfig`` (filmed) and its episode spec."""
         from aer.evaluation.runner import EvalConfig
 
-        scenes = "random" if self.scene_file is None else str(Path(self.scene_file).resolve().parent)
+        scenes = "random" if self.seed is not None else str(Path(self.scene_file).resolve().parent)
         config = EvalConfig(
-            method=self.method, model=self.model, scenes=scenes, episodes=1, first_seed=self.seed, episode=self.episode,
+            method=self.method, model=self.model, scenes=scenes, episodes=1, first_seed=self.seed or 0, episode=self.episode,
             place=self.place, out_dir=out_dir, video_episodes=(0,), video_every=self.video_every,
         )
         return config, self.spec
@@ -67,7 +70,7 @@ class DemoConfig:
     @property
     def spec(self) -> dict:
         """The demo's one episode, as ``aer.evaluation.runner.episode_specs`` gives episodes."""
-        return {"episode": 0, "seed": self.seed} if self.scene_file is None else {"episode": 0, "scene_file": str(self.scene_file)}
+        return {"episode": 0, "seed": self.seed} if self.seed is not None else {"episode": 0, "scene_file": str(self.scene_file)}
 
 
 def run_demo(config: DemoConfig) -> Path:
@@ -80,9 +83,11 @@ def run_demo(config: DemoConfig) -> Path:
     from aer.evaluation.errors import check_inputs
     from aer.evaluation.runner import run_episode
     from aer.evaluation.video import frame_strip
+    from aer_tasks.scene_file import load_scene
 
-    check_inputs([config.spec], str(config.scene_file or "random"), config.model if config.method == "learned" else None)
-    run_dir = make_run_dir("demo", config.seed, config, root=config.runs_root)
+    check_inputs([config.spec], "random" if config.seed is not None else str(config.scene_file), config.model if config.method == "learned" else None)
+    pile_seed = config.seed if config.seed is not None else load_scene(config.scene_file).seed or 0  # names the run folder
+    run_dir = make_run_dir("demo", pile_seed, config, root=config.runs_root)
     evaluation, spec = config.evaluation(run_dir)  # checks the method and the model file's presence
     start = time.perf_counter()
     record = run_episode(evaluation, spec)

@@ -46,7 +46,7 @@ def test_the_demo_refuses_a_broken_scene_file_or_model_before_making_its_run_fol
     with pytest.raises(ConfigError, match="broken.json is not readable JSON"):
         run_demo(DemoConfig(method="heuristic", scene_file=broken, runs_root=tmp_path / "runs"))
     with pytest.raises(ConfigError, match="model file .*model.pt cannot be loaded"):
-        run_demo(DemoConfig(model=corrupt, runs_root=tmp_path / "runs", episode=replace(DemoConfig().episode, task=ClutterConfig(asset_set="proxy"))))
+        run_demo(DemoConfig(model=corrupt, seed=0, runs_root=tmp_path / "runs", episode=replace(DemoConfig().episode, task=ClutterConfig(asset_set="proxy"))))
     assert not (tmp_path / "runs").exists()
 
 

@@ -24,7 +24,7 @@ def test_demo_runs_the_learned_policy_and_writes_a_video_frames_and_the_record(t
     model = tmp_path / "model.pt"
     save_model(PushFCN(FCNConfig(width=8, groups=4)), FCNConfig(width=8, groups=4), model)
     runs = tmp_path / "runs"
-    run("scripts/demo.py", "--episode.task.asset-set", "proxy", "--episode.task.num-objects", "5", "--episode.max-pushes", "1", "--video-every", "20",
+    run("scripts/demo.py", "--seed", "0", "--episode.task.asset-set", "proxy", "--episode.task.num-objects", "5", "--episode.max-pushes", "1", "--video-every", "20",
         "--model", str(model), "--runs-root", str(runs))
     (run_dir,) = runs.iterdir()
     for name in ("episode.mp4", "frames.png", "summary.json", "config.yaml", "log.txt"):
