@@ -44,7 +44,7 @@ def save_checkpoint(trainer: Trainer) -> Path:
         "loss": trainer.loss.state_dict(),
         "optimizer": trainer.optimizer.state_dict(),
         **rng_state(trainer),
-        "target_updater_counter": trainer.target_updater.counter,
+        "target_updater_counter": None if trainer.target_updater is None else trainer.target_updater.counter,
         "env": trainer.env.scene_cursor(),
         "counters": {"transitions": trainer.transitions, "updates": trainer.updates, "episodes": trainer.episodes},
         "metric_lines": {str(p.relative_to(run_dir)): _line_count(p) for p in _metric_files(run_dir)},
@@ -76,7 +76,8 @@ def load_checkpoint(trainer: Trainer, path: Path) -> None:
     trainer.actor.load_state_dict(state["model"])
     trainer.loss.load_state_dict(state["loss"])
     trainer.optimizer.load_state_dict(state["optimizer"])
-    trainer.target_updater.counter = state["target_updater_counter"]
+    if trainer.target_updater is not None:
+        trainer.target_updater.counter = state["target_updater_counter"]
     set_rngs(trainer, state)
     trainer.env.set_scene_cursor(state["env"])
     counters = state["counters"]

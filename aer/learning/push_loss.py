@@ -93,14 +93,16 @@ def group_transitions(maps: torch.Tensor, push: torch.Tensor, reward: torch.Tens
 def online_transitions(batch: TensorDict) -> TensorDict:
     """(B,) collected transitions (``aer.learning.replay.expand``d) as B states of one push each (K = 1):
     ``height``, ``target_mask``, ``push`` (B, 1) the action, ``action`` (B, 1) zeros, and under ``next`` the
-    next ``height``, ``target_mask``, ``action_mask`` and the (B, 1, 1) ``reward``, ``done``, ``terminated``."""
+    next ``height``, ``target_mask``, ``action_mask``, the (B, 1, 1) ``reward``, ``done``, ``terminated`` and
+    ``state_value`` 0 (at gamma 0 the target is the reward; at gamma > 0 the value estimator's network
+    writes the next state's value over it)."""
     b = batch.shape[0]
     nxt = batch["next"]
     return TensorDict({
         "height": batch["height"], "target_mask": batch["target_mask"], "push": batch["action"].reshape(b, 1),
         "action": torch.zeros(b, 1, dtype=torch.long),
         "next": {"height": nxt["height"], "target_mask": nxt["target_mask"], "action_mask": nxt["action_mask"],
-                 **{key: nxt[key].reshape(b, 1, 1) for key in ("reward", "done", "terminated")}},
+                 **{key: nxt[key].reshape(b, 1, 1) for key in ("reward", "done", "terminated")}, "state_value": torch.zeros(b, 1, 1)},
     }, batch_size=[b])
 
 

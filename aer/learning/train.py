@@ -108,7 +108,8 @@ def _start_from(trainer: Trainer) -> None:
         source = load_model(config.init_model)
         check(source.config == config.network, "init_model", f"{config.init_model} has network {source.config}, this run {config.network}")
         trainer.network.load_state_dict(source.state_dict())
-        trainer.target_updater.init_()
+        if trainer.target_updater is not None:
+            trainer.target_updater.init_()
     if config.replay_from is not None:
         stored, episodes = stored_transitions(Path(config.replay_from))
         for chunk in stored.split(250):
@@ -218,7 +219,8 @@ def _update(trainer: Trainer) -> None:
     trainer.optimizer.zero_grad()
     loss.backward()
     trainer.optimizer.step()
-    trainer.target_updater.step()
+    if trainer.target_updater is not None:
+        trainer.target_updater.step()
     sample["td_error"] = transitions["td_error"].reshape(-1, 1)
     trainer.buffer.update_tensordict_priority(sample)
     trainer.updates += 1

@@ -12,7 +12,7 @@ it resets the env, which draws the first scene).
   in :func:`aer.learning.replay.compact` form, checkpointed in place.
 - loss: :class:`aer.learning.push_loss.GroupLoss`, pre-training's loss (TorchRL's ``DQNLoss``: Huber,
   TD(0) with ``gamma``, target network) on transitions as states of one push; priorities from its td_error.
-- target updater: ``HardUpdate`` every ``target_update_interval`` updates.
+- target updater: ``HardUpdate`` every ``target_update_interval`` updates (none at gamma 0).
 - optimizer: Adam.
 - logger: TorchRL's ``CSVLogger`` and ``WandbLogger(offline=True)`` into ``wandb_offline/``.
 """
@@ -50,8 +50,8 @@ class Trainer:
     """TorchRL ``TensorDictPrioritizedReplayBuffer`` of :func:`aer.learning.replay.compact` transitions."""
     loss: GroupLoss
     """DQNLoss on one push per state (``loss.dqn`` holds the target network)."""
-    target_updater: object
-    """TorchRL ``HardUpdate`` of ``loss.dqn``."""
+    target_updater: object | None
+    """TorchRL ``HardUpdate`` of ``loss.dqn``; None at gamma 0 (no target network)."""
     optimizer: torch.optim.Optimizer
     loggers: list
     """TorchRL loggers (CSV, and wandb offline when ``config.wandb``)."""
@@ -121,8 +121,9 @@ def build(config: TrainConfig, run_dir: Path) -> Trainer:
     # (one push per state).
     loss = GroupLoss(net, gamma=config.gamma, rank_weight=0.0)
 
-    # target updater
-    target_updater = HardUpdate(loss.dqn, value_network_update_interval=config.target_update_interval)
+    # target updater: only with gamma > 0; at gamma 0 a push's target is its reward, and DQNLoss keeps no
+    # target network to update.
+    target_updater = HardUpdate(loss.dqn, value_network_update_interval=config.target_update_interval) if config.gamma > 0 else None
 
     # optimizer
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)

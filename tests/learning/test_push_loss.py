@@ -51,6 +51,30 @@ def test_the_listwise_ranking_is_smallest_when_q_orders_the_pushes_as_their_gain
     assert ranking_loss(torch.zeros(1, 4), gain, torch.tensor([[True, False, False, False]]), "listwise")[1] == 0  # one push: no list
 
 
+def test_online_transitions_at_gamma_0_fit_each_push_to_its_reward():
+    """Online DQN at gamma 0 (issue 37's fine-tune candidate): no target network, and each sampled push's
+    TD loss is the Huber distance from its Q to its reward, whatever the next state holds."""
+    from tensordict import TensorDict
+
+    from aer.geometry import NUM_DIRECTIONS
+    from aer.learning.push_loss import online_transitions
+
+    torch.manual_seed(0)
+    n, b = NUM_DIRECTIONS * ROI * ROI, 3
+    net = PushFCN(FCNConfig(width=8, groups=4))
+    obs = lambda: {"height": torch.rand(b, 1, ROI, ROI) * 0.1, "target_mask": (torch.rand(b, 1, ROI, ROI) > 0.9).float(),  # noqa: E731
+                   "action_mask": torch.rand(b, n) > 0.5}
+    reward = torch.tensor([[0.5], [-0.1], [1.0]])
+    batch = TensorDict({**obs(), "action": torch.randint(n, (b,)), "next": {**obs(), "reward": reward,
+                        "done": torch.zeros(b, 1, dtype=torch.bool), "terminated": torch.zeros(b, 1, dtype=torch.bool)}}, [b])
+    ours = GroupLoss(net, gamma=0.0, rank_weight=0.0)
+    assert not ours.dqn.delay_value  # no target network, so the trainer builds no target updater
+    with torch.no_grad():
+        q = net(batch["height"], batch["target_mask"]).reshape(b, n).gather(1, batch["action"][:, None])
+    expected = torch.nn.functional.smooth_l1_loss(q, reward, reduction="mean").item()
+    assert ours(online_transitions(batch))["loss_td"].item() == pytest.approx(expected, rel=1e-5)
+
+
 def test_online_transitions_bootstrap_from_the_target_networks_best_allowed_push_as_torchrls_qvalue_dqn_does():
     """One push per state, gamma 0.5: the loss equals TorchRL's DQNLoss over a QValueActor on the full Q map
     (what the trainer used before), and the target network moves only when HardUpdate copies it."""
