@@ -36,8 +36,8 @@ def test_the_finetune_preset_starts_from_the_shipped_model_with_little_explorati
     from aer.learning.exploration import ExplorationConfig
 
     finetune = load_config(TrainConfig, [ROOT / "configs/train.yaml", ROOT / "configs/train_finetune.yaml"])
-    assert finetune == replace(TrainConfig(), name="finetune", init_model=Path("results/learned/model.pt"), total_transitions=600,
-                               exploration=ExplorationConfig(eps_start=0.3, anneal_transitions=300))
+    assert finetune == replace(TrainConfig(), name="finetune", init_model=Path("results/learned/model.pt"), total_transitions=400,
+                               updates_per_transition=1, exploration=ExplorationConfig(eps_start=0.3, anneal_transitions=200))
     assert (ROOT / finetune.init_model).exists()
 
 
