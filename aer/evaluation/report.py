@@ -247,21 +247,28 @@ def _budget_lines(budgets: list[dict], figure: str) -> list[str]:
     return lines
 
 
-def _commit_lines(rows: list[dict]) -> list[str]:
-    """The code-versions section: the commit most episodes name, the rows that did not run there alone,
-    each row's episodes per commit, and each commit's rule for pushes with no plan."""
-    totals, rules = Counter(), {}
+def _commit_headline(rows: list[dict]) -> str:
+    """The commit most episodes name and the rows that did not run there alone ('Every row ran at `c`.'),
+    for the table's header and its code-versions section; '' when there are no records."""
+    totals = Counter()
     for row in rows:
         totals.update(row["commits"])
-        rules.update(row["refusal_rules"])
-    if not totals:
-        return []
     named = [commit for commit, _ in totals.most_common() if commit != "not recorded"]
-    if named:
-        mixed = [f"{row['setting']} / {row['method']}" for row in rows if set(row["commits"]) != {named[0]}]
-        headline = f"Every row ran at `{named[0]}`" + (f" except: {'; '.join(mixed)}." if mixed else ".")
-    else:
-        headline = "No record names its commit."
+    if not named:
+        return "No record names its commit." if totals else ""
+    mixed = [f"{row['setting']} / {row['method']}" for row in rows if set(row["commits"]) != {named[0]}]
+    return f"Every row ran at `{named[0]}`" + (f" except: {'; '.join(mixed)}." if mixed else ".")
+
+
+def _commit_lines(rows: list[dict]) -> list[str]:
+    """The code-versions section: :func:`_commit_headline`, each row's episodes per commit, and each
+    commit's rule for pushes with no plan."""
+    headline = _commit_headline(rows)
+    if not headline:
+        return []
+    rules = {}
+    for row in rows:
+        rules.update(row["refusal_rules"])
     lines = ["", "## Code versions behind the records", "", headline, "", "| Setting | Method | Episodes per commit |", "|---|---|---|"]
     for row in rows:
         lines.append(f"| {row['setting']} | {row['method']} | " + ", ".join(f"{c}: {n}" for c, n in sorted(row["commits"].items())) + " |")
@@ -292,8 +299,8 @@ def write_table1(rows: list[dict], md_path: Path, csv_path: Path, command: str, 
     lines = [
         "# Table 1: pick-and-place in clutter",
         "",
-        f"Made by `{command}` from the JSONL records in `{Path(eval_dir).as_posix()}/`. Intervals are 95 %: Wilson for rates,",
-        "Student-t for means. Execution time is simulated robot motion (planning and inference excluded), over",
+        f"Made by `{command}` from the JSONL records in `{Path(eval_dir).as_posix()}/`. {_commit_headline(rows)}".rstrip(),
+        "Intervals are 95 %: Wilson for rates, Student-t for means. Execution time is simulated robot motion (planning and inference excluded), over",
         "successful episodes. Visibility gain per push is over the episodes that pushed. Episodes that raised an",
         "error (none unless the Errors column says so) count as failures and have no other measures. Refused",
         "pushes are those the planner found no plan for before the arm moved (not executed, not in Pushes).",

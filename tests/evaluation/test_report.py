@@ -75,6 +75,7 @@ def test_the_code_versions_section_names_the_shared_commit_and_the_rows_off_it(t
     write_table1(table1_rows(records), tmp_path / "t.md", tmp_path / "t.csv", "cmd")
     text = (tmp_path / "t.md").read_text()
     assert "Every row ran at `abc1234`." in text and "except" not in text
+    assert text.splitlines()[2].endswith("`results/eval/`. Every row ran at `abc1234`.")  # the header names it too
     assert "by commit" not in text  # no record says what happened to a push with no plan
     records += [record("heuristic", True, commit="def5678"), record("heuristic", True, commit="abc1234"), record("none", True, n=6)]
     write_table1(table1_rows(records), tmp_path / "t.md", tmp_path / "t.csv", "cmd")
