@@ -4,11 +4,17 @@ Each node is a ``ray start --node-ip-address 127.0.0.1`` (one CPU, no dashboard,
 session of its own, so that one node can be stopped alone (every process of its session killed) and no
 other Ray instance on the machine is touched (``ray stop`` would stop them all). ``ray.cluster_utils.Cluster``
 cannot be used here: it names its nodes by the machine's outward address, not 127.0.0.1.
+
+Ray (2.61) starts nodes with token authentication: ``ray start`` refuses to run without a token, while a
+local ``ray.init()`` makes one. Before its first node the cluster makes sure one exists (Ray's own
+``ray get-auth-token --generate``, which writes ``~/.ray/auth_token`` only when there is none), under a file
+lock, so that parallel test workers end up with one token, which the nodes and the driver all read.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
 import signal
 import socket
@@ -26,6 +32,7 @@ class LoopbackCluster:
             probe.bind(("127.0.0.1", 0))
             port = probe.getsockname()[1]
         self.address = f"127.0.0.1:{port}"
+        ensure_auth_token()
         self.head = self._start(["--head", "--port", str(port), "--include-dashboard=false"])
         self.workers: list[int] = []
         for _ in range(workers):
@@ -65,3 +72,16 @@ class LoopbackCluster:
         if start.returncode != 0:
             raise RuntimeError(f"`ray start {' '.join(args)}` failed: {err[-2000:]}")
         return start.pid
+
+
+def ensure_auth_token() -> None:
+    """Make sure Ray has an authentication token (``~/.ray/auth_token``, or whatever ``RAY_AUTH_TOKEN`` /
+    ``RAY_AUTH_TOKEN_PATH`` name): ``ray get-auth-token --generate``, one process at a time."""
+    lock_path = Path.home() / ".ray" / "auth_token.lock"
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_path, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        done = subprocess.run([str(Path(sys.executable).with_name("ray")), "get-auth-token", "--generate"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=60)
+    if done.returncode != 0:
+        raise RuntimeError(f"`ray get-auth-token --generate` failed: {done.stderr[-2000:]}")
