@@ -31,6 +31,8 @@ METHODS = ("none", "random", "heuristic", "learned", "lookahead")
 """The compared methods (the paper's Table 1 rows, and the privileged lookahead: ``aer.episode.lookahead``)."""
 PRIVILEGED = ("lookahead",)
 """Methods that use the simulator as a model (a real robot cannot): their records and table rows say so."""
+MACHINE_FIELDS = frozenset({"commit", "cpu", "planning_time_s", "wall_time_s", "lookahead_wall_s", "lookahead_wall_s_per_decision"})
+"""Record fields that measure the machine or the checkout, not the episode (a replay compares the rest)."""
 
 
 @dataclass(frozen=True)

@@ -15,11 +15,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+from aer.evaluation.runner import MACHINE_FIELDS
+
 RECORDS = Path("results/eval")
 """Table 1's records (one JSONL per method and scene set)."""
-WALL_CLOCK = {"commit", "cpu", "planning_time_s", "wall_time_s", "lookahead_wall_s", "lookahead_wall_s_per_decision",
-              "scene_file", "scenes", "episode"}
-"""Fields that measure the machine, the checkout or where the scene file sat, not the episode."""
+WALL_CLOCK = MACHINE_FIELDS | {"scene_file", "scenes", "episode"}
+"""Fields that measure the machine, the checkout or where the scene file sat (and its index there), not the episode."""
 EPISODES = [
     ("learned", ["--scenes", "random", "--first-seed", "59", "--episodes", "1"], []),
     ("learned", ["--scenes", "{occluded}"], ["occluded/occluded_00_seed800000.json", "occluded/occluded_01_seed800001.json"]),

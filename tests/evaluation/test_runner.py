@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from aer.episode.config import EpisodeConfig
-from aer.evaluation.runner import EvalConfig, evaluate, finished_episodes
+from aer.evaluation.runner import MACHINE_FIELDS, EvalConfig, evaluate, finished_episodes
 from aer_tasks.clutter import ClutterConfig
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -122,8 +122,6 @@ def test_a_failed_grasp_keeps_its_status_and_reason_in_the_failure_reason():
 
 
 BEHAVIOUR_CHECK = ROOT / "tests" / "data" / "behaviour_check"
-WALL_CLOCK = {"commit", "cpu", "planning_time_s", "wall_time_s", "lookahead_wall_s", "lookahead_wall_s_per_decision"}
-"""Record fields that measure the machine or the checkout, not the episode."""
 
 
 def test_a_record_of_the_behaviour_check_replays_field_for_field(tmp_path):
@@ -140,6 +138,6 @@ def test_a_record_of_the_behaviour_check_replays_field_for_field(tmp_path):
     (record,) = map(json.loads, path.read_text().splitlines())
     assert Path(record.pop("scene_file")).name == Path(expected.pop("scene_file")).name
     # fields added to the records since (the pushes' gains, the ineffective pushes) aside
-    assert {k: record[k] for k in expected if k not in WALL_CLOCK} == {k: v for k, v in expected.items() if k not in WALL_CLOCK}
+    assert {k: record[k] for k in expected if k not in MACHINE_FIELDS} == {k: v for k, v in expected.items() if k not in MACHINE_FIELDS}
     assert record["pushes"] == 1 and record["success"]  # a push, a grasp and a place: the whole chain is under test
     assert record["ineffective_pushes"] == 0 and len(record["push_gains"]) == 1
