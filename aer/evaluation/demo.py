@@ -60,12 +60,16 @@ class DemoConfig:
         """The same episode as an ``aer.evaluation.runner.EvalConfig`` (filmed) and its episode spec."""
         from aer.evaluation.runner import EvalConfig
 
-        scenes = "random" if self.seed is not None else str(Path(self.scene_file).resolve().parent)
         config = EvalConfig(
-            method=self.method, model=self.model, scenes=scenes, episodes=1, first_seed=self.seed or 0, episode=self.episode,
+            method=self.method, model=self.model, scenes=self.scenes, episodes=1, first_seed=self.seed or 0, episode=self.episode,
             place=self.place, out_dir=out_dir, video_episodes=(0,), video_every=self.video_every,
         )
         return config, self.spec
+
+    @property
+    def scenes(self) -> str:
+        """What the evaluation's ``scenes`` takes: 'random' for a seed, else the scene file's folder."""
+        return "random" if self.seed is not None else str(Path(self.scene_file).resolve().parent)
 
     @property
     def spec(self) -> dict:
@@ -85,7 +89,7 @@ def run_demo(config: DemoConfig) -> Path:
     from aer.evaluation.video import frame_strip
     from aer_tasks.scene_file import load_scene
 
-    check_inputs([config.spec], "random" if config.seed is not None else str(config.scene_file), config.model if config.method == "learned" else None)
+    check_inputs([config.spec], config.scenes, config.model if config.method == "learned" else None)
     pile_seed = config.seed if config.seed is not None else load_scene(config.scene_file).seed or 0  # names the run folder
     run_dir = make_run_dir("demo", pile_seed, config, root=config.runs_root)
     evaluation, spec = config.evaluation(run_dir)  # checks the method and the model file's presence

@@ -44,8 +44,9 @@ def replay(out: Path) -> None:
 
 
 def key(record: dict) -> tuple:
-    """A record's method and scene: its scene file's name, or its random pile's seed."""
-    return record["method"], Path(record["scene_file"]).name if "scene_file" in record else record["seed"]
+    """A record's method and scene: its scene file's name, or its random pile's size and seed (the 6- and
+    12-object piles share seeds)."""
+    return record["method"], Path(record["scene_file"]).name if "scene_file" in record else f"{record['num_objects']} objects, seed {record['seed']}"
 
 
 def compare(out: Path, records: Path = RECORDS) -> list[dict]:

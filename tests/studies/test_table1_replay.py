@@ -22,3 +22,13 @@ def test_wall_clock_fields_and_the_scene_folder_aside_a_replay_is_the_same_and_a
     assert [r["same"] for r in rows] == [True, False]
     assert rows[1]["differ"] == {"goal_distance_m": (0.02, 0.01)}
     assert "1 of 2 replayed episodes equal" in report(rows, "cmd")
+
+
+def test_random_piles_of_6_and_12_objects_with_one_seed_are_different_scenes(tmp_path):
+    table, out = tmp_path / "eval", tmp_path / "out"
+    table.mkdir(), out.mkdir()
+    pile = {"method": "none", "seed": 3, "success": True}
+    (table / "none__random-12obj.jsonl").write_text(json.dumps({**pile, "num_objects": 12}) + "\n")
+    (table / "none__random-6obj.jsonl").write_text(json.dumps({**pile, "num_objects": 6, "success": False}) + "\n")
+    (out / "none__random-12obj.jsonl").write_text(json.dumps({**pile, "num_objects": 12}) + "\n")
+    assert [r["same"] for r in compare(out, table)] == [True]
