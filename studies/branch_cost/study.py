@@ -42,6 +42,9 @@ class BranchCostConfig:
     """A worktree of the baseline commit (``git worktree add ../wt_560c8f5 560c8f5``) with ``aer_tasks`` linked
     to its ``tasks`` (``ln -s tasks ../wt_560c8f5/aer_tasks``)."""
     piles: int = 4
+    floor: bool = True
+    """Also profile each pile at this checkout (``studies/branch_cost/floor.py``): the branch's time by what runs
+    it, and its floor at unchanged labels (PhysX's steps and SAPIEN's pictures) against the baseline's branch."""
     out: Path = Path("studies/branch_cost/report.md")
 
     def __post_init__(self):
@@ -58,12 +61,16 @@ def run(config: BranchCostConfig, command: str) -> dict:
             order = ("baseline", "current") if i % 2 == 0 else ("current", "baseline")
             records = {name: _run_pile(checkouts[name], seed, Path(tmp, f"{name}_{seed}.npz")) for name in order}
             piles.append(_compare(seed, records["baseline"], records["current"]))
+            if config.floor:
+                piles[-1]["floor"] = _profile_pile(seed, Path(tmp, f"floor_{seed}.json"))
             print(f"pile {seed}: {piles[-1]['branches']} branches, {piles[-1]['ms']['current']['branch']:.0f} ms against "
                   f"{piles[-1]['ms']['baseline']['branch']:.0f} ms, labels {'unchanged' if piles[-1]['labels_equal'] else 'CHANGED'}",
                   file=sys.stderr)
     data = {"command": command, "commits": commits, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "piles": piles,
             "mean_ms": {name: _pooled(piles, name) for name in checkouts}}
     data["ratio"] = data["mean_ms"]["current"]["branch"] / data["mean_ms"]["baseline"]["branch"]
+    if config.floor:
+        data["floor_ms"] = _pooled_floor(piles)
     config.out.parent.mkdir(parents=True, exist_ok=True)
     config.out.with_suffix(".json").write_text(json.dumps(data, indent=1) + "\n")
     config.out.write_text(_report(data))
@@ -95,6 +102,23 @@ def _run_pile(checkout: Path, seed: int, out: Path) -> tuple[dict, dict]:
         raise RuntimeError(f"pile {seed} at {checkout} failed: {done.stderr[-2000:]}")
     with np.load(out) as arrays:
         return dict(arrays), json.loads(out.with_suffix(".json").read_text())
+
+
+def _profile_pile(seed: int, out: Path) -> dict:
+    """Pile ``seed`` at this checkout in a fresh process with every branch under cProfile (floor.py's JSON)."""
+    done = subprocess.run([sys.executable, str(REPO_ROOT / "studies/branch_cost/floor.py"), str(seed), str(out)],
+                          capture_output=True, text=True, env=_environment(REPO_ROOT), cwd=REPO_ROOT)
+    if done.returncode != 0:
+        raise RuntimeError(f"profiling pile {seed} failed: {done.stderr[-2000:]}")
+    return json.loads(out.read_text())
+
+
+def _pooled_floor(piles: list[dict]) -> dict:
+    """ms per branch of each class over every profiled branch, and the floor (physics + render)."""
+    branches = sum(p["floor"]["branches"] for p in piles)
+    ms = {c: 1e3 * sum(p["floor"]["seconds"][c] for p in piles) / branches for c in piles[0]["floor"]["seconds"]}
+    return {**ms, "profiled_branch": 1e3 * sum(p["floor"]["profiled_wall_s"] for p in piles) / branches,
+            "floor": ms["physics"] + ms["render"]}
 
 
 def _compare(seed: int, baseline: tuple[dict, dict], current: tuple[dict, dict]) -> dict:
@@ -138,8 +162,25 @@ def _report(data: dict) -> str:
     for key in ("branch", *PARTS):
         label = {"branch": "whole branch", "planning": "  of the primitive: planning"}.get(key, key)
         lines.append(f"| {label} | {base[key]:.0f} | {cur[key]:.0f} | {cur[key] / max(base[key], 1e-9):.2f} |")
+    if "floor_ms" in data:
+        lines += _floor_lines(data["floor_ms"], base["branch"])
     lines += ["", "| pile | branches | baseline ms | current ms | labels |", "|---:|---:|---:|---:|---|"]
     for p in data["piles"]:
         lines.append(f"| {p['seed']} | {p['branches']} | {p['ms']['baseline']['branch']:.0f} | {p['ms']['current']['branch']:.0f} | "
                      + ("unchanged" if p["labels_equal"] else "differ: " + ", ".join(p["differ"])) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _floor_lines(floor: dict, baseline_ms: float) -> list[str]:
+    """The report's section on the profiled branches (``floor.py``)."""
+    return [
+        "",
+        f"**The floor at unchanged labels.** The same piles at the current checkout with every branch under cProfile "
+        f"(`studies/branch_cost/floor.py`; a branch takes {floor['profiled_branch']:.0f} ms profiled), its exclusive time "
+        "by what runs it. An exact branch runs the env's own PhysX steps and takes the env's own pictures: "
+        f"those cost **{floor['floor']:.0f} ms, {floor['floor'] / baseline_ms:.2f}x the baseline's branch**.",
+        "",
+        "| ms per branch, profiled | physics (PhysX step) | render (SAPIEN pictures) | planning (mplib) | rest |",
+        "|---|---:|---:|---:|---:|",
+        f"| current | {floor['physics']:.0f} | {floor['render']:.0f} | {floor['planning']:.0f} | {floor['rest']:.0f} |",
+    ]

@@ -6,6 +6,8 @@
     python -m studies.learner_levers distance [--out studies/learner_levers/distance.json]   (no learning: the closer push first)
     python -m studies.learner_levers blend MODEL [--out studies/learner_levers/distance_blend.json]   (Q beside the distance rule)
     python -m studies.learner_levers fit MODEL [TRAINED_PILES (500)] [--out studies/learner_levers/fit.json]   (also ranks validation)
+    python -m studies.learner_levers smooth MODEL RADIUS_CELLS --out studies/learner_levers/smoothed_<r>   (the push after averaging Q
+        over each start's neighbourhood, tried from each validation start: <out>.md and .json as scripts/policy_push.py)
 """
 
 import json
@@ -17,7 +19,16 @@ from aer.preflight import require_repo_root
 
 if __name__ == "__main__":
     require_repo_root()
-    from studies.learner_levers.study import data_curve, distance_blend, distance_ranking, ensemble_report, report, training_fit, view_q
+    from studies.learner_levers.study import (
+        data_curve,
+        distance_blend,
+        distance_ranking,
+        ensemble_report,
+        report,
+        smoothed_push,
+        training_fit,
+        view_q,
+    )
 
     command, *args = sys.argv[1:]
     out = None
@@ -45,8 +56,15 @@ if __name__ == "__main__":
     elif command == "fit":
         piles = int(args[1]) if len(args) > 1 else 500
         text = json.dumps({"model": args[0], "trained_piles": piles, **training_fit(Path(args[0]), trained_piles=piles)}, indent=1)
+    elif command == "smooth":
+        from aer.evaluation.policy_push import PolicyPushConfig, run, write_report
+        from aer.learning.model_io import load_model
+
+        config = PolicyPushConfig(model=Path(args[0]), out=out)
+        rows = run(config, policy=smoothed_push(load_model(config.model), int(args[1])))
+        text, out = write_report(config, rows, shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]])), None
     else:
-        raise SystemExit(f"unknown command {command!r}: blend, compare, curve, distance, ensemble or fit")
+        raise SystemExit(f"unknown command {command!r}: blend, compare, curve, distance, ensemble, fit or smooth")
     if out is not None:
         out.write_text(text + ("\n" if not text.endswith("\n") else ""))
     print(text)

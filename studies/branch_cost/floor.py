@@ -1,0 +1,74 @@
+"""Where one exact branch's time goes, by what runs it: one benchmark pile in this fresh process with every
+``Brancher.try_push`` under cProfile (run by path: ``python studies/branch_cost/floor.py SEED OUT.json``).
+
+A branch is exact when it runs the env's own PhysX steps and takes the env's own pictures: those two are
+its floor at unchanged labels. cProfile's exclusive times (``tottime``) are summed by what runs them:
+
+- ``physics``: PhysX's own step (``PhysxCpuSystem.step``);
+- ``render``: SAPIEN's pictures and render-pose sync (``take_picture``, ``get_picture*``, ``update_render``);
+- ``planning``: mplib (its Python and its C++ planner, IK and collision checks);
+- ``rest``: everything else (the controller, ManiSkill, the perception's NumPy and OpenCV, Python).
+
+Writes ``OUT.json``: the seconds per class summed over the pile's branches, the branch count, the
+branches' wall time under the profiler, and the 15 entries that took longest, to check the classes.
+cProfile's own cost falls on ``rest`` (a call's bookkeeping): the first three classes are few long calls.
+"""
+
+import cProfile
+import json
+import pstats
+import sys
+
+CLASSES = {
+    "physics": ("PhysxCpuSystem' objects>", "step"),
+    "render": ("take_picture", "get_picture", "update_render"),
+}
+"""Substrings of a built-in's pstats name: (owner, method) for physics, any of them for render."""
+
+
+def classify(filename: str, name: str) -> str:
+    """The class of one pstats entry (``filename``, function ``name``)."""
+    owner, method = CLASSES["physics"]
+    if owner in name and f"'{method}'" in name:
+        return "physics"
+    if any(key in name for key in CLASSES["render"]):
+        return "render"
+    if "/mplib/" in filename or "mplib" in name:
+        return "planning"
+    return "rest"
+
+
+def main(seed: int, out: str) -> None:
+    from aer.episode import branching
+    from aer.episode.env import AEReorientEnv
+    from aer.pushdata.collect import CollectConfig, collect_pile
+
+    profiler, branches = cProfile.Profile(), []
+    original = branching.Brancher.try_push
+
+    def profiled(self, *args, **kwargs):
+        profiler.enable()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            profiler.disable()
+            branches.append(1)
+
+    branching.Brancher.try_push = profiled
+    config = CollectConfig()
+    env = AEReorientEnv(config.episode, seed=seed)
+    record = collect_pile(env, config, seed)
+    env.close()
+    stats = pstats.Stats(profiler).stats  # {(file, line, name): (calls, primitive calls, tottime, cumtime, callers)}
+    seconds = dict.fromkeys(("physics", "render", "planning", "rest"), 0.0)
+    for (filename, _, name), (_, _, tottime, _, _) in stats.items():
+        seconds[classify(filename, name)] += tottime
+    longest = sorted(((v[2], f"{k[0]}:{k[2]}") for k, v in stats.items()), reverse=True)[:15]
+    with open(out, "w") as f:
+        json.dump({"seed": seed, "branches": len(branches), "seconds": seconds,
+                   "profiled_wall_s": float(record.arrays["push_wall_s"].sum()),
+                   "longest": [{"s": round(s, 3), "entry": e, "class": classify(*e.rsplit(":", 1))} for s, e in longest]}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]), sys.argv[2])
