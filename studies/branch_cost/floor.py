@@ -4,13 +4,14 @@
 A branch is exact when it runs the env's own PhysX steps and takes the env's own pictures: those two are
 its floor at unchanged labels. cProfile's exclusive times (``tottime``) are summed by what runs them:
 
-- ``physics``: PhysX's own step (``PhysxCpuSystem.step``);
-- ``render``: SAPIEN's pictures and render-pose sync (``take_picture``, ``get_picture*``, ``update_render``);
-- ``planning``: mplib (its Python and its C++ planner, IK and collision checks);
+- ``physics``: PhysX's own step (:data:`PHYSICS`);
+- ``render``: SAPIEN's pictures, their read-back and render-pose sync (:data:`RENDER`);
+- ``planning``: mplib (its Python and its C++ planner, IK and collision checks) and toppra (:data:`PLANNING`);
 - ``rest``: everything else (the controller, ManiSkill, the perception's NumPy and OpenCV, Python).
 
-Writes ``OUT.json``: the seconds per class summed over the pile's branches, the branch count, the
-branches' wall time under the profiler, and the 15 entries that took longest, to check the classes.
+Writes ``OUT.json``: the seconds per class summed over the pile's branches (and the calls of physics and
+render), the branch count, the branches' wall time under the profiler, and the 15 entries that took
+longest with their calls, to check the classes.
 cProfile's own cost falls on ``rest`` (a call's bookkeeping): the first three classes are few long calls.
 """
 
@@ -19,21 +20,20 @@ import json
 import pstats
 import sys
 
-CLASSES = {
-    "physics": ("PhysxCpuSystem' objects>", "step"),
-    "render": ("take_picture", "get_picture", "update_render"),
-}
-"""Substrings of a built-in's pstats name: (owner, method) for physics, any of them for render."""
+PHYSICS = ("sapien.pysapien.step",)
+"""pstats names of PhysX's step (SAPIEN's binding names it ``<built-in method sapien.pysapien.step>``)."""
+RENDER = ("take_picture", "get_picture", "update_render")
+PLANNING = ("/mplib/", "mplib.", "/toppra/")
+"""mplib's Python and C++ (OMPL, IK, collision checks) and toppra, which time-parameterises its paths."""
 
 
 def classify(filename: str, name: str) -> str:
     """The class of one pstats entry (``filename``, function ``name``)."""
-    owner, method = CLASSES["physics"]
-    if owner in name and f"'{method}'" in name:
+    if any(key in name for key in PHYSICS):
         return "physics"
-    if any(key in name for key in CLASSES["render"]):
+    if any(key in name for key in RENDER):
         return "render"
-    if "/mplib/" in filename or "mplib" in name:
+    if any(key in filename or key in name for key in PLANNING):
         return "planning"
     return "rest"
 
@@ -60,14 +60,17 @@ def main(seed: int, out: str) -> None:
     record = collect_pile(env, config, seed)
     env.close()
     stats = pstats.Stats(profiler).stats  # {(file, line, name): (calls, primitive calls, tottime, cumtime, callers)}
-    seconds = dict.fromkeys(("physics", "render", "planning", "rest"), 0.0)
-    for (filename, _, name), (_, _, tottime, _, _) in stats.items():
-        seconds[classify(filename, name)] += tottime
-    longest = sorted(((v[2], f"{k[0]}:{k[2]}") for k, v in stats.items()), reverse=True)[:15]
+    seconds, calls = dict.fromkeys(("physics", "render", "planning", "rest"), 0.0), dict.fromkeys(("physics", "render"), 0)
+    for (filename, _, name), (count, _, tottime, _, _) in stats.items():
+        kind = classify(filename, name)
+        seconds[kind] += tottime
+        if kind in calls:
+            calls[kind] += count
+    longest = sorted(((v[2], v[0], f"{k[0]}:{k[2]}") for k, v in stats.items()), reverse=True)[:15]
     with open(out, "w") as f:
-        json.dump({"seed": seed, "branches": len(branches), "seconds": seconds,
+        json.dump({"seed": seed, "branches": len(branches), "seconds": seconds, "calls": calls,
                    "profiled_wall_s": float(record.arrays["push_wall_s"].sum()),
-                   "longest": [{"s": round(s, 3), "entry": e, "class": classify(*e.rsplit(":", 1))} for s, e in longest]}, f, indent=1)
+                   "longest": [{"s": round(s, 3), "calls": n, "entry": e, "class": classify(*e.rsplit(":", 1))} for s, n, e in longest]}, f, indent=1)
 
 
 if __name__ == "__main__":

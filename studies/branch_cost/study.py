@@ -117,8 +117,9 @@ def _pooled_floor(piles: list[dict]) -> dict:
     """ms per branch of each class over every profiled branch, and the floor (physics + render)."""
     branches = sum(p["floor"]["branches"] for p in piles)
     ms = {c: 1e3 * sum(p["floor"]["seconds"][c] for p in piles) / branches for c in piles[0]["floor"]["seconds"]}
+    calls = {c: sum(p["floor"]["calls"][c] for p in piles) / branches for c in piles[0]["floor"]["calls"]}
     return {**ms, "profiled_branch": 1e3 * sum(p["floor"]["profiled_wall_s"] for p in piles) / branches,
-            "floor": ms["physics"] + ms["render"]}
+            "floor": ms["physics"] + ms["render"], "calls_per_branch": calls}
 
 
 def _compare(seed: int, baseline: tuple[dict, dict], current: tuple[dict, dict]) -> dict:
@@ -177,10 +178,14 @@ def _floor_lines(floor: dict, baseline_ms: float) -> list[str]:
         "",
         f"**The floor at unchanged labels.** The same piles at the current checkout with every branch under cProfile "
         f"(`studies/branch_cost/floor.py`; a branch takes {floor['profiled_branch']:.0f} ms profiled), its exclusive time "
-        "by what runs it. An exact branch runs the env's own PhysX steps and takes the env's own pictures: "
+        "by what runs it. An exact branch runs the env's own PhysX steps and takes the env's own pictures (as it takes them now): "
         f"those cost **{floor['floor']:.0f} ms, {floor['floor'] / baseline_ms:.2f}x the baseline's branch**.",
         "",
         "| ms per branch, profiled | physics (PhysX step) | render (SAPIEN pictures) | planning (mplib) | rest |",
         "|---|---:|---:|---:|---:|",
         f"| current | {floor['physics']:.0f} | {floor['render']:.0f} | {floor['planning']:.0f} | {floor['rest']:.0f} |",
+        "",
+        f"Calls per branch: {floor['calls_per_branch']['physics']:.0f} PhysX steps, {floor['calls_per_branch']['render']:.0f} "
+        "picture calls (a picture taken, each of its textures read back, render poses synced). cProfile's own cost falls "
+        "on the rest (a call's bookkeeping); the other three are few long calls.",
     ]
