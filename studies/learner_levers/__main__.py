@@ -6,8 +6,9 @@
     python -m studies.learner_levers distance [--out studies/learner_levers/distance.json]   (no learning: the closer push first)
     python -m studies.learner_levers blend MODEL [--out studies/learner_levers/distance_blend.json]   (Q beside the distance rule)
     python -m studies.learner_levers fit MODEL [TRAINED_PILES (500)] [--out studies/learner_levers/fit.json]   (also ranks validation)
-    python -m studies.learner_levers smooth MODEL RADIUS_CELLS --out studies/learner_levers/smoothed_<r>   (the push after averaging Q
-        over each start's neighbourhood, tried from each validation start: <out>.md and .json as scripts/policy_push.py)
+    python -m studies.learner_levers smooth MODEL RADIUS_CELLS ... --out studies/learner_levers/smoothed   (the push after averaging
+        Q over each start's neighbourhood, tried from each validation start: <out>_<radius>.md and .json as scripts/policy_push.py,
+        <out>.md pairs each radius with the first)
 """
 
 import json
@@ -26,6 +27,7 @@ if __name__ == "__main__":
         ensemble_report,
         report,
         smoothed_push,
+        smoothing_report,
         training_fit,
         view_q,
     )
@@ -60,9 +62,12 @@ if __name__ == "__main__":
         from aer.evaluation.policy_push import PolicyPushConfig, run, write_report
         from aer.learning.model_io import load_model
 
-        config = PolicyPushConfig(model=Path(args[0]), out=out)
-        rows = run(config, policy=smoothed_push(load_model(config.model), int(args[1])))
-        text, out = write_report(config, rows, shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]])), None
+        net, radii, rows, command = load_model(Path(args[0])), [int(a) for a in args[1:]], {}, shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]])
+        for radius in radii:
+            config = PolicyPushConfig(model=Path(args[0]), out=out.with_name(f"{out.name}_{radius}"))
+            rows[radius] = run(config, policy=smoothed_push(net, radius))
+            write_report(config, rows[radius], command)
+        text, out = smoothing_report(radii, rows, command), out.with_suffix(".md")
     else:
         raise SystemExit(f"unknown command {command!r}: blend, compare, curve, distance, ensemble, fit or smooth")
     if out is not None:

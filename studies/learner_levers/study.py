@@ -273,3 +273,28 @@ def smoothed_push(net, radius_cells: int):
         return int(np.where(valid.reshape(-1) > 0, q.reshape(-1), -np.inf).argmax())
 
     return policy
+
+
+def smoothing_report(radii: list[int], rows: dict[int, list[dict]], command: str) -> str:
+    """Markdown: each radius's own push on the validation states (``rows``: radius -> ``policy_push.run`` rows),
+    paired with the first radius's (the plain argmax when it is 0), and its share of the best-of-16 headroom."""
+    import numpy as np
+
+    from aer.evaluation.stats import mean_interval
+
+    base = {r["seed"]: r for r in rows[radii[0]] if r["random_gains"]}
+    mean = np.array([100 * np.mean(r["random_gains"]) for r in base.values()])
+    best = np.array([100 * np.max(r["random_gains"]) for r in base.values()])
+    lines = [f"Made by `{command}`: the learned push after each direction's Q map is averaged over the valid pushes whose "
+             f"start lies within the radius (`smoothed_push`), tried from each of {len(base)} validation start states "
+             "(`aer.evaluation.policy_push`; per radius `<out>_<radius>.md` and `.json`). Points of the target's visibility; "
+             "paired Student-t 95 % intervals.", "",
+             f"| radius, cells of 2 mm | own push | minus radius {radii[0]} (paired) | share of the headroom (mean {mean.mean():.1f}, best {best.mean():.1f}) |",
+             "|---:|---:|---:|---:|"]
+    for radius in radii:
+        by_seed = {r["seed"]: r for r in rows[radius]}
+        gain = np.array([100 * by_seed[s]["gain"] for s in base])
+        diff = mean_interval(gain - np.array([100 * r["gain"] for r in base.values()]))
+        lines.append(f"| {radius} | {gain.mean():.1f} | {diff.value:+.1f} [{diff.low:.1f}, {diff.high:.1f}] | "
+                     f"{(gain.mean() - mean.mean()) / (best.mean() - mean.mean()):.0%} |")
+    return "\n".join(lines) + "\n"
