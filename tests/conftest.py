@@ -19,6 +19,7 @@ import contextlib
 import fcntl
 import functools
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -79,5 +80,15 @@ def pytest_runtest_protocol(item, nextitem):
     with contextlib.ExitStack() as stack:
         if mode is not None and worker is not None:
             lock = stack.enter_context(open(Path(tempfile.gettempdir()) / f"aer-cores-{worker['testrunuid']}.lock", "a"))
+            start = time.perf_counter()
             fcntl.flock(lock, mode)  # closing the file releases it, also if the test fails
+            item.user_properties.append(("core_lock_wait_s", time.perf_counter() - start))
         yield
+
+
+def pytest_terminal_summary(terminalreporter):
+    """How long tests waited for the core lock, in all (the price of keeping replays beside no busy test)."""
+    waits = [value for report in terminalreporter.stats.get("passed", []) + terminalreporter.stats.get("failed", [])
+             if report.when == "call" for key, value in report.user_properties if key == "core_lock_wait_s"]
+    if waits:
+        terminalreporter.write_line(f"core lock: {len(waits)} busy or replays tests waited {sum(waits):.0f} s in all, the longest {max(waits):.0f} s")
