@@ -12,7 +12,8 @@
   test shares it, so that the two never run side by side (measured: on CI, beside the other worker's tests,
   the behaviour check lost two push plans and recorded another episode).
 - The slowest files run first (:data:`SLOWEST_FILES`), so that the two xdist workers (``--dist loadfile``) end
-  together instead of one running a long file alone at the end.
+  together instead of one running a long file alone at the end, in an order that puts the ``busy`` files
+  beside unmarked ones (the run's summary says how long marked tests waited for the lock).
 """
 
 import contextlib
