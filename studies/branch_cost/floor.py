@@ -43,16 +43,17 @@ def main(seed: int, out: str) -> None:
     from aer.episode.env import AEReorientEnv
     from aer.pushdata.collect import CollectConfig, collect_pile
 
-    profiler, branches = cProfile.Profile(), []
+    profiler, branches = cProfile.Profile(), 0
     original = branching.Brancher.try_push
 
     def profiled(self, *args, **kwargs):
+        nonlocal branches
         profiler.enable()
         try:
             return original(self, *args, **kwargs)
         finally:
             profiler.disable()
-            branches.append(1)
+            branches += 1
 
     branching.Brancher.try_push = profiled
     config = CollectConfig()
@@ -68,7 +69,7 @@ def main(seed: int, out: str) -> None:
             calls[kind] += count
     longest = sorted(((v[2], v[0], f"{k[0]}:{k[2]}") for k, v in stats.items()), reverse=True)[:15]
     with open(out, "w") as f:
-        json.dump({"seed": seed, "branches": len(branches), "seconds": seconds, "calls": calls,
+        json.dump({"seed": seed, "branches": branches, "seconds": seconds, "calls": calls,
                    "profiled_wall_s": float(record.arrays["push_wall_s"].sum()),
                    "longest": [{"s": round(s, 3), "calls": n, "entry": e, "class": classify(*e.rsplit(":", 1))} for s, n, e in longest]}, f, indent=1)
 

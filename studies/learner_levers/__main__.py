@@ -63,6 +63,7 @@ if __name__ == "__main__":
         from aer.learning.model_io import load_model
 
         net, radii, rows, command = load_model(Path(args[0])), [int(a) for a in args[1:]], {}, shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]])
+        out = out or Path("studies/learner_levers/smoothed")
         for radius in radii:
             config = PolicyPushConfig(model=Path(args[0]), out=out.with_name(f"{out.name}_{radius}"))
             rows[radius] = run(config, policy=smoothed_push(net, radius))

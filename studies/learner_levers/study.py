@@ -251,7 +251,8 @@ def _closeness(validation: Path):
 
 def smoothed_push(net, radius_cells: int):
     """A policy ``(height, target_mask, action_mask) -> action``: the learned push after each direction's Q map
-    is averaged over the valid pushes whose start lies within ``radius_cells`` (a disk; 0: the plain argmax).
+    is averaged over the valid pushes whose start lies within ``radius_cells`` (a disk; 0: the product's own
+    choice, ``aer.learning.policies.learned_push``).
     A push's gain changes little when its start moves 2 mm (0.85-0.90 agreement), while a single argmax over
     about 10^5 valid pushes picks the Q map's outliers: this asks whether the neighbourhood's mean picks better."""
     import cv2
@@ -259,17 +260,19 @@ def smoothed_push(net, radius_cells: int):
     import torch
 
     from aer.geometry import NUM_DIRECTIONS, ROI
+    from aer.learning.policies import learned_push
 
+    if radius_cells == 0:
+        return lambda height, target_mask, action_mask: learned_push(net, height, target_mask, action_mask)
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_cells + 1, 2 * radius_cells + 1)).astype(np.float32)
 
     def policy(height, target_mask, action_mask) -> int:
         with torch.no_grad():
             q = net(height, target_mask).reshape(NUM_DIRECTIONS, ROI, ROI).numpy()
         valid = action_mask.numpy().reshape(NUM_DIRECTIONS, ROI, ROI).astype(np.float32)
-        if radius_cells > 0:
-            summed = np.stack([cv2.filter2D(q[k] * valid[k], -1, disk, borderType=cv2.BORDER_CONSTANT) for k in range(NUM_DIRECTIONS)])
-            counts = np.stack([cv2.filter2D(valid[k], -1, disk, borderType=cv2.BORDER_CONSTANT) for k in range(NUM_DIRECTIONS)])
-            q = summed / np.maximum(counts, 1e-6)
+        summed = np.stack([cv2.filter2D(q[k] * valid[k], -1, disk, borderType=cv2.BORDER_CONSTANT) for k in range(NUM_DIRECTIONS)])
+        counts = np.stack([cv2.filter2D(valid[k], -1, disk, borderType=cv2.BORDER_CONSTANT) for k in range(NUM_DIRECTIONS)])
+        q = summed / np.maximum(counts, 1e-6)
         return int(np.where(valid.reshape(-1) > 0, q.reshape(-1), -np.inf).argmax())
 
     return policy
