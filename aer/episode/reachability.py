@@ -1,12 +1,18 @@
 """Where a vertical cup reaches: (448, 448) bool maps over the workspace grid at a given height, from the
 planner's IK, computed once per robot description and height and cached on disk; and the map of cells a
 push may start or end at (reached at push height and at the heights above it the push passes through).
+
+A map is a function of the robot, the grid, the height and the stride alone: its IK restarts draw from the
+planner's random sources seeded with ``REACH_SEED`` (unseeded, they drew from whatever the process had
+drawn before, and maps built on two machines disagreed on about 2 % of the samples near the edge of
+reach, and so did the action masks and the episodes), and its cache key holds no install path.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,12 +20,15 @@ from tqdm import tqdm
 
 from aer import geometry
 from aer.skills.motion import cup_down_pose, make_planner
+from aer.skills.planner_seed import seed_planner_rng
 from aer.skills.push import PushConfig
 from aer_tasks.agent import PandaSuction, cache_dir, resolved_urdf_path
 from aer_tasks.layout import ROBOT_BASE_XYZ
 
 YAWS = (0.0, np.pi / 2)
 """Cup yaws tried per cell (the cup is round: any one that works will do), radians."""
+REACH_SEED = 0
+"""Seed of the planner's random sources (IK restarts) while a map is built."""
 
 
 def push_reach_map(push: PushConfig, stride: int = 8) -> np.ndarray:
@@ -35,8 +44,8 @@ def reachability_map(push_height_m: float, stride: int = 8, use_cache: bool = Tr
     """(448, 448) bool: the TCP reaches (x, y, ``push_height_m``) of each cell with the cup vertical.
 
     IK runs on every ``stride``-th cell centre (``stride`` * 2 mm apart) and each cell takes its nearest
-    sample's answer. Cached in ``cache_dir()/reach_<hash>.npy``, keyed by the URDF, the base position,
-    the height and the stride.
+    sample's answer. Cached in ``cache_dir()/reach_<hash>.npy``, keyed by the URDF (its mesh file names,
+    not where they are installed), the base position, the grid, the height, the stride and ``REACH_SEED``.
     """
     path = _cache_path(push_height_m, stride)
     if use_cache and path.is_file():
@@ -52,6 +61,7 @@ def reachability_map(push_height_m: float, stride: int = 8, use_cache: bool = Tr
 
 def _solve_coarse(push_height_m: float, stride: int) -> np.ndarray:
     planner = make_planner()
+    seed_planner_rng(REACH_SEED)
     rows = np.arange(stride / 2 - 0.5, geometry.GRID, stride)
     coarse = np.zeros((rows.size, rows.size), bool)
     seed = PandaSuction.keyframes["rest"].qpos
@@ -74,7 +84,8 @@ def _reach(planner, position_world: np.ndarray, seed: np.ndarray) -> np.ndarray 
 
 
 def _cache_path(push_height_m: float, stride: int) -> Path:
-    key = f"{resolved_urdf_path().read_text()}|{ROBOT_BASE_XYZ}|{geometry.X_MIN},{geometry.Y_MIN},{geometry.CELL_M}|{push_height_m:.4f}|{stride}"
+    urdf = re.sub(r'filename="[^"]*/', 'filename="', resolved_urdf_path().read_text())  # mesh paths: relative to the install
+    key = f"{urdf}|{ROBOT_BASE_XYZ}|{geometry.X_MIN},{geometry.Y_MIN},{geometry.CELL_M}|{push_height_m:.4f}|{stride}|seed {REACH_SEED}"
     digest = hashlib.sha256(key.encode()).hexdigest()[:16]
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)

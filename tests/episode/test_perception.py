@@ -72,6 +72,37 @@ def test_reachability_map_covers_the_pile_not_the_far_edge():
         assert reach[tuple(G.world_to_cell(np.array(xy)))] == expected, xy
 
 
+def test_a_reachability_map_is_the_same_whatever_the_process_drew_before():
+    """Two builds after other draws from the C library's ``rand()`` (mplib's IK restarts draw from it): the
+    same map. Unseeded, maps built on two machines disagreed near the edge of reach, and so did the episodes."""
+    import ctypes
+
+    from aer.episode.reachability import reachability_map
+
+    maps = []
+    for prior_seed in (1, 2):
+        ctypes.CDLL(None).srand(prior_seed)
+        maps.append(reachability_map(PushConfig().height_m, stride=16, use_cache=False))
+    assert 0.2 < maps[0].mean() < 0.9  # the edge of reach crosses the grid: some samples need the restarts
+    np.testing.assert_array_equal(maps[0], maps[1])
+
+
+def test_the_reachability_cache_key_holds_no_install_path(tmp_path, monkeypatch):
+    """The resolved URDF names its meshes by paths relative to where the package is installed: two
+    checkouts of the same code share one cache entry."""
+    from aer.episode import reachability
+
+    urdf = reachability.resolved_urdf_path().read_text()
+    assert 'filename="../' in urdf
+    keys = []
+    for root in ("../../work/main/.venv", "../../../check/work/main/.venv"):
+        moved = tmp_path / f"{len(keys)}.urdf"
+        moved.write_text(urdf.replace('filename="../', f'filename="{root}/../'))
+        monkeypatch.setattr(reachability, "resolved_urdf_path", lambda moved=moved: moved)
+        keys.append(reachability._cache_path(0.05, 8).name)
+    assert keys[0] == keys[1] != reachability._cache_path(0.06, 8).name
+
+
 def synthetic_scene():
     """Target block at the centre; a wall of 20 cm objects 10 cm beyond it along +x; open table elsewhere."""
     height = np.zeros((448, 448), np.float32)
