@@ -99,7 +99,11 @@ class PretrainConfig:
     rank_weight: float = 1.0
     """Weight of the within-state ranking loss (0: the reward regression alone)."""
     rank_loss: RankLoss = "pairwise"
-    """'pairwise' (RankNet over pairs of a group's pushes) or 'listwise' (ListNet: a softmax over them)."""
+    """'pairwise' (RankNet over pairs of a group's pushes), 'listwise' (ListNet: a softmax over them) or
+    'best_margin' (a hinge: the best push's Q above each other's by their gain gap)."""
+    still_weight: float = 1.0
+    """Weight of the Huber term of pushes that moved nothing in the target's ROI (refused ones included);
+    1: as any other push."""
     rank_margin: float = 0.02
     """Pairwise: pairs whose visibility gains differ by at most this (fraction) are not ranked."""
     rank_sharpness: float = 10.0
@@ -128,7 +132,9 @@ class PretrainConfig:
         check(self.lr > 0 and self.rank_weight >= 0, "lr", "lr must be > 0 and rank_weight >= 0")
         check(self.lr_decay_updates >= 0, "lr_decay_updates", f"must be >= 0 (0: constant), got {self.lr_decay_updates}")
         check(self.rank_margin >= 0 and self.rank_sharpness > 0, "rank_margin", "rank_margin >= 0 and rank_sharpness > 0")
-        check(self.rank_loss in ("pairwise", "listwise"), "rank_loss", f"must be 'pairwise' or 'listwise', got {self.rank_loss!r}")
+        check(self.rank_loss in ("pairwise", "listwise", "best_margin"), "rank_loss",
+              f"must be 'pairwise', 'listwise' or 'best_margin', got {self.rank_loss!r}")
+        check(0 <= self.still_weight <= 1, "still_weight", f"must be in [0, 1], got {self.still_weight}")
         check(self.listwise_temperature > 0, "listwise_temperature", f"must be > 0, got {self.listwise_temperature}")
         check(self.max_piles >= 0, "max_piles", f"must be >= 0, got {self.max_piles}")
         check(0 < self.max_visibility <= 1.01, "max_visibility", f"must be in (0, 1.01] (above 1: every group), got {self.max_visibility}")
@@ -227,7 +233,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
     torch.manual_seed(config.seed)
     net = PushFCN(config.network)
     loss_module = GroupLoss(net, gamma=0.0, rank_weight=config.rank_weight, rank_loss=config.rank_loss, rank_margin=config.rank_margin,
-                            rank_sharpness=config.rank_sharpness, listwise_temperature=config.listwise_temperature)
+                            rank_sharpness=config.rank_sharpness, listwise_temperature=config.listwise_temperature, still_weight=config.still_weight)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: lr_factor(step, config.lr_decay_updates))
     replay = group_replay(groups, run_dir / "groups", config.states_per_update, config.seed)
@@ -260,7 +266,7 @@ def pretrain(config: PretrainConfig, progress: bool = True) -> Path:
         update += 1
         bar.update(1)
         if (action >= 0).any():  # else every push of the batch turned out of its ROI: nothing to fit
-            losses = loss_module(group_transitions(maps, action, batch["reward"], net.input_keys), batch["gain"], batch["executed"])
+            losses = loss_module(group_transitions(maps, action, batch["reward"], net.input_keys), batch["gain"], batch["executed"], batch["moved"])
             optimizer.zero_grad()
             losses["loss"].backward()
             optimizer.step()

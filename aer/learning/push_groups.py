@@ -39,6 +39,7 @@ GROUP_KEYS = {
     "reward": "(G, K) float32 the env's reward of each push for this target (aer.pushdata.labels)",
     "gain": "(G, K) float32 the target's visibility gain of each push, fraction in [-1, 1] (0 when refused)",
     "executed": "(G, K) bool: the push was executed (the planner found a plan); False for padding",
+    "moved": "(G, K) bool: the push moved something in the target's ROI (``aer.pushdata.labels.pile_examples``); False for padding",
 }
 """The keys of a state-group TensorDict (batch size G) and what each holds."""
 
@@ -63,7 +64,7 @@ def state_groups(examples: dict[str, np.ndarray]) -> TensorDict:
         "pile": key[starts, 0], "decision": key[starts, 1], "target": key[starts, 2], "own": examples["own"][order][starts].astype(bool),
         "visibility": examples["visibility_before"][order][starts].astype(np.float32), "action": padded(examples["action"], -1, np.int64),
         "reward": padded(examples["reward"], 0.0, np.float32), "gain": padded(gain, 0.0, np.float32),
-        "executed": padded(examples["executed"], False, bool),
+        "executed": padded(examples["executed"], False, bool), "moved": padded(examples["moved"], False, bool),
     }
     return TensorDict({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in columns.items()}, batch_size=[len(starts)])
 

@@ -36,7 +36,7 @@ from torch.nn import functional as F
 from aer.learning.fcn import PushFCN
 from aer.learning.push_groups import input_tensors
 
-RankLoss = Literal["pairwise", "listwise"]
+RankLoss = Literal["pairwise", "listwise", "best_margin"]
 
 
 class _GroupQ(nn.Module):
@@ -115,7 +115,16 @@ def ranking_loss(q: torch.Tensor, gain: torch.Tensor, ranked: torch.Tensor, kind
       -log sigmoid(``sharpness`` (Q_better - Q_worse)), weighted by the gain gap (at most 1 at 0.3).
     - ``listwise`` (ListNet): per group with at least two ranked pushes, the cross-entropy from
       softmax(gain / ``temperature``) to softmax(``sharpness`` Q) over them.
+    - ``best_margin`` (a hinge on the best push): per group, its best ranked push's Q must exceed each other
+      ranked push's by their gain gap when that gap is above ``margin``: mean of relu(gap - (Q_best - Q_other)).
     """
+    if kind == "best_margin":
+        best = torch.where(ranked, gain, -torch.inf).argmax(1, keepdim=True)
+        gap = gain.gather(1, best) - gain
+        pairs = ranked & (gap > margin)
+        if not pairs.any():
+            return q.sum() * 0.0, 0
+        return F.relu(gap - (q.gather(1, best) - q))[pairs].mean(), int(pairs.sum())
     if kind == "listwise":
         lists = ranked.sum(1) >= 2
         if not lists.any():
@@ -136,9 +145,10 @@ def ranking_loss(q: torch.Tensor, gain: torch.Tensor, ranked: torch.Tensor, kind
 class GroupLoss(nn.Module):
     """DQNLoss on the pushes out of B states, plus the weighted ranking term.
 
-    ``forward(transitions, gain=None, executed=None)``: ``transitions`` from :func:`group_transitions`
-    (gamma 0) or :func:`online_transitions` (gamma > 0); ``gain`` and ``executed`` (B, K) as in
-    ``aer.learning.push_groups.GROUP_KEYS`` (None: no ranking). Returns a TensorDict: ``loss`` (the sum to
+    ``forward(transitions, gain=None, executed=None, moved=None)``: ``transitions`` from :func:`group_transitions`
+    (gamma 0) or :func:`online_transitions` (gamma > 0); ``gain``, ``executed`` and ``moved`` (B, K) as in
+    ``aer.learning.push_groups.GROUP_KEYS`` (None: no ranking; every push weighs 1). With ``moved``, the
+    Huber term of a push that moved nothing weighs ``still_weight`` (MORE's near-zero weight on them). Returns a TensorDict: ``loss`` (the sum to
     minimise), ``loss_td`` (DQNLoss's Huber, mean over fitted pushes), ``loss_rank`` and ``pairs``; DQNLoss
     also writes each push's squared TD error into ``transitions['td_error']`` (B, K, 1).
 
@@ -147,7 +157,7 @@ class GroupLoss(nn.Module):
     """
 
     def __init__(self, net: PushFCN, *, gamma: float = 0.0, rank_weight: float = 1.0, rank_loss: RankLoss = "pairwise", rank_margin: float = 0.02,
-                 rank_sharpness: float = 10.0, listwise_temperature: float = 0.05):
+                 rank_sharpness: float = 10.0, listwise_temperature: float = 0.05, still_weight: float = 1.0):
         super().__init__()
         from torchrl.objectives import DQNLoss
         from torchrl.objectives.value import TD0Estimator
@@ -155,14 +165,17 @@ class GroupLoss(nn.Module):
         self.dqn = DQNLoss(group_q_network(net), loss_function="smooth_l1", delay_value=gamma > 0, action_space="categorical", reduction="none")
         self.dqn.make_value_estimator(TD0Estimator(gamma=gamma, value_network=next_value_network(net) if gamma > 0 else None))
         self.rank_weight, self.rank_loss, self.rank_margin = rank_weight, rank_loss, rank_margin
-        self.rank_sharpness, self.listwise_temperature = rank_sharpness, listwise_temperature
+        self.rank_sharpness, self.listwise_temperature, self.still_weight = rank_sharpness, listwise_temperature, still_weight
         self._q: torch.Tensor | None = None
         # DQNLoss runs the value network on a copy of the batch: keep the (B, K, 1) Q it computes for the ranking
         self.dqn.value_network.module.register_forward_hook(lambda module, inputs, output: setattr(self, "_q", output))
 
-    def forward(self, transitions: TensorDict, gain: torch.Tensor | None = None, executed: torch.Tensor | None = None) -> TensorDict:
+    def forward(self, transitions: TensorDict, gain: torch.Tensor | None = None, executed: torch.Tensor | None = None,
+                moved: torch.Tensor | None = None) -> TensorDict:
         fitted = transitions["push"] >= 0
-        td = self.dqn(transitions)["loss"][fitted].mean()
+        huber = self.dqn(transitions)["loss"].reshape(fitted.shape)
+        weight = torch.ones_like(huber) if moved is None else torch.where(moved, 1.0, self.still_weight).to(huber.dtype)
+        td = (weight * huber)[fitted].sum() / weight[fitted].sum().clamp(min=1e-12)
         if gain is None or self.rank_weight == 0:
             rank, pairs = td * 0.0, 0
         else:

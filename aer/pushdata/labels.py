@@ -87,7 +87,8 @@ def pile_examples(record: PileRecord, change_cells: int, grasp_term: GraspTerm, 
     """Every example of one pile as arrays of length E: ``decision``, ``push``, ``target``, ``action``,
     ``reward`` (float32), ``own`` (bool: t is the episode's target), ``grasp_tried`` (bool), ``executed``
     (bool: the planner found a plan and the push ran), and the
-    ``visibility_before``/``visibility_after`` and ``changed_cells`` of t.
+    ``visibility_before``/``visibility_after`` and ``changed_cells`` of t, and ``moved`` (bool: the push ran and
+    changed at least ``change_cells`` height cells in t's ROI, the env's test of a push that moved something).
 
     Objects that are never targets (the wood blocks, ``NON_TARGET_MODEL_IDS``) label nothing; unplannable
     pushes label only the episode's own target (reward ``UNPLANNABLE_REWARD``: nothing moved)."""
@@ -107,16 +108,17 @@ def pile_examples(record: PileRecord, change_cells: int, grasp_term: GraspTerm, 
             action = action_in_roi(a["push_action"][p], origins[target], origins[t])
             if action is None:
                 continue
+            moved = bool(executed[p] and a["push_changed_cells"][p, t] >= change_cells)
             if not executed[p]:
                 reward = UNPLANNABLE_REWARD
             else:
-                reward = push_reward(after[t] - before[t], bool(a["push_changed_cells"][p, t] >= change_cells))
+                reward = push_reward(after[t] - before[t], moved)
                 if grasp_term == "curve":
                     reward += GRASP_BONUS * (float(a["push_grasp"][p] == "ok") if (t == target and tried) else float(curve(after[t : t + 1])[0]))
             rows.append((d, p, t, action, reward, t == target, tried and t == target, bool(executed[p]), before[t], after[t],
-                         int(a["push_changed_cells"][p, t])))
+                         int(a["push_changed_cells"][p, t]), moved))
     names = ("decision", "push", "target", "action", "reward", "own", "grasp_tried", "executed", "visibility_before", "visibility_after",
-             "changed_cells")
-    dtypes = (np.int32, np.int32, np.int16, np.int64, np.float32, bool, bool, bool, np.float32, np.float32, np.int32)
+             "changed_cells", "moved")
+    dtypes = (np.int32, np.int32, np.int16, np.int64, np.float32, bool, bool, bool, np.float32, np.float32, np.int32, bool)
     columns = list(zip(*rows)) if rows else [[] for _ in names]
     return {name: np.asarray(column, dtype) for name, column, dtype in zip(names, columns, dtypes)}

@@ -51,6 +51,32 @@ def test_the_listwise_ranking_is_smallest_when_q_orders_the_pushes_as_their_gain
     assert ranking_loss(torch.zeros(1, 4), gain, torch.tensor([[True, False, False, False]]), "listwise")[1] == 0  # one push: no list
 
 
+def test_the_best_margin_hinge_is_zero_once_the_best_push_leads_each_other_by_its_gain_gap():
+    gain = torch.tensor([[0.3, 0.1, 0.29, 0.9]])
+    ranked = torch.tensor([[True, True, True, False]])  # the refused push's gain is not the best
+    lead, pairs = ranking_loss(torch.tensor([[0.5, 0.2, 0.0, 9.0]]), gain, ranked, "best_margin")
+    assert pairs == 1 and lead.item() == 0.0  # (0, 1) only: push 2 is 0.01 behind the best, under the 0.02 margin
+    short, _ = ranking_loss(torch.tensor([[0.25, 0.2, 0.0, 9.0]]), gain, ranked, "best_margin")
+    assert short.item() == pytest.approx(0.2 - 0.05)  # a lead of 0.05 over push 1 where its gain gap is 0.2
+    assert ranking_loss(torch.zeros(1, 4), gain, torch.tensor([[True, False, False, False]]), "best_margin")[1] == 0
+
+
+def test_pushes_that_moved_nothing_weigh_still_weight_in_the_huber_term():
+    torch.manual_seed(0)
+    net = PushFCN(FCNConfig())
+    height, mask = torch.rand(2, 1, ROI, ROI) * 0.1, (torch.rand(2, 1, ROI, ROI) > 0.9).float()
+    transitions = group_transitions(torch.cat([height, mask], 1), PUSHES, REWARD, net.input_keys)
+    moved = torch.tensor([[True, False, False], [False, True, True]])
+    with torch.no_grad():
+        q = net.q_at(height, mask, PUSHES)
+    huber = torch.nn.functional.smooth_l1_loss(q, REWARD, reduction="none")
+    fitted, weight = PUSHES >= 0, torch.where(moved, 1.0, 0.1)
+    losses = GroupLoss(net, rank_weight=0.0, still_weight=0.1)(transitions, REWARD, fitted, moved)
+    assert losses["loss_td"].item() == pytest.approx(((weight * huber)[fitted].sum() / weight[fitted].sum()).item(), rel=1e-5)
+    unweighted = GroupLoss(net, rank_weight=0.0)(transitions, REWARD, fitted, moved)  # still_weight 1: the plain mean
+    assert unweighted["loss_td"].item() == pytest.approx(huber[fitted].mean().item(), rel=1e-5)
+
+
 def test_online_transitions_at_gamma_0_fit_each_push_to_its_reward():
     """Online DQN at gamma 0 (issue 37's fine-tune candidate): no target network, and each sampled push's
     TD loss is the Huber distance from its Q to its reward, whatever the next state holds."""
