@@ -1,0 +1,34 @@
+name: lever_best_margin
+seed: 0
+dataset: data/push_data
+validation: data/push_data_val
+cache_dir: /work/main/runs/push_obs_cache
+more_data: []
+max_piles: 500
+targets: all
+max_visibility: 0.9
+grasp_term: curve
+updates: 2000
+states_per_update: 2
+directions_per_state: 4
+lr: 0.0003
+lr_decay_updates: 0
+rank_weight: 1.0
+rank_loss: best_margin
+still_weight: 1.0
+rank_margin: 0.02
+rank_sharpness: 10.0
+listwise_temperature: 0.05
+augment_rotations: true
+rotation_multiple: 1
+augment_mirrors: false
+validate_every: 500
+runs_root: /work/wt_levers/runs
+wandb: false
+resume: null
+network:
+  directions: rotate
+  width: 16
+  groups: 8
+  object_edges: false
+  target_footprint: false
