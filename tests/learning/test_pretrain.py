@@ -64,6 +64,7 @@ def test_examples_group_by_state_and_target_with_refused_pushes_marked():
         "pile": np.array([7, 7, 7, 7, 7]), "decision": np.array([0, 1, 0, 0, 0]), "target": np.array([1, 1, 2, 1, 1]),
         "action": np.array([10, 11, 12, 13, 14]), "reward": np.array([0.3, 0.1, 0.5, 0.0, -0.1], np.float32),
         "own": np.array([True, True, False, True, True]), "executed": np.array([True, True, True, False, True]),
+        "moved": np.array([True, True, True, False, False]),
         "visibility_before": np.full(5, 0.2, np.float32), "visibility_after": np.array([0.4, 0.25, 0.6, 0.3, 0.1], np.float32),
     }
     groups = state_groups(examples)
@@ -71,6 +72,7 @@ def test_examples_group_by_state_and_target_with_refused_pushes_marked():
     assert groups["decision"].tolist() == [0, 0, 1] and groups["target"].tolist() == [1, 2, 1] and groups["own"].tolist() == [True, False, True]
     assert groups["action"][0].tolist() == [10, 13, 14] and groups["action"][1].tolist() == [12, -1, -1]
     assert np.allclose(groups["gain"][0], [0.2, 0.0, -0.1]) and groups["executed"][0].tolist() == [True, False, True]
+    assert groups["moved"][0].tolist() == [True, False, False] and groups["moved"][1].tolist() == [True, False, False]  # padding moved nothing
     assert groups[groups["own"]]["target"].tolist() == [1, 1] and np.allclose(groups["visibility"], 0.2)
 
 
@@ -79,7 +81,7 @@ def test_the_group_replay_draws_every_group_once_an_epoch_and_resumes_its_draws(
 
     examples = {  # 5 groups of one push each
         "pile": np.arange(5), "decision": np.zeros(5, int), "target": np.ones(5, int), "action": np.arange(5) + 100,
-        "reward": np.zeros(5, np.float32), "own": np.ones(5, bool), "executed": np.ones(5, bool),
+        "reward": np.zeros(5, np.float32), "own": np.ones(5, bool), "executed": np.ones(5, bool), "moved": np.ones(5, bool),
         "visibility_before": np.full(5, 0.2, np.float32), "visibility_after": np.full(5, 0.3, np.float32),
     }
     groups = state_groups(examples)
