@@ -14,7 +14,7 @@ from aer.evaluation.runner import EvalConfig, evaluate
 from aer.jobs import BackendConfig
 from tests.evaluation.test_runner import short_episode
 
-pytestmark = [pytest.mark.render, pytest.mark.slow, pytest.mark.busy]
+pytestmark = [pytest.mark.render, pytest.mark.slow]
 WALL = ("planning_time_s", "lookahead_wall_s", "lookahead_wall_s_per_decision")
 """Record fields that measure wall time (they differ run to run)."""
 

@@ -132,12 +132,3 @@ def test_the_files_scheduled_first_exist():
     from tests.conftest import SLOWEST_FILES
 
     assert [path for path in SLOWEST_FILES if not (ROOT / path).is_file()] == []  # a moved file would silently lose its place
-
-
-def test_every_test_file_that_starts_a_cluster_or_a_worker_pool_marks_it_busy():
-    """A test that runs more busy processes than its core (a Ray cluster, two episode workers) must be marked
-    ``busy``, or a ``replays`` test on the other xdist worker may lose a plan to RRT's wall-clock budget."""
-    starts = ("LoopbackCluster(", "RayCollector(", "workers=2")
-    unmarked = [path.relative_to(ROOT).as_posix() for path in sorted((ROOT / "tests").rglob("test_*.py"))
-                if path != Path(__file__).resolve() and any(s in (text := path.read_text()) for s in starts) and "pytest.mark.busy" not in text]
-    assert unmarked == []

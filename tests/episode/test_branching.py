@@ -25,7 +25,6 @@ def test_an_unknown_restore_method_is_refused():
 
 @pytest.mark.render
 @pytest.mark.slow
-@pytest.mark.replays
 def test_a_push_from_a_saved_state_is_the_same_in_two_fresh_processes_and_after_a_restore():
     command = [sys.executable, "-m", "aer.episode.branching", "--seed", str(SEED), "--actions", "3"]
     runs = [subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
@@ -45,7 +44,6 @@ def test_a_push_from_a_saved_state_is_the_same_in_two_fresh_processes_and_after_
 
 @pytest.mark.render
 @pytest.mark.slow
-@pytest.mark.replays
 def test_the_fresh_physx_restore_gives_the_rebuild_and_restore_outcome():
     import numpy as np
 

@@ -47,7 +47,6 @@ def test_the_summary_gives_each_states_best_and_mean_and_the_twins(tmp_path):
 
 @pytest.mark.render
 @pytest.mark.slow
-@pytest.mark.busy
 def test_each_state_is_a_job_and_a_rerun_measures_only_the_seeds_without_a_record(tmp_path):
     from aer.episode.config import EpisodeConfig
     from aer.evaluation.ceiling import measure

@@ -34,7 +34,6 @@ SHORT = dict(scenes="random", episodes=2, episode=short_episode(), intermediate_
 LOOKAHEAD_FIELDS = {"privileged", "lookahead_decisions", "lookahead_branches", "lookahead_wall_s", "lookahead_wall_s_per_decision", "lookahead_sim_time_s"}
 
 
-@pytest.mark.busy
 @pytest.mark.parametrize("method", ["none", "random", "heuristic", "learned", "lookahead"])
 def test_two_short_episodes_write_complete_records(tmp_path, method):
     from aer.learning.fcn import FCNConfig, PushFCN
@@ -95,7 +94,6 @@ def test_an_episode_that_overruns_is_recorded_as_an_error_and_the_run_goes_on(tm
     assert "timeout" in (tmp_path / "errors.log").read_text()
 
 
-@pytest.mark.replays
 def test_the_same_seed_gives_the_same_record_in_fresh_processes(tmp_path):
     """Each episode runs in a fresh worker process, so a rerun of a seed repeats its record (wall times aside).
     Pushes come first whatever the start visibility (``explore_below_visibility`` 1.0), so that the record
@@ -126,7 +124,6 @@ def test_a_failed_grasp_keeps_its_status_and_reason_in_the_failure_reason():
 BEHAVIOUR_CHECK = ROOT / "tests" / "data" / "behaviour_check"
 
 
-@pytest.mark.replays
 def test_a_record_of_the_behaviour_check_replays_field_for_field(tmp_path):
     """The random-push episode on occluded validation pile 310000 as main recorded it before issue 36's
     restructuring (tests/data/behaviour_check/README.md): the same record today, wall-clock fields aside."""

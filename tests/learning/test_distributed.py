@@ -12,7 +12,7 @@ from aer.episode.env import AEReorientEnv
 from aer.episode.reward import CHANGE_BONUS, GRASP_BONUS, visibility_reward
 from aer_tasks.clutter import ClutterConfig
 
-pytestmark = [pytest.mark.render, pytest.mark.slow, pytest.mark.busy]
+pytestmark = [pytest.mark.render, pytest.mark.slow]
 
 
 def test_ray_collector_on_a_local_cluster_returns_valid_push_transitions():

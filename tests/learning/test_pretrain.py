@@ -130,7 +130,6 @@ def collected(tmp_path_factory):
 
 
 @pytest.mark.render
-@pytest.mark.replays
 def test_pretraining_on_collected_piles_resumes_to_the_same_weights(collected, tmp_path):
     """Four updates in one go and two then a resume to four give bit-identical weights (with a decaying
     learning rate, so the schedule resumes too); the validation curve has a row per validation."""
@@ -156,7 +155,6 @@ def test_pretraining_on_collected_piles_resumes_to_the_same_weights(collected, t
 
 
 @pytest.mark.render
-@pytest.mark.replays
 def test_group_inputs_are_the_envs_maps_then_the_objects_outlines_or_the_targets_whole_footprint(collected, tmp_path):
     from aer.learning.pretrain import load_groups
     from aer.learning.push_groups import group_inputs
@@ -182,7 +180,6 @@ def test_group_inputs_are_the_envs_maps_then_the_objects_outlines_or_the_targets
 
 
 @pytest.mark.render
-@pytest.mark.replays
 def test_a_policy_that_picks_a_recorded_push_gains_what_the_collector_recorded(collected):
     """The validation push choice rebuilds the start state exactly: replaying the pile's first recorded
     executed push through it gives that push's recorded gain, and the random pushes are the record's."""

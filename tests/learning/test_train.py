@@ -85,7 +85,6 @@ def updates(run_dir: Path) -> list[dict]:
 
 @pytest.mark.slow
 @pytest.mark.render
-@pytest.mark.replays
 def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path, one_episode_run):
     """Train one episode, checkpoint, resume to the end == train to the end in one go: same losses, same
     sampled indices, same transition counts. The uninterrupted run also shows what a run writes."""
@@ -122,7 +121,6 @@ def test_resumed_run_repeats_the_uninterrupted_run_exactly(tmp_path, one_episode
 
 @pytest.mark.slow
 @pytest.mark.render
-@pytest.mark.replays
 def test_offline_refit_learns_from_a_finished_run_and_resumes_exactly(tmp_path, one_episode_run):
     """A run started from another run's model and replay makes updates on those transitions without
     collecting; stopped after 2 of its 4 offline updates and resumed, it repeats the uninterrupted run."""

@@ -28,7 +28,6 @@ def env():
     env.close()
 
 
-@pytest.mark.replays
 def test_a_branch_is_the_envs_push_and_relabelling_gives_the_envs_reward(env):
     from aer.episode.branching import Brancher, object_poses, valid_actions
 

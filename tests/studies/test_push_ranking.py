@@ -104,7 +104,6 @@ def test_rescoring_reports_of_different_episode_configs_is_refused_before_any_re
 
 @pytest.mark.slow
 @pytest.mark.render
-@pytest.mark.replays
 def test_every_candidate_push_starts_from_the_same_reset_state(tmp_path):
     import torch
 
