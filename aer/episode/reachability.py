@@ -1,11 +1,14 @@
-"""Where a vertical cup reaches: (448, 448) bool maps over the workspace grid at a given height, from the
-planner's IK, computed once per robot description and height and cached on disk; and the map of cells a
-push may start or end at (reached at push height and at the heights above it the push passes through).
+"""Where a vertical cup reaches: (448, 448) bool maps over the workspace grid at given heights, from the
+planner's IK, computed once per robot description and set of heights and cached on disk; and the map of
+cells a push may start or end at (reached at push height and at the heights above it the push passes through).
 
-A map is a function of the robot, the grid, the height and the stride alone: its IK restarts draw from the
-planner's random sources seeded with ``REACH_SEED`` (unseeded, they drew from whatever the process had
-drawn before, and maps built on two machines disagreed on about 2 % of the samples near the edge of
-reach, and so did the action masks and the episodes), and its cache key holds no install path.
+The maps are a function of the robot, the grid, the heights and the stride alone. IK's random restarts draw
+from the C library's ``rand()``; the maps' draws start from ``REACH_SEED``, its state in a fresh process, and
+run through the heights in order. That is how a fresh evaluation process built them before they were
+seeded (checked against the maps cached here, which the records were made with: equal cell for cell), so
+the records keep their masks. Unseeded, a process that had drawn before built other maps (1.7-2.4 % of
+the cells near the edge of reach differed), so its action masks and episodes differed: CI's run of the
+behaviour check did.
 """
 
 from __future__ import annotations
@@ -27,8 +30,8 @@ from aer_tasks.layout import ROBOT_BASE_XYZ
 
 YAWS = (0.0, np.pi / 2)
 """Cup yaws tried per cell (the cup is round: any one that works will do), radians."""
-REACH_SEED = 0
-"""Seed of the planner's random sources (IK restarts) while a map is built."""
+REACH_SEED = 1
+"""Seed of the planner's random sources when the maps are built: ``rand()``'s state in a fresh process."""
 
 
 def push_reach_map(push: PushConfig, stride: int = 8) -> np.ndarray:
@@ -37,31 +40,32 @@ def push_reach_map(push: PushConfig, stride: int = 8) -> np.ndarray:
     lift goes up from the end). With the push height alone, pushes starting near the base passed the mask
     and then had no IK for their approach pose."""
     heights = sorted({push.height_m, push.height_m + push.approach_clearance_m, push.height_m + push.lift_m})
-    return np.logical_and.reduce([reachability_map(height, stride) for height in heights])
+    return np.logical_and.reduce(reachability_maps(tuple(heights), stride))
 
 
-def reachability_map(push_height_m: float, stride: int = 8, use_cache: bool = True) -> np.ndarray:
-    """(448, 448) bool: the TCP reaches (x, y, ``push_height_m``) of each cell with the cup vertical.
+def reachability_maps(heights_m: tuple[float, ...], stride: int = 8, use_cache: bool = True) -> np.ndarray:
+    """(H, 448, 448) bool: the TCP reaches (x, y, height) of each cell with the cup vertical, for each of
+    ``heights_m`` (metres), built in that order from ``REACH_SEED``.
 
     IK runs on every ``stride``-th cell centre (``stride`` * 2 mm apart) and each cell takes its nearest
     sample's answer. Cached in ``cache_dir()/reach_<hash>.npy``, keyed by the URDF (its mesh file names,
-    not where they are installed), the base position, the grid, the height, the stride and ``REACH_SEED``.
+    not where they are installed), the base position, the grid, the heights, the stride and ``REACH_SEED``.
     """
-    path = _cache_path(push_height_m, stride)
+    path = _cache_path(heights_m, stride)
     if use_cache and path.is_file():
         return np.load(path)
-    coarse = _solve_coarse(push_height_m, stride)
-    full = np.repeat(np.repeat(coarse, stride, 0), stride, 1)[: geometry.GRID, : geometry.GRID]
+    seed_planner_rng(REACH_SEED)
+    coarse = [_solve_coarse(height, stride) for height in heights_m]
+    maps = np.stack([np.repeat(np.repeat(c, stride, 0), stride, 1)[: geometry.GRID, : geometry.GRID] for c in coarse])
     if use_cache:
         tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npy")
-        np.save(tmp, full)
+        np.save(tmp, maps)
         tmp.replace(path)
-    return full
+    return maps
 
 
 def _solve_coarse(push_height_m: float, stride: int) -> np.ndarray:
     planner = make_planner()
-    seed_planner_rng(REACH_SEED)
     rows = np.arange(stride / 2 - 0.5, geometry.GRID, stride)
     coarse = np.zeros((rows.size, rows.size), bool)
     seed = PandaSuction.keyframes["rest"].qpos
@@ -83,9 +87,10 @@ def _reach(planner, position_world: np.ndarray, seed: np.ndarray) -> np.ndarray 
     return None
 
 
-def _cache_path(push_height_m: float, stride: int) -> Path:
+def _cache_path(heights_m: tuple[float, ...], stride: int) -> Path:
     urdf = re.sub(r'filename="[^"]*/', 'filename="', resolved_urdf_path().read_text())  # mesh paths: relative to the install
-    key = f"{urdf}|{ROBOT_BASE_XYZ}|{geometry.X_MIN},{geometry.Y_MIN},{geometry.CELL_M}|{push_height_m:.4f}|{stride}|seed {REACH_SEED}"
+    heights = ",".join(f"{h:.4f}" for h in heights_m)
+    key = f"{urdf}|{ROBOT_BASE_XYZ}|{geometry.X_MIN},{geometry.Y_MIN},{geometry.CELL_M}|{heights}|{stride}|seed {REACH_SEED}"
     digest = hashlib.sha256(key.encode()).hexdigest()[:16]
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)

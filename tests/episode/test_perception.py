@@ -64,26 +64,27 @@ def test_perceiver_finds_roi_and_valid_pushes_toward_a_lone_box(lone_box_obs):
 
 
 def test_reachability_map_covers_the_pile_not_the_far_edge():
-    from aer.episode.reachability import reachability_map
+    from aer.episode.reachability import reachability_maps
 
-    reach = reachability_map(PushConfig().height_m)
+    [reach] = reachability_maps((PushConfig().height_m,))
     assert reach.shape == (448, 448)
     for xy, expected in (((0.45, 0.0), True), ((0.55, 0.2), True), ((0.94, 0.0), False), ((0.94, 0.44), False)):
         assert reach[tuple(G.world_to_cell(np.array(xy)))] == expected, xy
 
 
-def test_a_reachability_map_is_the_same_whatever_the_process_drew_before():
+def test_reachability_maps_are_the_same_whatever_the_process_drew_before():
     """Two builds after other draws from the C library's ``rand()`` (mplib's IK restarts draw from it): the
-    same map. Unseeded, maps built on two machines disagreed near the edge of reach, and so did the episodes."""
+    same maps. Unseeded, a process that had drawn first built other maps, and so other episodes (CI did)."""
     import ctypes
 
-    from aer.episode.reachability import reachability_map
+    from aer.episode.reachability import reachability_maps
 
+    heights = (PushConfig().height_m, PushConfig().height_m + PushConfig().lift_m)
     maps = []
-    for prior_seed in (1, 2):
+    for prior_seed in (7, 8):
         ctypes.CDLL(None).srand(prior_seed)
-        maps.append(reachability_map(PushConfig().height_m, stride=16, use_cache=False))
-    assert 0.2 < maps[0].mean() < 0.9  # the edge of reach crosses the grid: some samples need the restarts
+        maps.append(reachability_maps(heights, stride=16, use_cache=False))
+    assert maps[0].shape == (2, 448, 448) and 0.2 < maps[0].mean() < 0.9  # the edge of reach crosses the grid
     np.testing.assert_array_equal(maps[0], maps[1])
 
 
@@ -99,8 +100,8 @@ def test_the_reachability_cache_key_holds_no_install_path(tmp_path, monkeypatch)
         moved = tmp_path / f"{len(keys)}.urdf"
         moved.write_text(urdf.replace('filename="../', f'filename="{root}/../'))
         monkeypatch.setattr(reachability, "resolved_urdf_path", lambda moved=moved: moved)
-        keys.append(reachability._cache_path(0.05, 8).name)
-    assert keys[0] == keys[1] != reachability._cache_path(0.06, 8).name
+        keys.append(reachability._cache_path((0.015, 0.165), 8).name)
+    assert keys[0] == keys[1] != reachability._cache_path((0.015,), 8).name
 
 
 def synthetic_scene():
