@@ -5,10 +5,9 @@ cells a push may start or end at (reached at push height and at the heights abov
 The maps are a function of the robot, the grid, the heights and the stride alone. IK's random restarts draw
 from the C library's ``rand()``; the maps' draws start from ``REACH_SEED``, its state in a fresh process, and
 run through the heights in order. That is how a fresh evaluation process built them before they were
-seeded (checked against the maps cached here, which the records were made with: equal cell for cell), so
-the records keep their masks. Unseeded, a process that had drawn before built other maps (1.7-2.4 % of
-the cells near the edge of reach differed), so its action masks and episodes differed: CI's run of the
-behaviour check did.
+seeded: the seeded build equals, cell for cell, the maps cached on the machine that made the records. Unseeded,
+a process that had drawn before built other maps (1.7-2.4 % of the cells near the edge of reach differed),
+so its action masks and episodes differed: CI's run of the behaviour check did.
 """
 
 from __future__ import annotations
@@ -39,8 +38,13 @@ def push_reach_map(push: PushConfig, stride: int = 8) -> np.ndarray:
     heights above it, so a push may start or end there (the approach comes down from above the start, the
     lift goes up from the end). With the push height alone, pushes starting near the base passed the mask
     and then had no IK for their approach pose."""
-    heights = sorted({push.height_m, push.height_m + push.approach_clearance_m, push.height_m + push.lift_m})
-    return np.logical_and.reduce(reachability_maps(tuple(heights), stride))
+    return np.logical_and.reduce(reachability_maps(push_heights(push), stride))
+
+
+def push_heights(push: PushConfig) -> tuple[float, ...]:
+    """The TCP heights a push passes through with the cup vertical, lowest first, metres: the push itself,
+    the pre-push pose above its start and the lift above its end."""
+    return tuple(sorted({push.height_m, push.height_m + push.approach_clearance_m, push.height_m + push.lift_m}))
 
 
 def reachability_maps(heights_m: tuple[float, ...], stride: int = 8, use_cache: bool = True) -> np.ndarray:

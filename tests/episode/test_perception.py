@@ -64,9 +64,9 @@ def test_perceiver_finds_roi_and_valid_pushes_toward_a_lone_box(lone_box_obs):
 
 
 def test_reachability_map_covers_the_pile_not_the_far_edge():
-    from aer.episode.reachability import reachability_maps
+    from aer.episode.reachability import push_heights, reachability_maps
 
-    [reach] = reachability_maps((PushConfig().height_m,))
+    reach = reachability_maps(push_heights(PushConfig()))[0]  # at push height; the env's cached maps
     assert reach.shape == (448, 448)
     for xy, expected in (((0.45, 0.0), True), ((0.55, 0.2), True), ((0.94, 0.0), False), ((0.94, 0.44), False)):
         assert reach[tuple(G.world_to_cell(np.array(xy)))] == expected, xy
@@ -77,9 +77,9 @@ def test_reachability_maps_are_the_same_whatever_the_process_drew_before():
     same maps. Unseeded, a process that had drawn first built other maps, and so other episodes (CI did)."""
     import ctypes
 
-    from aer.episode.reachability import reachability_maps
+    from aer.episode.reachability import push_heights, reachability_maps
 
-    heights = (PushConfig().height_m, PushConfig().height_m + PushConfig().lift_m)
+    heights = push_heights(PushConfig())
     maps = []
     for prior_seed in (7, 8):
         ctypes.CDLL(None).srand(prior_seed)
