@@ -6,7 +6,7 @@ The maps are a function of the robot, the grid, the heights and the stride alone
 from the C library's ``rand()``; the maps' draws start from ``REACH_SEED``, its state in a fresh process, and
 run through the heights in order. That is how a fresh evaluation process built them before they were
 seeded: the seeded build equals, cell for cell, the maps cached on the machine that made the records. Unseeded,
-a process that had drawn before built other maps (1.7-2.4 % of the cells near the edge of reach differed),
+a process that had drawn before built other maps (1-3 % of the cells, near the edge of reach, differed),
 so its action masks and episodes differed: CI's run of the behaviour check did.
 """
 
