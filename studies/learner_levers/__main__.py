@@ -62,13 +62,14 @@ if __name__ == "__main__":
         from aer.evaluation.policy_push import PolicyPushConfig, run, write_report
         from aer.learning.model_io import load_model
 
-        net, radii, rows, command = load_model(Path(args[0])), [int(a) for a in args[1:]], {}, shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]])
+        net, radii, rows = load_model(Path(args[0])), [int(a) for a in args[1:]], {}
+        made_by = shlex.join(["python", "-m", "studies.learner_levers", *sys.argv[1:]])
         out = out or Path("studies/learner_levers/smoothed")
         for radius in radii:
             config = PolicyPushConfig(model=Path(args[0]), out=out.with_name(f"{out.name}_{radius}"))
             rows[radius] = run(config, policy=smoothed_push(net, radius))
-            write_report(config, rows[radius], command)
-        text, out = smoothing_report(radii, rows, command), out.with_suffix(".md")
+            write_report(config, rows[radius], made_by)
+        text, out = smoothing_report(radii, rows, made_by), out.with_suffix(".md")
     else:
         raise SystemExit(f"unknown command {command!r}: blend, compare, curve, distance, ensemble, fit or smooth")
     if out is not None:

@@ -254,7 +254,8 @@ def smoothed_push(net, radius_cells: int):
     is averaged over the valid pushes whose start lies within ``radius_cells`` (a disk; 0: the product's own
     choice, ``aer.learning.policies.learned_push``).
     A push's gain changes little when its start moves 2 mm (0.85-0.90 agreement), while a single argmax over
-    about 10^5 valid pushes picks the Q map's outliers: this asks whether the neighbourhood's mean picks better."""
+    about 10^5 valid pushes might pick the Q map's outliers: this asks whether the neighbourhood's mean picks
+    better (``smoothed.md``: it does not)."""
     import cv2
     import numpy as np
     import torch

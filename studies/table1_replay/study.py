@@ -3,8 +3,9 @@ with its record field for field (wall-clock fields and where the scene file sat 
 
 Table 1 (``results/table1.md``) ran every row at one commit; later commits changed ``aer/`` in the table's
 tools, the demo's default scene, the online trainer, two pre-training options and the reach maps' seeding.
-This checks that none of that changed an episode: ``EPISODES`` are replayed with ``scripts/evaluate.py`` (fresh worker processes, as the table ran)
-and each replayed record is matched with the table's record of the same method and scene.
+This checks that none of that changed an episode: ``EPISODES`` are replayed with ``scripts/evaluate.py``
+(fresh worker processes, as the table ran) and each replayed record is matched with the table's record of
+the same method and scene.
 """
 
 from __future__ import annotations

@@ -100,8 +100,8 @@ def test_the_reachability_cache_key_holds_no_install_path(tmp_path, monkeypatch)
         moved = tmp_path / f"{len(keys)}.urdf"
         moved.write_text(urdf.replace('filename="../', f'filename="{root}/../'))
         monkeypatch.setattr(reachability, "resolved_urdf_path", lambda moved=moved: moved)
-        keys.append(reachability._cache_path((0.015, 0.165), 8).name)
-    assert keys[0] == keys[1] != reachability._cache_path((0.015,), 8).name
+        keys.append(reachability._cache_path(reachability.push_heights(PushConfig()), 8).name)
+    assert keys[0] == keys[1] != reachability._cache_path((PushConfig().height_m,), 8).name
 
 
 def synthetic_scene():
